@@ -1,0 +1,28 @@
+"""QoS profiles shared by publishers and subscribers of the robocap graph."""
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+
+SENSOR_QOS: QoSProfile = qos_profile_sensor_data
+"""Subscribers of sensor streams: best effort, so a best-effort camera driver also matches."""
+
+SENSOR_PUBLISHER_QOS: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""The simulator publishes reliably; reliable publishers match both reliable and best-effort subscribers."""
+
+EVENT_QOS: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+"""Low-rate events (ground truth, closed actions, captions): reliable, and late joiners get the recent ones."""

@@ -1,0 +1,20 @@
+"""Topic names of the robocap graph. All are relative to the node namespace default `/robot`."""
+
+from typing import Final
+
+JOINT_STATES: Final[str] = "/robot/joint_states"
+"""sensor_msgs/JointState: the 9 actuated joint positions (names filled, stamped)."""
+BASE_VELOCITY: Final[str] = "/robot/base_velocity"
+"""geometry_msgs/Twist: the observed omnidirectional base velocity (vx, vy, wz) in the base frame."""
+HAND_CAMERA_IMAGE: Final[str] = "/robot/hand_camera/image_raw"
+"""sensor_msgs/Image: rgb8 160x120 arm-tip camera, stamp equal to the JointState of the same tick."""
+GROUND_TRUTH: Final[str] = "/robot/ground_truth/action"
+"""std_msgs/String (JSON): what the simulator actually did, one message per finished action; for evaluation."""
+ACTION_BOUNDARY: Final[str] = "/robot/executive/action_done"
+"""std_msgs/Header: optional hint from a robot executive that the current action just ended (stamp = end)."""
+TOKENS: Final[str] = "/robot/segmenter/tokens"
+CLOSED_ACTION: Final[str] = "/robot/segmenter/action"
+CAPTION: Final[str] = "/robot/caption"
+"""std_msgs/String: one plain-English caption per finished action."""
+CAPTION_DETAIL: Final[str] = "/robot/caption/detail"
+DIAGNOSTICS: Final[str] = "/diagnostics"

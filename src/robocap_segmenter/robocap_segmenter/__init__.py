@@ -1,0 +1,1 @@
+"""robocap_segmenter."""

@@ -1,0 +1,77 @@
+"""What exists in the simulated home: places and graspable objects, with the words people use for them.
+
+The world builder reads geometry from here and the caption grammar reads the words, so both always agree.
+"""
+
+from dataclasses import dataclass
+from typing import Final
+
+
+@dataclass(frozen=True)
+class Place:
+    """A surface of the home where objects rest or that the robot can look at."""
+
+    name: str
+    center_xy: tuple[float, float]
+    """Centre of the surface in the world frame (m)."""
+    size_xy: tuple[float, float]
+    """Extent of the surface (m)."""
+    height: float
+    """Height of the top surface (m); 0 for the floor."""
+    color_rgba: tuple[float, float, float, float]
+    phrases: tuple[str, ...]
+    """Noun phrases (without article) people use for it; the first is the canonical one."""
+    vague_phrases: tuple[str, ...]
+    """Less precise names used as crowd noise (e.g. 'the kitchen' for the counter)."""
+
+
+@dataclass(frozen=True)
+class GraspableObject:
+    """A small object the robot can pick up, built from one pybullet primitive."""
+
+    name: str
+    shape: str
+    """One of 'box', 'sphere', 'cylinder'."""
+    dimensions: tuple[float, ...]
+    """box: half extents (x, y, z); sphere: (radius,); cylinder: (radius, height). Metres."""
+    color_rgba: tuple[float, float, float, float]
+    mass: float
+    phrases: tuple[str, ...]
+    """Noun phrases (without article) people use for it; the first is the canonical one."""
+
+
+PLACES: Final[tuple[Place, ...]] = (
+    Place("living_room_floor", (0.0, 2.2), (1.6, 1.2), 0.0, (0.55, 0.45, 0.35, 1.0),
+          ("living room floor", "floor of the living room", "floor"), ("living room", "room")),
+    Place("table", (2.2, 0.0), (0.9, 0.7), 0.72, (0.6, 0.35, 0.15, 1.0),
+          ("table", "dining table", "table top"), ("dining room", "table area")),
+    Place("kitchen_counter", (0.0, -2.2), (1.2, 0.6), 0.9, (0.85, 0.85, 0.8, 1.0),
+          ("kitchen counter", "counter", "kitchen worktop"), ("kitchen",)),
+    Place("bedroom_shelf", (-2.2, 0.0), (0.4, 1.0), 0.6, (0.3, 0.3, 0.6, 1.0),
+          ("bedroom shelf", "shelf in the bedroom", "shelf"), ("bedroom",)),
+)
+
+OBJECTS: Final[tuple[GraspableObject, ...]] = (
+    GraspableObject("toy_dog", "box", (0.05, 0.03, 0.035), (0.9, 0.75, 0.45, 1.0), 0.15,
+                    ("toy dog", "dog toy", "stuffed dog")),
+    GraspableObject("teapot", "sphere", (0.055,), (0.95, 0.95, 0.95, 1.0), 0.4,
+                    ("teapot", "tea pot", "white teapot")),
+    GraspableObject("cup", "cylinder", (0.035, 0.09), (0.1, 0.4, 0.9, 1.0), 0.15,
+                    ("cup", "blue cup", "mug")),
+    GraspableObject("sauce_bottle", "cylinder", (0.025, 0.18), (0.8, 0.1, 0.1, 1.0), 0.3,
+                    ("sauce bottle", "bottle of sauce", "sauce")),
+    GraspableObject("apple", "sphere", (0.04,), (0.2, 0.8, 0.1, 1.0), 0.2,
+                    ("apple", "green apple", "fruit")),
+    GraspableObject("can", "cylinder", (0.033, 0.12), (0.95, 0.8, 0.1, 1.0), 0.35,
+                    ("can", "tin can", "drink can")),
+    GraspableObject("ornament", "box", (0.03, 0.03, 0.06), (0.7, 0.2, 0.8, 1.0), 0.2,
+                    ("ornament", "purple ornament", "decoration")),
+    GraspableObject("blocks", "box", (0.04, 0.04, 0.04), (1.0, 0.5, 0.0, 1.0), 0.25,
+                    ("blocks", "toy blocks", "building blocks")),
+)
+
+USER_XY: Final[tuple[float, float]] = (0.0, 0.0)
+"""Where the user stands; the robot starts each action near here and brings objects here."""
+
+PLACE_BY_NAME: Final[dict[str, Place]] = {p.name: p for p in PLACES}
+OBJECT_BY_NAME: Final[dict[str, GraspableObject]] = {o.name: o for o in OBJECTS}
