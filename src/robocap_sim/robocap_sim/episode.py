@@ -1,13 +1,13 @@
 """Plain data the simulator produces: action specs, observations, ground truth, whole episodes."""
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 import numpy.typing as npt
 
 
-class ActionKind(str, Enum):
+class ActionKind(StrEnum):
     """The five actions of the paper's dataset."""
 
     BRING = "bring"

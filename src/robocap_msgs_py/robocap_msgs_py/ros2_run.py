@@ -1,0 +1,103 @@
+"""Starting robocap executables the way `ros2 run PACKAGE EXECUTABLE` does, for demos, benchmarks and tests.
+
+`ros2 run` looks the package up in the ament index and executes `<prefix>/lib/<package>/<executable>`; this module
+does the same without the ros2 CLI (not available from PyPI), so a colcon install is exercised exactly as users run it.
+"""
+
+import os
+import signal
+import subprocess
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+
+class ExecutableNotFound(RuntimeError):
+    """The package or executable is not in the ament index (is the workspace built and sourced?)."""
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """`<prefix>/lib/<package>/<executable>` of an installed package."""
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError:
+        raise ExecutableNotFound(
+            f"package '{package}' is not in the ament index; run `make build` and `source install/setup.bash`"
+        ) from None
+    path = prefix / "lib" / package / executable
+    if not (path.is_file() and os.access(path, os.X_OK)):
+        raise ExecutableNotFound(f"no executable '{executable}' in {path.parent}")
+    return path
+
+
+def loopback_environment(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment that keeps DDS discovery on loopback and in its own domain."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+def ros_args(parameters: Mapping[str, object]) -> list[str]:
+    """`--ros-args -p name:=value ...` for the given parameters."""
+    args = ["--ros-args"]
+    for name, value in parameters.items():
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, list | tuple):
+            text = "[" + ",".join(str(v) for v in value) + "]"
+        else:
+            text = str(value)
+        args += ["-p", f"{name}:={text}"]
+    return args
+
+
+class RunningNode:
+    """A node executable in its own process (and process group); stopped with SIGINT like Ctrl-C."""
+
+    def __init__(
+        self,
+        package: str,
+        executable: str,
+        arguments: Sequence[str],
+        env: Mapping[str, str],
+        log_path: Path | None = None,
+    ) -> None:
+        self.name = f"{package}/{executable}"
+        self.command = [str(find_executable(package, executable)), *arguments]
+        self._log = open(log_path, "wb") if log_path is not None else None  # noqa: SIM115
+        self.process = subprocess.Popen(
+            self.command,
+            env=dict(env),
+            stdout=self._log if self._log else subprocess.DEVNULL,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+
+    def poll(self) -> int | None:
+        return self.process.poll()
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        """SIGINT, then SIGKILL after `timeout_s`; returns the exit code."""
+        if self.process.poll() is None:
+            os.killpg(self.process.pid, signal.SIGINT)
+            try:
+                self.process.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait()
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+        return self.process.returncode
+
+    def __enter__(self) -> "RunningNode":
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()

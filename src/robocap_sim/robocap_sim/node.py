@@ -1,0 +1,168 @@
+"""ROS 2 node: runs the home simulator and publishes what the robot's sensors see every observation period.
+
+Publishes sensor_msgs/JointState, geometry_msgs/Twist and sensor_msgs/Image with one shared stamp per tick
+(stamp = node start time + simulated time, so faster-than-real-time runs keep a 0.3 s spacing of stamps), the
+ground truth of each finished action (JSON in std_msgs/String) and an executive boundary hint (std_msgs/Header).
+"""
+
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import rclpy
+from geometry_msgs.msg import Twist
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from robocap_msgs_py.conversions import (
+    array_to_image,
+    array_to_joint_state,
+    array_to_twist,
+    dict_to_json_string,
+    ns_to_stamp,
+    seconds_to_ns,
+)
+from robocap_msgs_py.parameters import declare_config
+from robocap_msgs_py.qos import EVENT_QOS, SENSOR_PUBLISHER_QOS
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Header, String
+
+from robocap_msgs_py import topics
+from robocap_sim.config import SimConfig
+from robocap_sim.episode import GroundTruth, Observation
+from robocap_sim.simulator import HomeSimulator
+
+SIM_PARAMETER_DESCRIPTIONS = {
+    "period_s": "Observation period in simulated seconds (paper: 0.3).",
+    "action_mix": "Relative weights of bring, put, pick_up, drop, go_to_see.",
+    "idle_between_actions_s": "Simulated seconds the robot holds still between two actions.",
+}
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    """What the node adds around the simulator."""
+
+    seed: int = 0
+    num_actions: int = 0
+    """Actions to perform before stopping; 0 = endless."""
+    speed_factor: float = 1.0
+    """Simulated seconds per wall second."""
+    frame_id: str = "hand_camera_frame"
+    exit_when_done: bool = True
+
+    def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        if self.num_actions < 0:
+            raise ValueError(f"num_actions must be >= 0 (0 = endless), got {self.num_actions}")
+        if not 0.01 <= self.speed_factor <= 1000.0:
+            raise ValueError(f"speed_factor must be in [0.01, 1000], got {self.speed_factor}")
+
+
+NODE_PARAMETER_DESCRIPTIONS = {
+    "seed": "Seed of the world layout and of every action drawn.",
+    "num_actions": "Number of actions to perform, then stop (0 = endless).",
+    "speed_factor": "Simulated seconds per wall second (>1 runs faster than real time).",
+    "frame_id": "frame_id of the camera image and joint state headers.",
+    "exit_when_done": "Exit the process once num_actions are done.",
+}
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__("robocap_sim")
+        self.config = declare_config(self, SimNodeConfig(), NODE_PARAMETER_DESCRIPTIONS)
+        self.sim_config = declare_config(self, SimConfig(), SIM_PARAMETER_DESCRIPTIONS)
+        self._sim = HomeSimulator(self.sim_config, self.config.seed)
+        self._t0_ns = self.get_clock().now().nanoseconds
+        self._joints_pub = self.create_publisher(JointState, topics.JOINT_STATES, SENSOR_PUBLISHER_QOS)
+        self._twist_pub = self.create_publisher(Twist, topics.BASE_VELOCITY, SENSOR_PUBLISHER_QOS)
+        self._image_pub = self.create_publisher(Image, topics.HAND_CAMERA_IMAGE, SENSOR_PUBLISHER_QOS)
+        self._truth_pub = self.create_publisher(String, topics.GROUND_TRUTH, EVENT_QOS)
+        self._boundary_pub = self.create_publisher(Header, topics.ACTION_BOUNDARY, EVENT_QOS)
+        self._stream = self._ticks()
+        self._actions_done = 0
+        self.done = False
+        self._timer = self.create_timer(self.sim_config.period_s / self.config.speed_factor, self._on_timer)
+        self.get_logger().info(
+            f"simulating seed={self.config.seed} actions={self.config.num_actions or 'endless'} "
+            f"speed x{self.config.speed_factor} period {self.sim_config.period_s} s"
+        )
+
+    def _ticks(self) -> Iterator[tuple[Observation, GroundTruth | None]]:
+        """Observations in publication order, the last one of each action paired with its ground truth."""
+        idle_s = self.sim_config.idle_between_actions_s
+        count = 0
+        while self.config.num_actions == 0 or count < self.config.num_actions:
+            for obs in self._sim.idle(idle_s):
+                yield obs, None
+            previous: Observation | None = None
+            for obs in self._sim.perform(self._sim.sample_action()):
+                if previous is not None:
+                    yield previous, None
+                previous = obs
+            if previous is not None:
+                yield previous, self._sim.last_ground_truth
+            count += 1
+        # A still tail so a hold-time segmenter can close the last action too.
+        for obs in self._sim.idle(idle_s):
+            yield obs, None
+
+    def _stamp_ns(self, sim_time: float) -> int:
+        return self._t0_ns + seconds_to_ns(sim_time)
+
+    def _on_timer(self) -> None:
+        try:
+            obs, truth = next(self._stream)
+        except StopIteration:
+            self._timer.cancel()
+            self.get_logger().info(f"done: {self._actions_done} actions performed")
+            self.done = True
+            return
+        stamp = ns_to_stamp(self._stamp_ns(obs.t))
+        self._joints_pub.publish(array_to_joint_state(obs.joints, stamp))
+        self._twist_pub.publish(array_to_twist(obs.twist))
+        self._image_pub.publish(array_to_image(obs.image, stamp, self.config.frame_id))
+        if truth is not None:
+            self._publish_truth(truth)
+
+    def _publish_truth(self, truth: GroundTruth) -> None:
+        record: dict[str, object] = truth.to_dict()
+        record["index"] = self._actions_done
+        record["start_stamp_ns"] = self._stamp_ns(truth.start_time)
+        record["end_stamp_ns"] = self._stamp_ns(truth.end_time)
+        self._truth_pub.publish(dict_to_json_string(record))
+        boundary = Header(stamp=ns_to_stamp(self._stamp_ns(truth.end_time)), frame_id=str(self._actions_done))
+        self._boundary_pub.publish(boundary)
+        self._actions_done += 1
+        self.get_logger().info(f"action {record['index']} done: {truth.kind.value} {truth.object_name} {truth.place}")
+
+    def destroy_node(self) -> None:
+        self._sim.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node: SimNode | None = None
+    try:
+        node = SimNode()
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        if node.done and not node.config.exit_when_done:
+            rclpy.spin(node)
+    except ValueError as exc:
+        # Invalid parameter values: one line saying which and how to fix it.
+        print(f"robocap_sim: invalid parameter: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
