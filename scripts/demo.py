@@ -11,13 +11,13 @@ from dataclasses import dataclass, field
 
 import rclpy
 from rclpy.node import Node
+from robocap_msgs_py.conversions import image_to_array, joint_state_to_array, json_string_to_dict, stamp_to_ns
+from robocap_msgs_py.qos import EVENT_QOS, SENSOR_QOS
+from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 
 from robocap_msgs_py import topics
-from robocap_msgs_py.conversions import image_to_array, joint_state_to_array, json_string_to_dict, stamp_to_ns
-from robocap_msgs_py.qos import EVENT_QOS, SENSOR_QOS
-from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
 
 
 @dataclass

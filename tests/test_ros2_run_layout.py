@@ -1,12 +1,11 @@
 """After `colcon build`, every executable is where `ros2 run` looks for it (ament index) and starts."""
 
-from pathlib import Path
 import subprocess
 import time
 from importlib import metadata
+from pathlib import Path
 
 import pytest
-
 from robocap_msgs_py.ros2_run import RunningNode, find_executable, loopback_environment
 
 PACKAGES = ("robocap_msgs_py", "robocap_sim", "robocap_segmenter", "robocap_captioner")

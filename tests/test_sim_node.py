@@ -1,22 +1,22 @@
 """The simulator node over real Fast DDS, in its own process: period, message validity, ground truth."""
 
-from pathlib import Path
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 import rclpy
 from rclpy.node import Node
-from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Header, String
-
-from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import image_to_array, joint_state_to_array, stamp_to_ns
 from robocap_msgs_py.joints import JOINT_NAMES
 from robocap_msgs_py.qos import EVENT_QOS, SENSOR_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
 from robocap_sim.episode import ActionKind
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Header, String
+
+from robocap_msgs_py import topics
 
 pytestmark = pytest.mark.ros
 
@@ -31,12 +31,16 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
     images: list[Image] = []
     truths: list[dict[str, object]] = []
     boundaries: list[Header] = []
-    listener.create_subscription(
-        JointState, topics.JOINT_STATES, lambda m: joints.append((time.monotonic(), stamp_to_ns(m.header.stamp), m)),
-        SENSOR_QOS,
-    )
+
+    def on_joints(msg: JointState) -> None:
+        joints.append((time.monotonic(), stamp_to_ns(msg.header.stamp), msg))
+
+    def on_truth(msg: String) -> None:
+        truths.append(json.loads(msg.data))
+
+    listener.create_subscription(JointState, topics.JOINT_STATES, on_joints, SENSOR_QOS)
     listener.create_subscription(Image, topics.HAND_CAMERA_IMAGE, images.append, SENSOR_QOS)
-    listener.create_subscription(String, topics.GROUND_TRUTH, lambda m: truths.append(json.loads(m.data)), EVENT_QOS)
+    listener.create_subscription(String, topics.GROUND_TRUTH, on_truth, EVENT_QOS)
     listener.create_subscription(Header, topics.ACTION_BOUNDARY, boundaries.append, EVENT_QOS)
     log = tmp_path / "sim.log"
     sim = RunningNode(

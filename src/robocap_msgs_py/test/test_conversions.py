@@ -5,9 +5,6 @@ import math
 import numpy as np
 import pytest
 from geometry_msgs.msg import Twist
-from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import String
-
 from robocap_msgs_py.conversions import (
     MessageRejected,
     array_to_image,
@@ -22,6 +19,8 @@ from robocap_msgs_py.conversions import (
     twist_to_array,
 )
 from robocap_msgs_py.joints import JOINT_NAMES
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import String
 
 STAMP = ns_to_stamp(1_700_000_000_123_456_789)
 

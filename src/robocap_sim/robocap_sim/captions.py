@@ -113,6 +113,8 @@ class _Frame:
     imperative: str
     past: str
     tails: tuple[tuple[str, float], ...] = (("", 1.0),)
+    place_optional: bool = True
+    """Whether the missing-place noise may leave the place out ("Put the cup." is not English)."""
 
 
 _TO_ME: Final = (("", 0.6), (" to {me}", 0.25), (" for {me}", 0.15))
@@ -128,10 +130,10 @@ _FRAMES: Final[dict[ActionKind, tuple[_Frame, ...]]] = {
         _Frame(0.10, "go and get {o}{p}{x}", "{s} went and got {o}{p}{x}", _FOR_ME),
     ),
     ActionKind.PUT: (
-        _Frame(0.35, "put {o}{p}", "{s} put {o}{p}"),
+        _Frame(0.35, "put {o}{p}", "{s} put {o}{p}", place_optional=False),
         _Frame(0.15, "put {o} down{p}", "{s} put {o} down{p}"),
-        _Frame(0.25, "place {o}{p}", "{s} placed {o}{p}"),
-        _Frame(0.15, "set {o}{p}", "{s} set {o}{p}"),
+        _Frame(0.25, "place {o}{p}", "{s} placed {o}{p}", place_optional=False),
+        _Frame(0.15, "set {o}{p}", "{s} set {o}{p}", place_optional=False),
         _Frame(0.10, "set {o} down{p}", "{s} set {o} down{p}"),
     ),
     ActionKind.PICK_UP: (
@@ -208,7 +210,7 @@ def _realisations(gt: GroundTruth, config: CaptionConfig) -> Iterator[_Realisati
     else:
         if gt.object_name is None:
             raise CaptionError(f"object_name: {kind.value} needs an object, got None")
-        objects = _split(_object_phrases(gt.object_name), 0.0)  # weights re-made below per flag
+        # Weights are conditional on the noise flag: canonical (no flag) or one of the synonyms (flag).
         phrases = _object_phrases(gt.object_name)
         objects = [(phrases[0], 1.0, False)] + [(o, 1.0 / (len(phrases) - 1), True) for o in phrases[1:]]
     precise, vague = _place_entry(gt.place)
@@ -234,6 +236,8 @@ def _realisations(gt: GroundTruth, config: CaptionConfig) -> Iterator[_Realisati
             template = frame.imperative if mood == "imperative" else frame.past
             me = "you" if subject == _SUBJECT_ROBOT else "me"
             for (obj, w_obj, obj_syn), (place, w_place, place_flag) in itertools.product(objects, places):
+                if place is None and not frame.place_optional:
+                    continue
                 if place is None:
                     place_variants: list[tuple[str, float]] = [("", 1.0)]
                 else:
@@ -256,6 +260,10 @@ def _realisations(gt: GroundTruth, config: CaptionConfig) -> Iterator[_Realisati
                             continue
                         text = pol.format(body) if pol else body
                         yield _Realisation(" ".join(text.split()), weight * w_pol, noise)
+
+
+def _key(text: str) -> str:
+    return " ".join(normalize_caption(text))
 
 
 def _surface(text: str) -> str:
@@ -304,6 +312,8 @@ def sample_captions(gt: GroundTruth, config: CaptionConfig, rng: np.random.Gener
         if r.weight > 0.0:
             bucket = classes.setdefault(r.noise, {})
             bucket[r.text] = bucket.get(r.text, 0.0) + r.weight
+    # Distinct means distinct after normalisation (the comma of "..., please" does not count).
+    assert all(len({_key(t) for t in b}) == len(b) for b in classes.values())
     # Deterministic order regardless of dict/set iteration details.
     ordered = {flags: sorted(b.items()) for flags, b in classes.items()}
     used: set[str] = set()
@@ -363,7 +373,7 @@ _VERB_FORMS: Final[dict[ActionKind, tuple[str, ...]]] = {
     ),
     ActionKind.PUT: _inflect(
         "put", "puts", "putting", "place", "places", "placed", "placing", "set", "sets", "setting",
-        "lay", "lays", "laid", "laying", "leave", "leaves", "left", "leaving",
+        "lay", "lays", "laid", "laying",
     ),
     ActionKind.PICK_UP: _inflect(
         "pick", "picks", "picked", "picking", "grab", "grabs", "grabbed", "grabbing",
@@ -422,6 +432,7 @@ def _build_lexicon() -> dict[tuple[str, ...], _Entry]:
 
 _LEXICON: Final[dict[tuple[str, ...], _Entry]] = _build_lexicon()
 _MAX_PHRASE: Final[int] = max(len(k) for k in _LEXICON)
+_VERB_HEADS: Final[frozenset[str]] = frozenset(k[0] for k, e in _LEXICON.items() if e.category == "verb")
 
 
 @dataclass(frozen=True)
@@ -447,8 +458,7 @@ def _scan(tokens: Sequence[str]) -> list[tuple[int, _Entry]]:
             if tokens[i:i + n] == ["can"]:
                 before = tokens[i - 1] if i > 0 else ""
                 after = tokens[i + 1] if i + 1 < len(tokens) else ""
-                is_verb_after = any(key[0] == after and e.category == "verb" for key, e in _LEXICON.items())
-                if before not in _CAN_DETERMINERS and (after in _MODAL_FOLLOWERS or is_verb_after or i == 0):
+                if before not in _CAN_DETERMINERS and (after in _MODAL_FOLLOWERS or after in _VERB_HEADS):
                     break  # "can you ...", "the robot can pick ..." : a modal, not the object
             found.append((i, entry))
             i += n - 1

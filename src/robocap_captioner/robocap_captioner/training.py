@@ -1,0 +1,244 @@
+"""Training of a captioner with teacher forcing, Adam and early stopping on the validation loss.
+
+Paper, section 4.1: batch 64, dropout 0.5 (in `Seq2SeqConfig`), learning rate 0.001, weight decay "1e-0.6"
+(read as 1e-6), number of epochs decided by the validation set. Every action appears once per reference
+caption (20 references -> 20 examples sharing one input), which gives the paper's 800 training pairs.
+The loss is the cross entropy per caption token (words and the final <eos>).
+
+Determinism: the model initialisation, dropout masks and batch order all come from `TrainConfig.seed`
+(the caller's global torch RNG state is saved and restored), so the same data, configs and seed give
+identical weights on the same machine and thread count.
+"""
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import Tensor
+from tqdm import tqdm
+
+from robocap_captioner.seq2seq import CaptionModel, Seq2SeqConfig, check_input_sequence, pad_inputs
+from robocap_captioner.vocabulary import BOS_ID, EOS_ID, PAD_ID, UNK_ID, WordVocabulary
+
+
+@dataclass(frozen=True)
+class CaptionExample:
+    """One (action input, reference caption) pair."""
+
+    inputs: npt.NDArray[Any]
+    """[T, input_dim] float32 standardized frames (vanilla, implicit) or [T] int64 BPE token ids
+    (explicit, hybrid)."""
+    caption_ids: Sequence[int]
+    """Word ids of the reference caption, without <bos>/<eos> (see `WordVocabulary.encode`)."""
+
+
+def expand_examples(
+    inputs: Sequence[npt.NDArray[Any]], references: Sequence[Sequence[Sequence[str]]], vocab: WordVocabulary
+) -> list[CaptionExample]:
+    """One example per (action, reference caption): inputs[i] is paired with each caption of references[i]."""
+    if len(inputs) != len(references):
+        raise ValueError(f"references: {len(references)} lists for {len(inputs)} inputs")
+    return [
+        CaptionExample(x, vocab.encode(list(caption)))
+        for x, captions in zip(inputs, references, strict=True)
+        for caption in captions
+    ]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation settings; defaults follow the paper where it gives them."""
+
+    batch_size: int = 64
+    learning_rate: float = 1e-3
+    weight_decay: float = 1e-6
+    """L2 penalty added to the gradient (torch Adam `weight_decay`, like Chainer's WeightDecay hook)."""
+    max_epochs: int = 60
+    patience: int = 10
+    """Stop after this many epochs without a validation-loss improvement larger than `min_delta`."""
+    min_delta: float = 0.0
+    grad_clip_norm: float = 5.0
+    """Clip the global gradient norm to this value; 0 disables clipping (not specified in the paper)."""
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        def check_int(name: str, value: object, low: int, high: int) -> None:
+            if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
+                raise ValueError(f"{name}: must be an integer in [{low}, {high}], got {value!r}")
+
+        def check_float(name: str, value: object, low: float, high: float, low_open: bool) -> None:
+            ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(float(value))
+            if ok:
+                v = float(value)  # type: ignore[arg-type]
+                ok = (low < v if low_open else low <= v) and v <= high
+            if not ok:
+                bracket = "(" if low_open else "["
+                raise ValueError(f"{name}: must be a number in {bracket}{low}, {high}], got {value!r}")
+
+        check_int("batch_size", self.batch_size, 1, 1_000_000)
+        check_float("learning_rate", self.learning_rate, 0.0, 10.0, low_open=True)
+        check_float("weight_decay", self.weight_decay, 0.0, 1.0, low_open=False)
+        check_int("max_epochs", self.max_epochs, 1, 100_000)
+        check_int("patience", self.patience, 1, 100_000)
+        check_float("min_delta", self.min_delta, 0.0, 1e6, low_open=False)
+        check_float("grad_clip_norm", self.grad_clip_norm, 0.0, 1e6, low_open=False)
+        check_int("seed", self.seed, 0, 2**63 - 1)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class TrainHistory:
+    """Per-epoch losses (mean cross entropy per caption token) and the epoch whose weights were kept."""
+
+    train_loss: tuple[float, ...]
+    val_loss: tuple[float, ...]
+    best_epoch: int
+    """1-based epoch with the lowest validation loss; its weights are the returned ones."""
+    best_val_loss: float
+    stopped_early: bool
+
+    @property
+    def epochs_run(self) -> int:
+        return len(self.train_loss)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (for bundle provenance)."""
+        return {
+            "train_loss": list(self.train_loss),
+            "val_loss": list(self.val_loss),
+            "best_epoch": self.best_epoch,
+            "best_val_loss": self.best_val_loss,
+            "stopped_early": self.stopped_early,
+            "epochs_run": self.epochs_run,
+        }
+
+
+def _check_examples(name: str, examples: Sequence[CaptionExample], config: Seq2SeqConfig) -> None:
+    if len(examples) == 0:
+        raise ValueError(f"{name}: no examples")
+    for i, ex in enumerate(examples):
+        check_input_sequence(config, ex.inputs, where=f"{name}[{i}].inputs")
+        ids = list(ex.caption_ids)
+        if not 1 <= len(ids) <= config.max_caption_length:
+            raise ValueError(
+                f"{name}[{i}].caption_ids: length {len(ids)} outside [1, {config.max_caption_length}] "
+                "(raise max_caption_length or shorten the caption)"
+            )
+        for t in ids:
+            if not isinstance(t, int | np.integer) or not (t == UNK_ID or EOS_ID < t < config.word_vocab_size):
+                raise ValueError(
+                    f"{name}[{i}].caption_ids: {t!r} is not a word id in [{UNK_ID}, {config.word_vocab_size}) "
+                    "(ids exclude <pad>, <bos>, <eos>)"
+                )
+
+
+def _targets(examples: Sequence[CaptionExample]) -> tuple[Tensor, Tensor]:
+    """Decoder inputs (<bos> + words) and targets (words + <eos>), padded with <pad>, each [B, L+1]."""
+    longest = max(len(ex.caption_ids) for ex in examples) + 1
+    words_in = torch.full((len(examples), longest), PAD_ID, dtype=torch.int64)
+    words_out = torch.full((len(examples), longest), PAD_ID, dtype=torch.int64)
+    for i, ex in enumerate(examples):
+        ids = [int(t) for t in ex.caption_ids]
+        words_in[i, : len(ids) + 1] = torch.tensor([BOS_ID, *ids])
+        words_out[i, : len(ids) + 1] = torch.tensor([*ids, EOS_ID])
+    return words_in, words_out
+
+
+def _batch_loss(model: CaptionModel, batch: Sequence[CaptionExample]) -> tuple[Tensor, int]:
+    """Summed token cross entropy of a batch and its number of target tokens."""
+    inputs, lengths = pad_inputs(model.config, [ex.inputs for ex in batch])
+    words_in, words_out = _targets(batch)
+    logits = model(inputs, lengths, words_in)
+    loss = F.cross_entropy(
+        logits.reshape(-1, logits.shape[-1]), words_out.reshape(-1), ignore_index=PAD_ID, reduction="sum"
+    )
+    return loss, int((words_out != PAD_ID).sum())
+
+
+def caption_loss(model: CaptionModel, examples: Sequence[CaptionExample], batch_size: int = 64) -> float:
+    """Mean cross entropy per caption token of `examples`, dropout off."""
+    was_training = model.training
+    model.eval()
+    total, tokens = 0.0, 0
+    try:
+        with torch.no_grad():
+            for start in range(0, len(examples), batch_size):
+                loss, n = _batch_loss(model, examples[start : start + batch_size])
+                total += float(loss)
+                tokens += n
+    finally:
+        model.train(was_training)
+    return total / max(tokens, 1)
+
+
+def train_caption_model(
+    train: Sequence[CaptionExample],
+    val: Sequence[CaptionExample],
+    model_config: Seq2SeqConfig,
+    train_config: TrainConfig | None = None,
+    progress: bool = True,
+) -> tuple[CaptionModel, TrainHistory]:
+    """Train a fresh `CaptionModel`; returns it (eval mode) with the best-validation-loss weights restored."""
+    cfg = train_config if train_config is not None else TrainConfig()
+    _check_examples("train", train, model_config)
+    _check_examples("val", val, model_config)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(cfg.seed)
+        rng = np.random.default_rng(cfg.seed)
+        model = CaptionModel(model_config)
+        optimizer = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
+        train_losses: list[float] = []
+        val_losses: list[float] = []
+        best_val = math.inf
+        best_epoch = 0
+        best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        waited = 0
+        stopped_early = False
+        bar = tqdm(
+            range(1, cfg.max_epochs + 1), desc=f"train {model_config.variant}", unit="epoch", disable=not progress
+        )
+        for epoch in bar:
+            model.train()
+            order = rng.permutation(len(train))
+            total, tokens = 0.0, 0
+            for start in range(0, len(order), cfg.batch_size):
+                batch = [train[int(j)] for j in order[start : start + cfg.batch_size]]
+                loss_sum, n = _batch_loss(model, batch)
+                optimizer.zero_grad(set_to_none=True)
+                (loss_sum / n).backward()
+                if cfg.grad_clip_norm > 0:
+                    torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip_norm)
+                optimizer.step()
+                total += float(loss_sum)
+                tokens += n
+            train_loss = total / tokens
+            val_loss = caption_loss(model, val, cfg.batch_size)
+            if not (math.isfinite(train_loss) and math.isfinite(val_loss)):
+                raise FloatingPointError(
+                    f"epoch {epoch}: loss is not finite (train {train_loss}, val {val_loss}); "
+                    "lower learning_rate or enable grad_clip_norm"
+                )
+            train_losses.append(train_loss)
+            val_losses.append(val_loss)
+            if val_loss < best_val - cfg.min_delta:
+                best_val, best_epoch, waited = val_loss, epoch, 0
+                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            else:
+                waited += 1
+            bar.set_postfix(train=f"{train_loss:.3f}", val=f"{val_loss:.3f}", best=best_epoch)
+            if waited >= cfg.patience:
+                stopped_early = True
+                break
+        bar.close()
+    model.load_state_dict(best_state)
+    model.eval()
+    history = TrainHistory(tuple(train_losses), tuple(val_losses), best_epoch, best_val, stopped_early)
+    return model, history

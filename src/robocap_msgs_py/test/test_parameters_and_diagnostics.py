@@ -1,0 +1,78 @@
+"""Config dataclasses declared as ROS parameters; rejection counters reported as diagnostics."""
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from robocap_msgs_py.conversions import ns_to_stamp
+from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
+from robocap_msgs_py.parameters import declare_config
+
+
+@dataclass(frozen=True)
+class _Config:
+    rate: float = 0.3
+    count: int = 2
+    name: str = "x"
+    enabled: bool = True
+    weights: tuple[float, ...] = (1.0, 2.0)
+    hidden: int = 7
+
+    def __post_init__(self) -> None:
+        if self.count < 0:
+            raise ValueError(f"count must be >= 0, got {self.count}")
+
+
+DESCRIPTIONS = {"rate": "r", "count": "c", "name": "n", "enabled": "e", "weights": "w"}
+
+
+@pytest.fixture
+def node() -> Iterator[Node]:
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=os.getpid() % 50 + 150)
+    node = Node("params_test", context=context, parameter_overrides=[Parameter("count", value=5)])
+    yield node
+    node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def test_declare_config_uses_overrides_and_descriptors(node: Node) -> None:
+    config = declare_config(node, _Config(), DESCRIPTIONS)
+    assert config == _Config(count=5)
+    assert node.describe_parameter("rate").description == "r"
+    assert list(node.get_parameter("weights").value) == [1.0, 2.0]
+    assert not node.has_parameter("hidden")
+
+
+def test_declare_config_validation_error_names_the_field(node: Node) -> None:
+    bad = Node("bad_params", context=node.context, parameter_overrides=[Parameter("count", value=-1)])
+    try:
+        with pytest.raises(ValueError, match="count"):
+            declare_config(bad, _Config(), DESCRIPTIONS)
+    finally:
+        bad.destroy_node()
+
+
+def test_rejection_counter_reports_counts_and_level() -> None:
+    counter = RejectionCounter()
+    counter.accept("/a")
+    status = counter.to_status("seg", "robot")
+    assert status.level == DiagnosticStatus.OK
+    counter.reject("/a", "image_size", "320x240")
+    counter.reject("/a", "image_size", "320x240")
+    status = counter.to_status("seg", "robot", extra={"frames": "3"})
+    assert status.level == DiagnosticStatus.WARN
+    values = {kv.key: kv.value for kv in status.values}
+    assert values["rejected//a/image_size"] == "2"
+    assert values["accepted//a"] == "1"
+    assert values["last_error//a"] == "image_size: 320x240"
+    assert values["frames"] == "3"
+    assert counter.total_rejected() == 2
+    assert diagnostic_array(ns_to_stamp(5), [status]).status[0].name == "seg"
