@@ -315,6 +315,7 @@ def _resolve_max_length(model: CaptionModel, max_length: int | None) -> int:
 
 
 def _encode_one(model: CaptionModel, inputs: npt.NDArray[Any]) -> Encoded:
+    check_input_sequence(model.config, inputs, where="inputs")
     batch, lengths = pad_inputs(model.config, [inputs])
     return model.encode(batch, lengths)
 
@@ -382,15 +383,19 @@ def beam_search(
     """Caption one input sequence with beam search.
 
     Hypotheses are ranked by (sum of log-probabilities) / (decoded tokens ** length_penalty): 1.0 ranks by mean
-    log-probability, 0.0 by the raw sum (favouring short captions). Search stops once `beam_size` hypotheses
-    have ended with <eos>, or when the live ones reach the maximum length. With beam_size 1 the result is the
-    greedy caption.
+    log-probability, 0.0 by the raw sum (favouring short captions). Each step expands the live hypotheses,
+    keeps the best `beam_size` that did not end; those ending with <eos> above them join the finished pool.
+    Search stops when `beam_size` hypotheses have finished and the `beam_size`-th best of them ranks at
+    least as high as the best live one, or when the live ones reach the maximum length (they are then kept
+    as truncated captions). The best-ranked finished hypothesis is returned. With beam_size 1 the result is
+    the greedy caption.
     """
     _check_vocab(model, vocab)
     _check_int("beam_size", beam_size, 1, 1000)
     if not isinstance(length_penalty, int | float) or not 0.0 <= float(length_penalty) <= 10.0:
         raise ValueError(f"length_penalty: must be a number in [0, 10], got {length_penalty!r}")
     limit = _resolve_max_length(model, max_length)
+    penalty = float(length_penalty)
     with _eval_mode(model):
         encoded = _encode_one(model, inputs)
         live = [_Hypothesis([], 0.0, 0, [], False)]
@@ -423,7 +428,11 @@ def beam_search(
                 if len(new_live) == beam_size:
                     break
             if len(finished) >= beam_size:
-                break
+                # Done when the beam_size-th best finished caption already ranks at least as high as the best
+                # live one does now (the usual heuristic: longer continuations rarely rank higher).
+                kth = sorted((h.rank(penalty) for h in finished), reverse=True)[beam_size - 1]
+                if not new_live or kth >= max(h.rank(penalty) for h in new_live):
+                    break
             if new_live and len(new_live[0].ids) >= limit:
                 finished.extend(new_live)  # truncated at the maximum length
                 break
@@ -438,6 +447,6 @@ def beam_search(
                 state,
             )
             prev = torch.tensor([[h.ids[-1]] for h in live], dtype=torch.int64)
-    best = max(finished, key=lambda h: h.rank(float(length_penalty)))
+    best = max(finished, key=lambda h: h.rank(penalty))
     attn = np.stack(best.rows) if best.rows else None
     return Decoded(list(best.ids), vocab.decode(best.ids), best.total / best.steps, attn, best.finished)

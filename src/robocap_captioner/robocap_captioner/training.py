@@ -22,7 +22,7 @@ import torch.nn.functional as F  # noqa: N812
 from torch import Tensor
 from tqdm import tqdm
 
-from robocap_captioner.seq2seq import CaptionModel, Seq2SeqConfig, check_input_sequence, pad_inputs
+from robocap_captioner.seq2seq import CaptionModel, Encoded, Seq2SeqConfig, check_input_sequence, pad_inputs
 from robocap_captioner.vocabulary import BOS_ID, EOS_ID, PAD_ID, UNK_ID, WordVocabulary
 
 
@@ -65,6 +65,10 @@ class TrainConfig:
     grad_clip_norm: float = 5.0
     """Clip the global gradient norm to this value; 0 disables clipping (not specified in the paper)."""
     seed: int = 0
+    share_encoder: bool = True
+    """Encode each distinct action input once per batch and share it among its reference captions.
+    Same loss and gradients as separate passes, except that those copies share one encoder-input dropout
+    mask; about twice as fast with 20 references per action. False: one encoder pass per example."""
 
     def __post_init__(self) -> None:
         def check_int(name: str, value: object, low: int, high: int) -> None:
@@ -88,6 +92,8 @@ class TrainConfig:
         check_float("min_delta", self.min_delta, 0.0, 1e6, low_open=False)
         check_float("grad_clip_norm", self.grad_clip_norm, 0.0, 1e6, low_open=False)
         check_int("seed", self.seed, 0, 2**63 - 1)
+        if not isinstance(self.share_encoder, bool):
+            raise ValueError(f"share_encoder: must be a bool, got {self.share_encoder!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
@@ -152,11 +158,32 @@ def _targets(examples: Sequence[CaptionExample]) -> tuple[Tensor, Tensor]:
     return words_in, words_out
 
 
-def _batch_loss(model: CaptionModel, batch: Sequence[CaptionExample]) -> tuple[Tensor, int]:
-    """Summed token cross entropy of a batch and its number of target tokens."""
-    inputs, lengths = pad_inputs(model.config, [ex.inputs for ex in batch])
+def _batch_loss(model: CaptionModel, batch: Sequence[CaptionExample], share_encoder: bool) -> tuple[Tensor, int]:
+    """Summed token cross entropy of a batch and its number of target tokens.
+
+    With `share_encoder`, examples whose `inputs` is the same array object (the references of one action,
+    see `expand_examples`) share one encoder pass.
+    """
     words_in, words_out = _targets(batch)
-    logits = model(inputs, lengths, words_in)
+    if share_encoder:
+        slot: dict[int, int] = {}
+        unique: list[npt.NDArray[Any]] = []
+        index: list[int] = []
+        for ex in batch:
+            key = id(ex.inputs)
+            if key not in slot:
+                slot[key] = len(unique)
+                unique.append(ex.inputs)
+            index.append(slot[key])
+        inputs, lengths = pad_inputs(model.config, unique)
+        enc = model.encode(inputs, lengths)
+        pick = torch.tensor(index, dtype=torch.int64)
+        h, c = enc.state
+        enc = Encoded(enc.outputs[pick], enc.mask[pick], (h[:, pick], c[:, pick]))
+        logits, _, _ = model.decode(words_in, enc.state, enc)
+    else:
+        inputs, lengths = pad_inputs(model.config, [ex.inputs for ex in batch])
+        logits = model(inputs, lengths, words_in)
     loss = F.cross_entropy(
         logits.reshape(-1, logits.shape[-1]), words_out.reshape(-1), ignore_index=PAD_ID, reduction="sum"
     )
@@ -171,7 +198,7 @@ def caption_loss(model: CaptionModel, examples: Sequence[CaptionExample], batch_
     try:
         with torch.no_grad():
             for start in range(0, len(examples), batch_size):
-                loss, n = _batch_loss(model, examples[start : start + batch_size])
+                loss, n = _batch_loss(model, examples[start : start + batch_size], share_encoder=True)
                 total += float(loss)
                 tokens += n
     finally:
@@ -211,13 +238,13 @@ def train_caption_model(
             total, tokens = 0.0, 0
             for start in range(0, len(order), cfg.batch_size):
                 batch = [train[int(j)] for j in order[start : start + cfg.batch_size]]
-                loss_sum, n = _batch_loss(model, batch)
+                loss_sum, n = _batch_loss(model, batch, cfg.share_encoder)
                 optimizer.zero_grad(set_to_none=True)
                 (loss_sum / n).backward()
                 if cfg.grad_clip_norm > 0:
                     torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip_norm)
                 optimizer.step()
-                total += float(loss_sum)
+                total += float(loss_sum.detach())
                 tokens += n
             train_loss = total / tokens
             val_loss = caption_loss(model, val, cfg.batch_size)

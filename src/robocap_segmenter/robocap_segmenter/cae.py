@@ -1,0 +1,328 @@
+"""Convolutional autoencoder (Masci et al. 2011 style) embedding one 160x120 RGB arm-camera image into 10 numbers.
+
+Architecture (defaults): the image is scaled to [0, 1] and average-pooled by ``input_downsample`` (2: 60x80); the
+encoder is strided 3x3 convolutions with ReLU (channels 16, 32, 64: 30x40, 15x20, 8x10) and one linear layer to the
+embedding (linear, unbounded). The decoder mirrors it (linear, nearest upsampling + 3x3 conv + ReLU per stage, sigmoid
+output) but only up to a small target: the input average-pooled by ``target_downsample`` (4: 30x40). Reconstructing a
+small image makes the 10 numbers spend their capacity on coarse layout and colour (which object, which place) instead
+of edges and texture. ``chroma_weight`` additionally weights the squared error of each target pixel by
+``1 + chroma_weight * (max(rgb) - min(rgb))`` so saturated (object) pixels count more than grey walls and floor.
+
+Only the encoder runs at inference time; the decoder is kept in the state so training can resume.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import torch
+import torch.nn.functional as F  # noqa: N812
+from robocap_msgs_py.joints import IMAGE_CHANNELS, IMAGE_HEIGHT, IMAGE_WIDTH
+from torch import nn
+from tqdm import tqdm
+
+from robocap_segmenter.errors import SegmenterInputError
+
+
+@dataclass(frozen=True)
+class CAEConfig:
+    """Convolutional autoencoder and its training. ``embedding_dim`` = 10 as in the paper (section 2.2)."""
+
+    embedding_dim: int = 10
+    channels: tuple[int, ...] = (16, 32, 64)
+    """Output channels of the strided encoder convolutions (each halves height and width)."""
+    input_downsample: int = 2
+    """Average-pool factor applied to the 120x160 image before the encoder (1, 2, 4 or 8)."""
+    target_downsample: int = 4
+    """Average-pool factor of the reconstruction target (must be >= input_downsample and divide 120 and 160)."""
+    chroma_weight: float = 2.0
+    """Extra weight of saturated target pixels in the reconstruction loss (0 = plain MSE)."""
+    histogram_bins: int = 4
+    """Bins per RGB channel of the colour-histogram target (``histogram_bins ** 3`` bins in all)."""
+    histogram_weight: float = 1.0
+    """Weight of the colour-histogram loss (0 disables it and its head)."""
+    epochs: int = 20
+    batch_size: int = 64
+    learning_rate: float = 1e-3
+    weight_decay: float = 0.0
+    seed: int = 0
+    max_train_images: int = 10000
+    """Train on at most this many images (a seeded random subset of all training frames)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "channels", tuple(self.channels))
+        if not isinstance(self.embedding_dim, int) or self.embedding_dim < 1:
+            raise ValueError(f"CAEConfig.embedding_dim must be an int >= 1, got {self.embedding_dim!r}")
+        if (not 1 <= len(self.channels) <= 5
+                or not all(isinstance(c, int) and 1 <= c <= 512 for c in self.channels)):
+            raise ValueError(f"CAEConfig.channels must be 1 to 5 ints in [1, 512], got {self.channels!r}")
+        if self.input_downsample not in (1, 2, 4, 8):
+            raise ValueError(f"CAEConfig.input_downsample must be 1, 2, 4 or 8, got {self.input_downsample!r}")
+        if (not isinstance(self.target_downsample, int) or self.target_downsample < self.input_downsample
+                or IMAGE_HEIGHT % self.target_downsample or IMAGE_WIDTH % self.target_downsample):
+            raise ValueError(
+                f"CAEConfig.target_downsample must be an int >= input_downsample ({self.input_downsample}) that "
+                f"divides {IMAGE_HEIGHT} and {IMAGE_WIDTH}, got {self.target_downsample!r}")
+        if not 0.0 <= float(self.chroma_weight) <= 100.0:
+            raise ValueError(f"CAEConfig.chroma_weight must be in [0, 100], got {self.chroma_weight!r}")
+        if not isinstance(self.histogram_bins, int) or not 2 <= self.histogram_bins <= 8:
+            raise ValueError(f"CAEConfig.histogram_bins must be an int in [2, 8], got {self.histogram_bins!r}")
+        if not 0.0 <= float(self.histogram_weight) <= 100.0:
+            raise ValueError(f"CAEConfig.histogram_weight must be in [0, 100], got {self.histogram_weight!r}")
+        if not isinstance(self.epochs, int) or self.epochs < 1:
+            raise ValueError(f"CAEConfig.epochs must be an int >= 1, got {self.epochs!r}")
+        if not isinstance(self.batch_size, int) or self.batch_size < 1:
+            raise ValueError(f"CAEConfig.batch_size must be an int >= 1, got {self.batch_size!r}")
+        if not 0.0 < float(self.learning_rate) <= 1.0:
+            raise ValueError(f"CAEConfig.learning_rate must be in (0, 1], got {self.learning_rate!r}")
+        if not 0.0 <= float(self.weight_decay) < 1.0:
+            raise ValueError(f"CAEConfig.weight_decay must be in [0, 1), got {self.weight_decay!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"CAEConfig.seed must be an int >= 0, got {self.seed!r}")
+        if not isinstance(self.max_train_images, int) or self.max_train_images < 1:
+            raise ValueError(f"CAEConfig.max_train_images must be an int >= 1, got {self.max_train_images!r}")
+
+    def to_dict(self) -> dict[str, object]:
+        return {"embedding_dim": self.embedding_dim, "channels": list(self.channels),
+                "input_downsample": self.input_downsample, "target_downsample": self.target_downsample,
+                "chroma_weight": float(self.chroma_weight), "histogram_bins": self.histogram_bins,
+                "histogram_weight": float(self.histogram_weight), "epochs": self.epochs, "batch_size": self.batch_size,
+                "learning_rate": float(self.learning_rate), "weight_decay": float(self.weight_decay),
+                "seed": self.seed, "max_train_images": self.max_train_images}
+
+    @staticmethod
+    def from_dict(data: dict[str, object]) -> CAEConfig:
+        known = set(CAEConfig.__dataclass_fields__)
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"CAEConfig: unknown fields {sorted(unknown)}")
+        kwargs: dict[str, object] = dict(data)
+        channels = kwargs.get("channels")
+        if isinstance(channels, list | tuple):
+            kwargs["channels"] = tuple(channels)
+        return CAEConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def _conv_out(n: int) -> int:
+    return (n + 1) // 2  # 3x3, stride 2, padding 1
+
+
+class ConvAutoencoder(nn.Module):
+    """Encoder ``[N,3,120,160] float in [0,1] -> [N, embedding_dim]`` and a decoder to the small target image."""
+
+    def __init__(self, config: CAEConfig | None = None) -> None:
+        super().__init__()
+        self.config = config or CAEConfig()
+        cfg = self.config
+        h, w = IMAGE_HEIGHT // cfg.input_downsample, IMAGE_WIDTH // cfg.input_downsample
+        sizes = [(h, w)]
+        enc: list[nn.Module] = []
+        in_c = IMAGE_CHANNELS
+        for c in cfg.channels:
+            enc += [nn.Conv2d(in_c, c, kernel_size=3, stride=2, padding=1), nn.ReLU()]
+            in_c = c
+            h, w = _conv_out(h), _conv_out(w)
+            sizes.append((h, w))
+        self.encoder_conv = nn.Sequential(*enc)
+        self._bottleneck_shape = (in_c, h, w)
+        self.encoder_fc = nn.Linear(in_c * h * w, cfg.embedding_dim)
+
+        self.target_size = (IMAGE_HEIGHT // cfg.target_downsample, IMAGE_WIDTH // cfg.target_downsample)
+        self.decoder_fc = nn.Linear(cfg.embedding_dim, in_c * h * w)
+        # Walk the encoder sizes back up until the target resolution is reached.
+        stages: list[nn.Module] = []
+        self._up_sizes: list[tuple[int, int]] = []
+        chans = [IMAGE_CHANNELS, *cfg.channels]
+        c = in_c
+        for level in range(len(cfg.channels) - 1, -1, -1):
+            size = sizes[level]
+            out_c = max(chans[level], 8)
+            stages.append(nn.Conv2d(c, out_c, kernel_size=3, padding=1))
+            self._up_sizes.append(size)
+            c = out_c
+            if size[0] >= self.target_size[0]:
+                break
+        self.decoder_convs = nn.ModuleList(stages)
+        self.decoder_out = nn.Conv2d(c, IMAGE_CHANNELS, kernel_size=3, padding=1)
+        self.histogram_head = nn.Linear(cfg.embedding_dim, cfg.histogram_bins ** 3)
+
+    def trunk(self, x: torch.Tensor) -> torch.Tensor:
+        """Convolutional part of the encoder: [N,3,120,160] -> flattened features [N, C*h*w]."""
+        if self.config.input_downsample > 1:
+            x = F.avg_pool2d(x, self.config.input_downsample)
+        return self.encoder_conv(x).flatten(1)
+
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        """[N,3,120,160] float in [0,1] -> embedding [N, embedding_dim] (differentiable, used in training)."""
+        return self.encoder_fc(self.trunk(x))
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        """Embedding [N, E] -> reconstruction of the target image [N, 3, 120/td, 160/td] in [0, 1]."""
+        y = F.relu(self.decoder_fc(z)).view(z.shape[0], *self._bottleneck_shape)
+        for conv, size in zip(self.decoder_convs, self._up_sizes, strict=True):
+            y = F.relu(conv(F.interpolate(y, size=size, mode="nearest")))
+        y = torch.sigmoid(self.decoder_out(y))
+        if tuple(y.shape[-2:]) != self.target_size:
+            y = F.adaptive_avg_pool2d(y, self.target_size)
+        return y
+
+    def target(self, x: torch.Tensor) -> torch.Tensor:
+        """The reconstruction target: the input average-pooled by ``target_downsample``."""
+        return F.avg_pool2d(x, self.config.target_downsample) if self.config.target_downsample > 1 else x
+
+    def colour_histogram(self, target: torch.Tensor) -> torch.Tensor:
+        """Square root of the RGB histogram ``[N, bins**3]`` of a target batch (fraction of pixels per bin)."""
+        bins = self.config.histogram_bins
+        q = (target * bins).long().clamp_(0, bins - 1)
+        idx = (q[:, 0] * bins + q[:, 1]) * bins + q[:, 2]
+        n = target.shape[0]
+        offsets = torch.arange(n, device=target.device).view(n, 1, 1) * bins ** 3
+        counts = torch.bincount((idx + offsets).flatten(), minlength=n * bins ** 3).view(n, bins ** 3)
+        return (counts.float() / idx[0].numel()).sqrt()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Reconstruction of ``target(x)``."""
+        return self.decode(self.encode(x))
+
+
+def check_images(images: npt.ArrayLike, name: str = "images") -> npt.NDArray[np.uint8]:
+    """Validate a uint8 [N, 120, 160, 3] RGB batch."""
+    a = np.asarray(images)
+    want = (IMAGE_HEIGHT, IMAGE_WIDTH, IMAGE_CHANNELS)
+    if a.ndim != 4 or tuple(a.shape[1:]) != want:
+        raise SegmenterInputError(f"{name}: expected shape [N, {want[0]}, {want[1]}, {want[2]}], got {list(a.shape)}")
+    if a.dtype != np.uint8:
+        raise SegmenterInputError(f"{name}: expected dtype uint8 (rgb8), got {a.dtype}")
+    return a
+
+
+def images_to_tensor(images: npt.NDArray[np.uint8]) -> torch.Tensor:
+    """uint8 [N, H, W, 3] -> float32 [N, 3, H, W] in [0, 1]."""
+    return torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float().div_(255.0)
+
+
+def reconstruction_loss(model: ConvAutoencoder, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(training loss, plain reconstruction MSE) of a float batch [N,3,120,160].
+
+    Training loss = (chroma-weighted) MSE of the small target image + ``histogram_weight`` * MSE between the linear
+    histogram head's output and the square-rooted colour histogram of the target.
+    """
+    cfg = model.config
+    target = model.target(x)
+    z = model.encode(x)
+    err = (model.decode(z) - target).square()
+    mse = err.mean()
+    loss = mse
+    if cfg.chroma_weight > 0:
+        chroma = target.amax(dim=1, keepdim=True) - target.amin(dim=1, keepdim=True)
+        weight = 1.0 + cfg.chroma_weight * chroma
+        loss = (err * weight).sum() / (weight.sum() * err.shape[1])
+    if cfg.histogram_weight > 0:
+        hist = model.colour_histogram(target)
+        loss = loss + cfg.histogram_weight * (model.histogram_head(z) - hist).square().mean()
+    return loss, mse
+
+
+@contextlib.contextmanager
+def _deterministic() -> Iterator[None]:
+    previous = torch.are_deterministic_algorithms_enabled()
+    previous_warn = torch.is_deterministic_algorithms_warn_only_enabled()
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    try:
+        yield
+    finally:
+        torch.use_deterministic_algorithms(previous, warn_only=previous_warn)
+
+
+def train_cae(images: npt.ArrayLike, config: CAEConfig | None = None,
+              progress: bool = True) -> tuple[ConvAutoencoder, list[float]]:
+    """Train on uint8 images [N,120,160,3] with Adam; returns the model (eval mode) and mean loss per epoch.
+
+    Deterministic for a seed on a given machine and torch thread count: the weights are initialised under
+    ``torch.manual_seed(seed)`` (inside ``fork_rng``, so the caller's global RNG is untouched), batches are shuffled by
+    a seeded ``torch.Generator`` and deterministic algorithms are requested during training.
+    """
+    config = config or CAEConfig()
+    data = check_images(images)
+    if data.shape[0] < 1:
+        raise SegmenterInputError("images: need at least one image to train the CAE")
+    if data.shape[0] > config.max_train_images:
+        rng = np.random.default_rng(config.seed)
+        keep = np.sort(rng.choice(data.shape[0], size=config.max_train_images, replace=False))
+        data = data[keep]
+    n = data.shape[0]
+    with torch.random.fork_rng(devices=[]), _deterministic():
+        torch.manual_seed(config.seed)
+        model = ConvAutoencoder(config)
+        gen = torch.Generator().manual_seed(config.seed)
+        opt = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
+        model.train()
+        losses: list[float] = []
+        bar = tqdm(range(config.epochs), desc="CAE training", disable=not progress)
+        for _epoch in bar:
+            order = torch.randperm(n, generator=gen).numpy()
+            total = 0.0
+            for s in range(0, n, config.batch_size):
+                idx = np.sort(order[s:s + config.batch_size])
+                x = images_to_tensor(data[idx])
+                loss, _ = reconstruction_loss(model, x)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                total += float(loss.detach()) * len(idx)
+            losses.append(total / n)
+            bar.set_postfix(loss=f"{losses[-1]:.5f}")
+    model.eval()
+    return model, losses
+
+
+def _project_exact(model: ConvAutoencoder, feats: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    """The encoder's final linear layer in float64 with a fixed per-row summation order (batch-invariant)."""
+    w = model.encoder_fc.weight.detach().double().numpy()
+    b = model.encoder_fc.bias.detach().double().numpy()
+    prod = feats.astype(np.float64)[:, None, :] * w[None, :, :]
+    return (np.add.reduce(prod, axis=2) + b).astype(np.float32)
+
+
+def embed_images(model: ConvAutoencoder, images: npt.ArrayLike, batch_size: int = 32) -> npt.NDArray[np.float32]:
+    """Embeddings float32 [N, embedding_dim] of uint8 images [N,120,160,3] (eval mode, no grad).
+
+    Batch-invariant, so the live node (one frame at a time) and offline code (batches) get bitwise the same numbers:
+    the convolutions run in torch (batch-invariant on CPU, checked by the tests) and the final linear layer, whose
+    BLAS path differs between one row and many, is evaluated in float64 numpy with a fixed summation order.
+    ``batch_size`` 32 is the fastest on a CPU core (cache); bigger batches are slower per image.
+    """
+    data = check_images(images)
+    if batch_size < 1:
+        raise SegmenterInputError(f"batch_size must be >= 1, got {batch_size}")
+    out = np.empty((data.shape[0], model.config.embedding_dim), dtype=np.float32)
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.inference_mode():
+            for s in range(0, data.shape[0], batch_size):
+                feats = model.trunk(images_to_tensor(data[s:s + batch_size])).numpy()
+                out[s:s + batch_size] = _project_exact(model, feats)
+    finally:
+        model.train(was_training)
+    return out
+
+
+def reconstruction_mse(model: ConvAutoencoder, images: npt.ArrayLike, batch_size: int = 256) -> float:
+    """Plain mean squared error (pixel values in [0, 1]) of the reconstruction of the downsampled target."""
+    data = check_images(images)
+    total = 0.0
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.inference_mode():
+            for s in range(0, data.shape[0], batch_size):
+                x = images_to_tensor(data[s:s + batch_size])
+                total += float(reconstruction_loss(model, x)[1]) * x.shape[0]
+    finally:
+        model.train(was_training)
+    return total / max(1, data.shape[0])

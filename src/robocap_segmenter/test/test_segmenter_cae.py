@@ -1,0 +1,94 @@
+"""Convolutional autoencoder: shapes, deterministic training, decreasing loss, batch-invariant embeddings."""
+
+import numpy as np
+import pytest
+import torch
+from robocap_segmenter.cae import (
+    CAEConfig,
+    ConvAutoencoder,
+    embed_images,
+    images_to_tensor,
+    reconstruction_mse,
+    train_cae,
+)
+from robocap_segmenter.errors import SegmenterInputError
+from robocap_segmenter.synthetic import coloured_shapes
+
+torch.set_num_threads(1)
+
+TINY = CAEConfig(channels=(4, 8), input_downsample=4, target_downsample=8, epochs=5, batch_size=8,
+                 learning_rate=3e-3, seed=7)
+
+
+def test_shapes_of_the_default_model() -> None:
+    model = ConvAutoencoder(CAEConfig()).eval()
+    x = images_to_tensor(coloured_shapes(2, seed=0)[0])
+    assert x.shape == (2, 3, 120, 160) and float(x.max()) <= 1.0
+    assert model.encode(x).shape == (2, 10)
+    assert model(x).shape == model.target(x).shape == (2, 3, 30, 40)
+
+
+@pytest.mark.parametrize("cfg", [CAEConfig(input_downsample=1, target_downsample=5, channels=(4, 4, 4, 4)),
+                                 CAEConfig(input_downsample=8, target_downsample=8, channels=(4,))])
+def test_other_geometries_reconstruct_the_target_size(cfg: CAEConfig) -> None:
+    model = ConvAutoencoder(cfg)
+    x = torch.rand(1, 3, 120, 160)
+    assert model(x).shape == model.target(x).shape
+
+
+def test_training_is_deterministic_and_the_loss_decreases() -> None:
+    images, _ = coloured_shapes(24, seed=1)
+    state = torch.random.get_rng_state()
+    m1, losses1 = train_cae(images, TINY, progress=False)
+    assert torch.equal(torch.random.get_rng_state(), state)  # the caller's RNG is untouched
+    m2, losses2 = train_cae(images, TINY, progress=False)
+    assert losses1 == losses2
+    for (k1, v1), (k2, v2) in zip(m1.state_dict().items(), m2.state_dict().items(), strict=True):
+        assert k1 == k2 and torch.equal(v1, v2), k1
+    assert len(losses1) == TINY.epochs
+    assert losses1[-1] < losses1[0]
+    _, losses3 = train_cae(images, CAEConfig(**{**TINY.to_dict(), "seed": 8}), progress=False)  # type: ignore[arg-type]
+    assert losses3 != losses1
+    assert reconstruction_mse(m1, images) < 0.1
+    assert not m1.training
+
+
+def test_subsampling_caps_the_training_set() -> None:
+    images, _ = coloured_shapes(12, seed=2)
+    cfg = CAEConfig(**{**TINY.to_dict(), "epochs": 1, "max_train_images": 5})  # type: ignore[arg-type]
+    _, losses = train_cae(images, cfg, progress=False)
+    assert len(losses) == 1
+
+
+def test_embeddings_are_batch_invariant() -> None:
+    model = ConvAutoencoder(CAEConfig())
+    images, _ = coloured_shapes(20, seed=3)
+    full = embed_images(model, images, batch_size=32)
+    assert full.shape == (20, 10) and full.dtype == np.float32
+    for bs in (1, 3, 7):
+        np.testing.assert_array_equal(embed_images(model, images, batch_size=bs), full)
+    with torch.inference_mode():
+        np.testing.assert_allclose(model.encode(images_to_tensor(images)).numpy(), full, rtol=1e-4, atol=1e-5)
+
+
+def test_bad_images_are_rejected_clearly() -> None:
+    model = ConvAutoencoder(TINY)
+    with pytest.raises(SegmenterInputError, match=r"images: expected shape \[N, 120, 160, 3\], got \[2, 160, 120, 3\]"):
+        embed_images(model, np.zeros((2, 160, 120, 3), dtype=np.uint8))
+    with pytest.raises(SegmenterInputError, match="dtype uint8"):
+        embed_images(model, np.zeros((1, 120, 160, 3), dtype=np.float32))
+    with pytest.raises(SegmenterInputError, match="at least one"):
+        train_cae(np.zeros((0, 120, 160, 3), dtype=np.uint8), TINY, progress=False)
+
+
+def test_config_validation() -> None:
+    assert CAEConfig().embedding_dim == 10
+    assert CAEConfig.from_dict(CAEConfig().to_dict()) == CAEConfig()
+    with pytest.raises(ValueError, match="embedding_dim"):
+        CAEConfig(embedding_dim=0)
+    with pytest.raises(ValueError, match="target_downsample"):
+        CAEConfig(input_downsample=4, target_downsample=2)
+    with pytest.raises(ValueError, match="channels"):
+        CAEConfig(channels=())
+    with pytest.raises(ValueError, match="unknown fields"):
+        CAEConfig.from_dict({"bogus": 1})

@@ -1,0 +1,354 @@
+"""Generate the training dataset: simulate episodes in parallel, caption them, write them atomically.
+
+    ros2 run robocap_sim generate_dataset --episodes 50 --captions-per-episode 20 --seed 0 --out DIR \
+        [--workers N] [--video] [--overwrite] [--captions-csv FILE]
+
+Defaults follow the paper (section 2.2): 50 episodes, 10 per action (in a seeded shuffled order), 20 captions
+each. The same --seed gives a bitwise identical dataset whatever --workers is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import multiprocessing
+import os
+import re
+import sys
+import time
+from collections.abc import Generator, Sequence
+from contextlib import closing
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Final, NoReturn
+
+import numpy as np
+import numpy.typing as npt
+from robocap_msgs_py.joints import IMAGE_HEIGHT, IMAGE_WIDTH, OBSERVATION_PERIOD_S
+from tqdm import tqdm
+
+from robocap_sim.captions import CaptionConfig, CaptionError, generate_captions
+from robocap_sim.dataset import (
+    CaptionCsvError,
+    DatasetError,
+    DatasetWriter,
+    episode_id,
+    import_captions,
+    to_jsonable,
+    write_video,
+)
+from robocap_sim.episode import ACTION_KINDS, ActionKind, EpisodeRecording
+
+GENERATOR_NAME: Final[str] = "robocap_sim.generate_dataset"
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """What to generate. Paper defaults: 50 episodes, 10 per action."""
+
+    episodes: int = 50
+    """Number of episodes, a positive multiple of 5 (an equal number per action)."""
+    seed: int = 0
+    """Master seed; every episode's simulator and caption seeds derive from it (numpy SeedSequence)."""
+    workers: int = 0
+    """Simulation processes; 0 = one per CPU core. Does not change the output."""
+    video: bool = False
+    """Also write a third-person mp4 per episode (what the paper showed the crowd workers)."""
+    video_width: int = 320
+    video_height: int = 240
+
+    def __post_init__(self) -> None:
+        for name in ("episodes", "seed", "workers", "video_width", "video_height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"{name}: must be an integer, got {value!r}")
+        if self.episodes < len(ACTION_KINDS) or self.episodes % len(ACTION_KINDS):
+            raise ValueError(
+                f"episodes: must be a positive multiple of {len(ACTION_KINDS)} (the same number of episodes for "
+                f"each action; the paper uses 50), got {self.episodes}"
+            )
+        if not 0 <= self.seed < 2**63:
+            raise ValueError(f"seed: must be in 0..2**63-1, got {self.seed}")
+        if not 0 <= self.workers <= 1024:
+            raise ValueError(f"workers: must be in 0..1024 (0 = all cores), got {self.workers}")
+        if not isinstance(self.video, bool):
+            raise ValueError(f"video: must be a boolean, got {self.video!r}")
+        for name in ("video_width", "video_height"):
+            if not 16 <= getattr(self, name) <= 4096:
+                raise ValueError(f"{name}: must be in 16..4096, got {getattr(self, name)}")
+
+    def resolved_workers(self) -> int:
+        """Number of processes to use: ``workers``, or the CPU count when it is 0, at most ``episodes``."""
+        n = self.workers or (os.cpu_count() or 1)
+        return max(1, min(n, self.episodes))
+
+
+@dataclass(frozen=True)
+class PlannedEpisode:
+    """What one episode will be: its action and the seeds of its simulation and captions."""
+
+    index: int
+    kind: ActionKind
+    sim_seed: int
+    caption_seed: int
+
+
+def plan_episodes(seed: int, episodes: int) -> list[PlannedEpisode]:
+    """Kinds (equal counts, seeded shuffled order) and per-episode seeds derived from ``seed``."""
+    if episodes % len(ACTION_KINDS):
+        raise ValueError(f"episodes: must be a multiple of {len(ACTION_KINDS)}, got {episodes}")
+    order_ss, episodes_ss = np.random.SeedSequence(seed).spawn(2)
+    kinds = [k for k in ACTION_KINDS for _ in range(episodes // len(ACTION_KINDS))]
+    order = np.random.default_rng(order_ss).permutation(episodes)
+    plan = []
+    for i, child in enumerate(episodes_ss.spawn(episodes)):
+        sim_ss, cap_ss = child.spawn(2)
+        plan.append(PlannedEpisode(
+            index=i,
+            kind=kinds[int(order[i])],
+            sim_seed=int(sim_ss.generate_state(1, np.uint32)[0]),
+            caption_seed=int(cap_ss.generate_state(1, np.uint32)[0]),
+        ))
+    return plan
+
+
+@dataclass(frozen=True)
+class GenerationReport:
+    """What :func:`generate` did."""
+
+    path: Path
+    episodes: int
+    frames: int
+    simulated_seconds: float
+    """Sum over episodes of frames x observation period."""
+    wall_seconds: float
+    workers: int
+    bytes_on_disk: int
+
+
+# ------------------------------------------------------------------------------------------ worker side
+
+@dataclass(frozen=True)
+class _Task:
+    index: int
+    kind: str
+    seed: int
+    sim_config: Any
+    video_path: str | None
+    """Where the worker writes the episode's mp4 (inside the writer's temporary directory), or None."""
+    video_size: tuple[int, int]
+
+
+_Result = tuple[int, EpisodeRecording, bool]
+
+
+def record_with_video(seed: int, kind: ActionKind, config: Any, video_path: Path, size: tuple[int, int] = (320, 240),
+                      fps: float | None = None) -> EpisodeRecording:
+    """Like ``record_episode`` (same arrays), also writing a third-person mp4 with one frame per observation."""
+    from robocap_sim.simulator import HomeSimulator
+
+    frames: list[npt.NDArray[np.uint8]] = []
+    observations = []
+    with HomeSimulator(config, seed) as sim:
+        spec = sim.spec_for(kind)
+        for obs in sim.perform(spec):  # rendering the overview camera does not touch the physics
+            observations.append(obs)
+            frames.append(sim.render_third_person(*size))
+        gt = sim.last_ground_truth
+    assert gt is not None
+    write_video(video_path, frames, fps if fps is not None else 1.0 / float(config.period_s))
+    return EpisodeRecording(
+        joints=np.stack([o.joints for o in observations]).astype(np.float32),
+        twist=np.stack([o.twist for o in observations]).astype(np.float32),
+        image=np.stack([o.image for o in observations]),
+        times=np.array([o.t for o in observations], dtype=np.float64),
+        ground_truth=gt,
+        seed=seed,
+    )
+
+
+def _record(task: _Task) -> _Result:
+    """Worker: simulate one episode (each call builds its own HomeSimulator with its own pybullet client)."""
+    from robocap_sim.simulator import record_episode
+
+    kind = ActionKind(task.kind)
+    if task.video_path is None:
+        return task.index, record_episode(task.seed, kind, task.sim_config), False
+    rec = record_with_video(task.seed, kind, task.sim_config, Path(task.video_path), task.video_size)
+    return task.index, rec, True
+
+
+def _results(tasks: list[_Task], workers: int) -> Generator[_Result, None, None]:
+    if workers <= 1:
+        for t in tasks:
+            yield _record(t)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(processes=workers) as pool:
+        yield from pool.imap(_record, tasks, chunksize=1)
+
+
+# ------------------------------------------------------------------------------------------ core
+
+
+def _sim_config_or_default(sim_config: Any) -> Any:
+    if sim_config is not None:
+        return sim_config
+    from robocap_sim.config import SimConfig
+
+    return SimConfig()
+
+
+def generate(out: str | os.PathLike[str], config: GeneratorConfig | None = None, *,
+             caption_config: CaptionConfig | None = None, sim_config: Any = None, overwrite: bool = False,
+             captions_csv: str | os.PathLike[str] | None = None, progress: bool = True) -> GenerationReport:
+    """Simulate, caption and write a dataset to ``out`` atomically. Raises DatasetError, CaptionCsvError,
+    CaptionError or ValueError for bad input before anything is simulated where it can be known then."""
+    config = config or GeneratorConfig()
+    caption_config = caption_config or CaptionConfig()
+    sim_config = _sim_config_or_default(sim_config)
+    plan = plan_episodes(config.seed, config.episodes)
+    ids = [episode_id(p.index) for p in plan]
+    human = import_captions(captions_csv, ids) if captions_csv is not None else {}
+    if getattr(sim_config, "image_width", IMAGE_WIDTH) != IMAGE_WIDTH or \
+            getattr(sim_config, "image_height", IMAGE_HEIGHT) != IMAGE_HEIGHT:
+        raise ValueError(f"sim_config: the dataset format needs {IMAGE_WIDTH}x{IMAGE_HEIGHT} images")
+    workers = config.resolved_workers()
+    generator_info: dict[str, Any] = {
+        "name": GENERATOR_NAME,
+        "config": {f.name: getattr(config, f.name) for f in fields(config) if f.name != "workers"},
+    }
+    if captions_csv is not None:
+        generator_info["captions_csv_sha256"] = hashlib.sha256(Path(captions_csv).read_bytes()).hexdigest()
+    period = float(getattr(sim_config, "period_s", OBSERVATION_PERIOD_S))
+    start = time.perf_counter()
+    with DatasetWriter(out, overwrite=overwrite) as writer:
+        tasks = [_Task(p.index, p.kind.value, p.sim_seed, sim_config,
+                       str(writer.scratch_video_path(p.index)) if config.video else None,
+                       (config.video_width, config.video_height)) for p in plan]
+        _write_episodes(writer, tasks, plan, human, caption_config, workers, progress)
+        path = writer.commit(seed=config.seed, caption_config=caption_config, sim_config=sim_config,
+                             generator=to_jsonable(generator_info), observation_period_s=period)
+    wall = time.perf_counter() - start
+    frames = sum(e.frames for e in writer.entries)
+    size = sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    return GenerationReport(path=path, episodes=len(plan), frames=frames,
+                            simulated_seconds=frames * period, wall_seconds=wall,
+                            workers=workers, bytes_on_disk=size)
+
+
+def _write_episodes(writer: DatasetWriter, tasks: list[_Task], plan: list[PlannedEpisode],
+                    human: dict[str, tuple[str, ...]], caption_config: CaptionConfig, workers: int,
+                    progress: bool) -> None:
+    with closing(_results(tasks, workers)) as results, \
+            tqdm(total=len(plan), desc="episodes", unit="ep", disable=not progress, file=sys.stderr) as bar:
+        for index, recording, has_video in results:
+            planned = plan[index]
+            eid = episode_id(index)
+            if eid in human:
+                captions: Sequence[str] = human[eid]
+                source, caption_seed = "human", None
+            else:
+                rng = np.random.default_rng(planned.caption_seed)
+                captions = generate_captions(recording.ground_truth, caption_config, rng)
+                source, caption_seed = "grammar", planned.caption_seed
+            if recording.ground_truth.kind is not planned.kind:
+                raise RuntimeError(f"{eid}: simulator recorded {recording.ground_truth.kind} for {planned.kind}")
+            writer.add(recording, captions, caption_source=source, caption_seed=caption_seed,
+                       video_file=tasks[index].video_path if has_video else None)
+            bar.update(1)
+
+
+# ------------------------------------------------------------------------------------------ CLI
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports errors as one line 'error: --opt: problem; fix' and exits 2."""
+
+    def error(self, message: str) -> NoReturn:
+        m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)", message)
+        text = f"{m.group(1)}: {m.group(2)}" if m else message
+        _fail(f"{text}; run with --help for usage")
+
+
+def _fail(line: str, code: int = 2) -> NoReturn:
+    print(f"error: {line}", file=sys.stderr)
+    raise SystemExit(code)
+
+
+def _int_option(minimum: int) -> Any:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="generate_dataset", description=__doc__.split("\n\n")[0],
+                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--episodes", type=_int_option(1), default=50,
+                   help="number of episodes, a multiple of 5 (equal per action)")
+    p.add_argument("--captions-per-episode", type=_int_option(1), default=20,
+                   help="distinct grammar captions per episode")
+    p.add_argument("--seed", type=_int_option(0), default=0, help="master seed")
+    p.add_argument("--out", required=True, help="dataset directory to create")
+    p.add_argument("--workers", type=_int_option(0), default=0, help="simulation processes (0 = all cores)")
+    p.add_argument("--video", action="store_true", help="also write a third-person mp4 per episode")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
+    p.add_argument("--captions-csv", metavar="FILE", default=None,
+                   help="human captions (CSV 'episode,caption') replacing the grammar's for those episodes")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+_OPTION_OF_FIELD: Final[dict[str, str]] = {
+    "episodes": "--episodes", "seed": "--seed", "workers": "--workers", "video": "--video",
+    "captions_per_episode": "--captions-per-episode",
+}
+
+
+def _option_error(e: ValueError) -> NoReturn:
+    text = str(e)
+    field, _, rest = text.partition(": ")
+    option = _OPTION_OF_FIELD.get(field)
+    if option is None:
+        _fail(text)
+    fix = {"--episodes": "pass e.g. --episodes 50", "--captions-per-episode": "pass e.g. 20"}.get(option, "")
+    _fail(f"{option}: {rest}" + (f"; {fix}" if fix else ""))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console entry point; returns the exit status (0 ok, 2 usage or input error, 130 interrupted)."""
+    args = build_parser().parse_args(argv)
+    try:
+        config = GeneratorConfig(episodes=args.episodes, seed=args.seed, workers=args.workers, video=args.video)
+        caption_config = CaptionConfig(captions_per_episode=args.captions_per_episode)
+    except ValueError as e:
+        _option_error(e)
+    try:
+        report = generate(args.out, config, caption_config=caption_config, overwrite=args.overwrite,
+                          captions_csv=args.captions_csv, progress=not args.quiet)
+    except DatasetError as e:
+        if e.field == "out":
+            _fail(f"--out: {e.file} {e.problem}" + (f"; {e.fix}" if e.fix else ""))
+        _fail(str(e), 1)
+    except CaptionCsvError as e:
+        _fail(f"--captions-csv: {e}")
+    except CaptionError as e:
+        _option_error(e)
+    except KeyboardInterrupt:
+        _fail("interrupted; nothing was written", 130)
+    print(f"wrote {report.episodes} episodes ({report.frames} frames, {report.simulated_seconds:.1f} s simulated) "
+          f"to {report.path} in {report.wall_seconds:.1f} s with {report.workers} worker(s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
