@@ -444,12 +444,18 @@ def load_bundle(
         frame_encoder = frame_encoder_factory(fe_tensors, manifest["frame_encoder_config"])
     except (ValueError, KeyError, TypeError, RuntimeError) as e:
         raise BundleError(fpath, f"cannot rebuild the frame encoder ({e})", "frame_encoder_config") from None
-    fe_vocab = getattr(frame_encoder, "token_vocab_size", None)
+    # The frame encoder must produce what the captioner reads (FrameEncoder.vocab_size / frame_dim).
+    fe_vocab = getattr(frame_encoder, "vocab_size", getattr(frame_encoder, "token_vocab_size", None))
     if config.uses_tokens and isinstance(fe_vocab, int) and fe_vocab != config.token_vocab_size:
         raise BundleError(
             mpath,
             f"{config.token_vocab_size} but the frame encoder produces {fe_vocab} token ids",
             "model_config.token_vocab_size",
+        )
+    fe_dim = getattr(frame_encoder, "frame_dim", None)
+    if not config.uses_tokens and isinstance(fe_dim, int) and fe_dim != config.input_dim:
+        raise BundleError(
+            mpath, f"{config.input_dim} but the frame encoder produces {fe_dim}-d frames", "model_config.input_dim"
         )
     return ModelBundle(
         path=root,

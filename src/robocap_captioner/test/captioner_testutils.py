@@ -27,8 +27,12 @@ class FakeFrameEncoder:
         self.mean, self.std, self.k, self.merges = mean, std, k, merges
 
     @property
-    def token_vocab_size(self) -> int:
+    def vocab_size(self) -> int:
         return self.k + self.merges
+
+    @property
+    def frame_dim(self) -> int:
+        return int(self.mean.shape[0])
 
     def state_tensors(self) -> dict[str, torch.Tensor]:
         return {"standardizer.mean": self.mean, "standardizer.std": self.std}

@@ -289,3 +289,39 @@ def test_frame_inputs_round_trip_through_numpy_unchanged(tmp_path: Path) -> None
     loaded = _load(path)
     x = tiny_inputs(False, n=1)[0]
     assert loaded.caption(x.astype(np.float64), beam_size=1).ids == loaded.caption(x, beam_size=1).ids
+
+
+def test_end_to_end_with_the_real_frame_encoder(tmp_path: Path) -> None:
+    """Episodes -> FrameEncoder tokens -> explicit captioner -> bundle -> load (default factory) -> same caption."""
+    fe_module = pytest.importorskip("robocap_segmenter.frame_encoder")
+    from robocap_segmenter.bpe import BPEConfig
+    from robocap_segmenter.cae import CAEConfig
+    from robocap_segmenter.quantizer import KMeansConfig
+    from robocap_segmenter.synthetic import coloured_shapes
+
+    rng = np.random.default_rng(0)
+    images, _ = coloured_shapes(3 * 10, seed=0)
+    episodes = []
+    for i in range(3):
+        phase = np.linspace(0.0, 1.0, 10)[:, None]
+        joints = np.sin(phase * (i + 1) * np.arange(1, 10)).astype(np.float32)
+        twist = np.round(rng.normal(0, 0.2, (10, 3)), 1).astype(np.float32)
+        episodes.append((joints, twist, images[i * 10 : (i + 1) * 10]))
+    cae = CAEConfig(channels=(4, 8), input_downsample=4, target_downsample=8, epochs=1, batch_size=8)
+    encoder, _ = fe_module.fit_frame_encoder(
+        episodes, cae, KMeansConfig(k=5, n_init=1), BPEConfig(num_merges=4, min_frequency=2), seed=1, progress=False
+    )
+    vocab = tiny_vocab()
+    torch.manual_seed(0)
+    config = tiny_config("explicit", vocab, token_vocab_size=encoder.vocab_size)
+    model = CaptionModel(config).eval()
+    save_bundle(tmp_path / "model", model, vocab, encoder, PROVENANCE, METRICS)
+    loaded = load_bundle(tmp_path / "model")  # robocap_segmenter's FrameEncoder.from_state
+    for joints, twist, imgs in episodes:
+        tokens = np.asarray(encoder.encode_episode(joints, twist, imgs), dtype=np.int64)
+        again = np.asarray(loaded.frame_encoder.encode_episode(joints, twist, imgs), dtype=np.int64)
+        np.testing.assert_array_equal(tokens, again)
+        assert loaded.caption(again).ids == beam_search(model, tokens, vocab).ids
+    _edit_manifest(tmp_path / "model", frame_encoder_config={**encoder.config_dict(), "k": 7})
+    with pytest.raises(BundleError, match="frame_encoder_config: cannot rebuild"):
+        load_bundle(tmp_path / "model")

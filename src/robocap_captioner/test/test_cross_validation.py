@@ -1,7 +1,6 @@
 """The 10-fold protocol of the paper."""
 
 import pytest
-
 from robocap_captioner.cross_validation import stratified_folds
 
 
