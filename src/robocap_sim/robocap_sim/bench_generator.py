@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from robocap_sim.generate_dataset import GenerationReport, GeneratorConfig, generate
+from robocap_sim.generate_dataset import GenerationReport, GeneratorConfig, generate, option_error
 
 TARGET_REAL_TIME_FACTOR = 20.0
 """Sim seconds per wall second the generator should reach on a 2-core machine with 2 workers."""
@@ -69,9 +69,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         config = GeneratorConfig(episodes=args.episodes, seed=args.seed, workers=args.workers, video=args.video)
     except ValueError as e:
-        field, _, rest = str(e).partition(": ")
-        print(f"error: --{field.replace('_', '-')}: {rest}", file=sys.stderr)
-        return 2
+        option_error(e)
     json_path = Path(args.json)
     try:
         json_path.parent.mkdir(parents=True, exist_ok=True)

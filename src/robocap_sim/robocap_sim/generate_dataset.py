@@ -14,6 +14,7 @@ import hashlib
 import multiprocessing
 import os
 import re
+import signal
 import sys
 import time
 from collections.abc import Generator, Sequence
@@ -267,7 +268,13 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)", message)
-        text = f"{m.group(1)}: {m.group(2)}" if m else message
+        required = re.match(r"the following arguments are required: (.*)", message)
+        if m:
+            text = f"{m.group(1)}: {m.group(2)}"
+        elif required:
+            text = f"{required.group(1)}: required"
+        else:
+            text = message
         _fail(f"{text}; run with --help for usage")
 
 
@@ -314,7 +321,8 @@ _OPTION_OF_FIELD: Final[dict[str, str]] = {
 }
 
 
-def _option_error(e: ValueError) -> NoReturn:
+def option_error(e: ValueError) -> NoReturn:
+    """Report a config ValueError ('field: problem') as 'error: --option: problem; fix' and exit 2."""
     text = str(e)
     field, _, rest = text.partition(": ")
     option = _OPTION_OF_FIELD.get(field)
@@ -324,6 +332,10 @@ def _option_error(e: ValueError) -> NoReturn:
     _fail(f"{option}: {rest}" + (f"; {fix}" if fix else ""))
 
 
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point; returns the exit status (0 ok, 2 usage or input error, 130 interrupted)."""
     args = build_parser().parse_args(argv)
@@ -331,7 +343,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         config = GeneratorConfig(episodes=args.episodes, seed=args.seed, workers=args.workers, video=args.video)
         caption_config = CaptionConfig(captions_per_episode=args.captions_per_episode)
     except ValueError as e:
-        _option_error(e)
+        option_error(e)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # clean up on kill too, not only on Ctrl-C
     try:
         report = generate(args.out, config, caption_config=caption_config, overwrite=args.overwrite,
                           captions_csv=args.captions_csv, progress=not args.quiet)
@@ -342,9 +355,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CaptionCsvError as e:
         _fail(f"--captions-csv: {e}")
     except CaptionError as e:
-        _option_error(e)
+        option_error(e)
     except KeyboardInterrupt:
         _fail("interrupted; nothing was written", 130)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(f"wrote {report.episodes} episodes ({report.frames} frames, {report.simulated_seconds:.1f} s simulated) "
           f"to {report.path} in {report.wall_seconds:.1f} s with {report.workers} worker(s)")
     return 0

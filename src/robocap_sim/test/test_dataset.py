@@ -371,7 +371,6 @@ def test_end_to_end_real_simulator_same_bytes_across_worker_counts(tmp_path: Pat
 
 def test_video_matches_plain_recording(tmp_path: Path) -> None:
     import cv2
-
     from robocap_sim.simulator import record_episode
 
     sim = _fast_sim_config()
