@@ -4,9 +4,17 @@ Architecture (defaults): the image is scaled to [0, 1] and average-pooled by ``i
 encoder is strided 3x3 convolutions with ReLU (channels 16, 32, 64: 30x40, 15x20, 8x10) and one linear layer to the
 embedding (linear, unbounded). The decoder mirrors it (linear, nearest upsampling + 3x3 conv + ReLU per stage, sigmoid
 output) but only up to a small target: the input average-pooled by ``target_downsample`` (4: 30x40). Reconstructing a
-small image makes the 10 numbers spend their capacity on coarse layout and colour (which object, which place) instead
-of edges and texture. ``chroma_weight`` additionally weights the squared error of each target pixel by
-``1 + chroma_weight * (max(rgb) - min(rgb))`` so saturated (object) pixels count more than grey walls and floor.
+small image makes the 10 numbers spend their capacity on coarse layout and colour instead of edges and texture.
+
+Keeping object colour (our improvement over the paper, whose captions often named the wrong object): a plain 10-d
+autoencoder spends its code on the large background and loses the small object's colour. So a linear head from the
+embedding must also predict the square root of the image's coarse RGB histogram (``histogram_bins``^3 bins, fraction
+of pixels per bin); the square root makes a small object's few pixels count, and the head being linear makes colour
+presence linear in the embedding, i.e. visible to K-means' Euclidean distance. On synthetic coloured shapes
+(``python -m robocap_segmenter.benchmark``; 1500 images, 30 epochs) ``histogram_weight`` 0 / 4 / 16 / 48 gave
+held-out reconstruction MSE 0.0056 / 0.0081 / 0.0098 / 0.0152, 5-NN object-colour accuracy 0.34 / 0.49 / 0.53 / 0.61
+and linear-probe accuracy 0.16 / 0.32 / 0.42 / 0.47 (chance 0.13); 16 is the default. ``chroma_weight`` (weight
+``1 + w * (max(rgb) - min(rgb))`` per target pixel) did not help there and is off by default.
 
 Only the encoder runs at inference time; the decoder is kept in the state so training can resume.
 """
@@ -39,11 +47,11 @@ class CAEConfig:
     """Average-pool factor applied to the 120x160 image before the encoder (1, 2, 4 or 8)."""
     target_downsample: int = 4
     """Average-pool factor of the reconstruction target (must be >= input_downsample and divide 120 and 160)."""
-    chroma_weight: float = 2.0
+    chroma_weight: float = 0.0
     """Extra weight of saturated target pixels in the reconstruction loss (0 = plain MSE)."""
     histogram_bins: int = 4
     """Bins per RGB channel of the colour-histogram target (``histogram_bins ** 3`` bins in all)."""
-    histogram_weight: float = 1.0
+    histogram_weight: float = 16.0
     """Weight of the colour-histogram loss (0 disables it and its head)."""
     epochs: int = 20
     batch_size: int = 64

@@ -199,6 +199,14 @@ def fit_frame_encoder(train_episodes: Sequence[Episode], cae_config: CAEConfig |
         raise SegmenterInputError("train_episodes: need at least one episode")
     lengths = [_check_episode(i, ep) for i, ep in enumerate(train_episodes)]
     total = int(sum(lengths))
+    if kmeans_config.k is not None and kmeans_config.k > total:
+        raise SegmenterInputError(
+            f"KMeansConfig.k = {kmeans_config.k} exceeds the number of training frames ({total}); "
+            "use a smaller k or more episodes")
+    if kmeans_config.k is None and sum(k <= total for k in kmeans_config.k_range) < 3:
+        raise SegmenterInputError(
+            f"train_episodes: only {total} frames, too few for the elbow method over KMeansConfig.k_range "
+            f"(needs 3 candidates <= {total}); give KMeansConfig.k or more data")
 
     # 1. CAE on a seeded subset of all training frames.
     rng = np.random.default_rng(cae_config.seed)
@@ -223,17 +231,11 @@ def fit_frame_encoder(train_episodes: Sequence[Episode], cae_config: CAEConfig |
     inertias: tuple[float, ...] = ()
     if kmeans_config.k is None:
         elbow_ks = tuple(k for k in kmeans_config.k_range if k <= total)
-        if len(elbow_ks) < 3:
-            raise SegmenterInputError(
-                f"train_episodes: only {total} frames, too few for the elbow method over k_range "
-                f"{kmeans_config.k_range[:3]}...; give KMeansConfig.k or more data")
         inertias = tuple(elbow_curve(x_all, elbow_ks, kmeans_config.seed, kmeans_config.n_init,
                                      kmeans_config.max_iter, progress=progress))
         k = choose_k_by_elbow(elbow_ks, inertias)
     else:
         k = kmeans_config.k
-        if k > total:
-            raise SegmenterInputError(f"KMeansConfig.k = {k} exceeds the number of training frames ({total})")
     centroids = fit_kmeans(x_all, k, kmeans_config.seed, kmeans_config.n_init, kmeans_config.max_iter)
     quantizer = NearestCentroidQuantizer(centroids)
 

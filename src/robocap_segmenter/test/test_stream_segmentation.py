@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from robocap_msgs_py.conversions import MessageRejected
 from robocap_segmenter.action_boundaries import ActionSegmenter, BoundaryConfig, moving_span
 from robocap_segmenter.frame_assembly import AssemblyConfig, Frame, FrameAssembler
