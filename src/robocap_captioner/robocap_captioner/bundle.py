@@ -41,16 +41,22 @@ import numpy.typing as npt
 import safetensors
 import safetensors.torch
 import torch
+from robocap_segmenter.bundle_files import (
+    BUNDLE_FORMAT,
+    BUNDLE_FORMAT_VERSION,
+    FRAME_ENCODER_FILE,
+    MANIFEST_FILE,
+    BundleError,
+    parse_safetensors,
+    read_checked_file,
+    read_manifest,
+)
 from torch import Tensor
 
 from robocap_captioner.seq2seq import CaptionModel, Decoded, Seq2SeqConfig, beam_search, greedy_decode
 from robocap_captioner.vocabulary import WordVocabulary
 
-BUNDLE_FORMAT: Final[str] = "robocap-model-bundle"
-BUNDLE_FORMAT_VERSION: Final[int] = 1
-MANIFEST_FILE: Final[str] = "manifest.json"
 SEQ2SEQ_FILE: Final[str] = "seq2seq.safetensors"
-FRAME_ENCODER_FILE: Final[str] = "frame_encoder.safetensors"
 REQUIRED_PROVENANCE: Final[tuple[str, ...]] = ("dataset_seed", "fold", "train_seed")
 
 _MANIFEST_FIELDS: Final[dict[str, type]] = {
@@ -65,17 +71,6 @@ _MANIFEST_FIELDS: Final[dict[str, type]] = {
     "library_versions": dict,
     "files": dict,
 }
-
-
-class BundleError(Exception):
-    """A bundle that cannot be saved or loaded; the message starts with the file (and field) at fault."""
-
-    def __init__(self, file: Path | str, message: str, field: str | None = None) -> None:
-        self.file = str(file)
-        self.field = field
-        self.reason = message
-        where = f"{self.file}: {field}: " if field else f"{self.file}: "
-        super().__init__(where + message)
 
 
 class FrameEncoderLike(Protocol):
@@ -307,70 +302,12 @@ def _default_frame_encoder_factory() -> FrameEncoderFactory:
 
 
 def _read_manifest(root: Path) -> dict[str, Any]:
-    mpath = root / MANIFEST_FILE
-    if not root.is_dir():
-        raise BundleError(root, "not a directory (expected a model bundle directory)")
-    if not mpath.is_file():
-        raise BundleError(mpath, "missing; the directory is not a complete model bundle")
-    try:
-        manifest = json.loads(mpath.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise BundleError(mpath, f"not valid JSON ({e})") from None
-    if not isinstance(manifest, dict):
-        raise BundleError(mpath, f"expected a JSON object, got {type(manifest).__name__}")
-    if manifest.get("format") != BUNDLE_FORMAT:
-        raise BundleError(mpath, f"expected {BUNDLE_FORMAT!r}, got {manifest.get('format')!r}", "format")
-    version = manifest.get("format_version")
-    if version != BUNDLE_FORMAT_VERSION or isinstance(version, bool):
-        raise BundleError(
-            mpath,
-            f"unsupported version {version!r}; this robocap reads version {BUNDLE_FORMAT_VERSION} "
-            "(re-export the bundle with a matching robocap)",
-            "format_version",
-        )
-    for name, kind in _MANIFEST_FIELDS.items():
-        if name not in manifest:
-            raise BundleError(mpath, "missing", name)
-        if not isinstance(manifest[name], kind) or isinstance(manifest[name], bool):
-            raise BundleError(mpath, f"expected {kind.__name__}, got {type(manifest[name]).__name__}", name)
+    manifest = read_manifest(root, _MANIFEST_FIELDS)
     for key in REQUIRED_PROVENANCE:
         value = manifest["provenance"].get(key)
         if not isinstance(value, int) or isinstance(value, bool):
-            raise BundleError(mpath, f"required integer, got {value!r}", f"provenance.{key}")
+            raise BundleError(root / MANIFEST_FILE, f"required integer, got {value!r}", f"provenance.{key}")
     return manifest
-
-
-def _read_checked_file(root: Path, manifest: dict[str, Any], name: str) -> bytes:
-    mpath = root / MANIFEST_FILE
-    entry = manifest["files"].get(name)
-    if not isinstance(entry, dict):
-        raise BundleError(mpath, "missing entry", f"files.{name}")
-    digest, size = entry.get("sha256"), entry.get("size")
-    if not isinstance(digest, str) or len(digest) != 64:
-        raise BundleError(mpath, f"expected a 64-hex-digit sha256, got {digest!r}", f"files.{name}.sha256")
-    if not isinstance(size, int) or isinstance(size, bool) or size < 0:
-        raise BundleError(mpath, f"expected a byte count, got {size!r}", f"files.{name}.size")
-    fpath = root / name
-    if not fpath.is_file():
-        raise BundleError(fpath, "missing; the bundle is incomplete (re-export it)")
-    data = fpath.read_bytes()
-    if len(data) != size:
-        raise BundleError(
-            fpath, f"{len(data)} bytes but the manifest says {size} (truncated or replaced?)", f"files.{name}.size"
-        )
-    actual = hashlib.sha256(data).hexdigest()
-    if actual != digest.lower():
-        raise BundleError(
-            fpath, f"sha256 mismatch: manifest {digest}, file {actual} (corrupted?)", f"files.{name}.sha256"
-        )
-    return data
-
-
-def _parse_safetensors(fpath: Path, data: bytes) -> dict[str, Tensor]:
-    try:
-        return safetensors.torch.load(data)
-    except (safetensors.SafetensorError, ValueError, RuntimeError, OSError) as e:
-        raise BundleError(fpath, f"not a valid safetensors file ({e})") from None
 
 
 def load_bundle(
@@ -406,11 +343,11 @@ def load_bundle(
             raise BundleError(mpath, f"{name!r} is not a plain file name of the bundle", "files")
     for name in manifest["files"]:
         if name not in (SEQ2SEQ_FILE, FRAME_ENCODER_FILE):
-            _read_checked_file(root, manifest, name)  # extra files must still be intact
+            read_checked_file(root, manifest, name)  # extra files must still be intact
 
     # Captioner weights.
     spath = root / SEQ2SEQ_FILE
-    tensors = _parse_safetensors(spath, _read_checked_file(root, manifest, SEQ2SEQ_FILE))
+    tensors = parse_safetensors(spath, read_checked_file(root, manifest, SEQ2SEQ_FILE))
     model = CaptionModel(config)
     expected = model.state_dict()
     for name in sorted(expected):
@@ -434,7 +371,7 @@ def load_bundle(
 
     # Frame encoder.
     fpath = root / FRAME_ENCODER_FILE
-    fe_tensors = _parse_safetensors(fpath, _read_checked_file(root, manifest, FRAME_ENCODER_FILE))
+    fe_tensors = parse_safetensors(fpath, read_checked_file(root, manifest, FRAME_ENCODER_FILE))
     if frame_encoder_factory is None:
         try:
             frame_encoder_factory = _default_frame_encoder_factory()
