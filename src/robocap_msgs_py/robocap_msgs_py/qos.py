@@ -26,3 +26,12 @@ EVENT_QOS: QoSProfile = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 """Low-rate events (ground truth, closed actions, captions): reliable, and late joiners get the recent ones."""
+
+ACTION_QOS: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Closed actions from the segmenter: reliable, not replayed to late joiners (a restarted captioner must not
+caption old actions twice)."""

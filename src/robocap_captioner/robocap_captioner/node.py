@@ -1,0 +1,177 @@
+"""ROS 2 node: captions every action the segmenter closes and publishes it on /robot/caption.
+
+`ros2 run robocap_captioner node` loads the default bundle shipped with the package (or the `model` parameter),
+runs its seq2seq variant on each closed action and publishes a std_msgs/String caption, plus a JSON detail record
+(action id, stamps, tokens, variant, decoding score, attention summary) on /robot/caption/detail.
+"""
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from robocap_msgs_py.closed_action import ClosedAction, msg_to_closed_action
+from robocap_msgs_py.conversions import MessageRejected, dict_to_json_string
+from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
+from robocap_msgs_py.parameters import declare_config
+from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS
+from robocap_segmenter.bundle_files import FRAME_ENCODER_FILE, BundleError
+from robocap_segmenter.default_bundle import default_bundle_path
+from std_msgs.msg import String
+
+from robocap_captioner.bundle import ModelBundle, load_bundle
+from robocap_captioner.seq2seq import Decoded, check_input_sequence
+from robocap_msgs_py import topics
+
+
+@dataclass(frozen=True)
+class CaptionerNodeConfig:
+    """Decoding and reporting settings of the captioner node."""
+
+    model: str = ""
+    """Model bundle directory; empty = the default bundle shipped with robocap_captioner."""
+    beam_size: int = 5
+    length_penalty: float = 1.0
+    diagnostics_period_s: float = 1.0
+    warn_throttle_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.beam_size <= 20:
+            raise ValueError(f"beam_size must be in [1, 20], got {self.beam_size}")
+        if not 0.0 <= self.length_penalty <= 5.0:
+            raise ValueError(f"length_penalty must be in [0, 5], got {self.length_penalty}")
+        if not 0.05 <= self.diagnostics_period_s <= 60.0:
+            raise ValueError(f"diagnostics_period_s must be in [0.05, 60], got {self.diagnostics_period_s}")
+
+
+PARAMETERS = {
+    "model": "Model bundle directory (empty: the default bundle shipped with robocap_captioner).",
+    "beam_size": "Beam width of caption decoding (1 = greedy).",
+    "length_penalty": "Beam ranking: sum of log-probabilities / length ** length_penalty.",
+    "diagnostics_period_s": "Period of /diagnostics reports (s).",
+    "warn_throttle_s": "Minimum time between two warnings about rejected messages (s).",
+}
+
+
+def attention_summary(decoded: Decoded, num_inputs: int) -> list[dict[str, object]] | None:
+    """Per generated word: the input step it attended to most and that weight."""
+    if decoded.attention is None:
+        return None
+    rows: npt.NDArray[np.float32] = decoded.attention[: len(decoded.words)]
+    return [
+        {"word": w, "peak_input": int(np.argmax(r)), "peak_weight": round(float(np.max(r)), 4),
+         "input_fraction": round(float(np.argmax(r)) / max(num_inputs - 1, 1), 4)}
+        for w, r in zip(decoded.words, rows, strict=True)
+    ]
+
+
+class CaptionerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("robocap_captioner")
+        self.config = declare_config(self, CaptionerNodeConfig(), PARAMETERS)
+        path = self.config.model or str(default_bundle_path())
+        self.bundle: ModelBundle = load_bundle(path)
+        self._encoder_sha256 = str(self.bundle.manifest["files"][FRAME_ENCODER_FILE]["sha256"])
+        self._counter = RejectionCounter()
+        self._captioned = 0
+        self._caption_cpu_s = 0.0
+        self._caption_pub = self.create_publisher(String, topics.CAPTION, EVENT_QOS)
+        self._detail_pub = self.create_publisher(String, topics.CAPTION_DETAIL, EVENT_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.create_subscription(String, topics.CLOSED_ACTION, self._on_action, ACTION_QOS)
+        self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
+        self.get_logger().info(f"captioner ready: {self.bundle.config.variant} bundle {path}")
+
+    def _inputs(self, action: ClosedAction) -> npt.NDArray[np.generic]:
+        if action.encoder_sha256 != self._encoder_sha256:
+            raise MessageRejected(
+                "encoder_mismatch",
+                f"action {action.action_id} was tokenised by frame encoder {action.encoder_sha256[:12]}, this "
+                f"captioner's bundle has {self._encoder_sha256[:12]}; give both nodes the same `model` parameter",
+            )
+        config = self.bundle.config
+        inputs: npt.NDArray[np.generic] = (
+            np.asarray(action.tokens, dtype=np.int64) if config.uses_tokens else action.features
+        )
+        try:
+            check_input_sequence(config, inputs, where=f"action {action.action_id}")
+        except ValueError as exc:
+            raise MessageRejected("action_inputs", str(exc)) from None
+        return inputs
+
+    def _on_action(self, msg: String) -> None:
+        try:
+            action = msg_to_closed_action(msg)
+            inputs = self._inputs(action)
+        except MessageRejected as exc:
+            self._counter.reject(topics.CLOSED_ACTION, exc.reason, exc.detail)
+            self.get_logger().warning(
+                f"rejected a closed action: {exc}", throttle_duration_sec=self.config.warn_throttle_s
+            )
+            return
+        self._counter.accept(topics.CLOSED_ACTION)
+        started = time.process_time()
+        wall = time.perf_counter()
+        decoded = self.bundle.caption(inputs, beam_size=self.config.beam_size,
+                                      length_penalty=self.config.length_penalty)
+        caption_ms = 1000 * (time.perf_counter() - wall)
+        self._caption_cpu_s += time.process_time() - started
+        self._captioned += 1
+        text = decoded.text
+        self._caption_pub.publish(String(data=text))
+        self._detail_pub.publish(dict_to_json_string({
+            "session": action.session,
+            "action_id": action.action_id,
+            "start_stamp_ns": action.start_stamp_ns,
+            "end_stamp_ns": action.end_stamp_ns,
+            "closed_by": action.closed_by,
+            "caption": text,
+            "variant": self.bundle.config.variant,
+            "beam_size": self.config.beam_size,
+            "score": round(decoded.score, 6),
+            "finished": decoded.finished,
+            "num_frames": len(action.cluster_ids),
+            "tokens": list(action.tokens),
+            "attention": attention_summary(decoded, int(inputs.shape[0])),
+            "caption_ms": round(caption_ms, 3),
+        }))
+        self.get_logger().info(f"action {action.action_id}: \"{text}\" ({caption_ms:.1f} ms)")
+
+    def _publish_diagnostics(self) -> None:
+        extra = {
+            "captions": str(self._captioned),
+            "variant": self.bundle.config.variant,
+            "mean_cpu_ms_per_caption": f"{1000 * self._caption_cpu_s / max(self._captioned, 1):.3f}",
+        }
+        status = self._counter.to_status("robocap_captioner", "robot", extra)
+        self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [status]))
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node: CaptionerNode | None = None
+    try:
+        node = CaptionerNode()
+        rclpy.spin(node)
+    except BundleError as exc:
+        print(f"robocap_captioner: cannot load the model bundle: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        print(f"robocap_captioner: invalid parameter: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,240 @@
+"""ROS 2 node: turns the robot's JointState, Twist and Image streams into tokens and closed actions.
+
+Frames are paired by stamp (robocap_segmenter.frame_assembly), embedded and quantised by the bundle's frame
+encoder, chunked by BPE, and closed into actions by stillness or an executive's boundary hint
+(robocap_segmenter.action_boundaries). Every rejected message is counted and reported on /diagnostics.
+"""
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TypeVar
+
+import numpy as np
+import numpy.typing as npt
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from robocap_msgs_py.closed_action import ClosedAction, closed_action_to_msg
+from robocap_msgs_py.conversions import (
+    MessageRejected,
+    dict_to_json_string,
+    image_to_array,
+    joint_state_to_array,
+    stamp_to_ns,
+    twist_to_array,
+)
+from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
+from robocap_msgs_py.parameters import declare_config
+from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_QOS
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Header, String
+
+from robocap_msgs_py import topics
+from robocap_segmenter.action_boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
+from robocap_segmenter.bundle_files import FRAME_ENCODER_FILE, BundleError, load_frame_encoder
+from robocap_segmenter.default_bundle import default_bundle_path
+from robocap_segmenter.frame_assembly import AssemblyConfig, Frame, FrameAssembler
+from robocap_segmenter.frame_encoder import FrameEncoder
+
+MsgT = TypeVar("MsgT")
+
+
+@dataclass(frozen=True)
+class SegmenterNodeConfig:
+    """What the node adds around the cores."""
+
+    model: str = ""
+    """Model bundle directory; empty = the default bundle shipped with robocap_captioner."""
+    use_boundary_topic: bool = True
+    diagnostics_period_s: float = 1.0
+    warn_throttle_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not 0.05 <= self.diagnostics_period_s <= 60.0:
+            raise ValueError(f"diagnostics_period_s must be in [0.05, 60], got {self.diagnostics_period_s}")
+        if self.warn_throttle_s < 0:
+            raise ValueError(f"warn_throttle_s must be >= 0, got {self.warn_throttle_s}")
+
+
+NODE_PARAMETERS = {
+    "model": "Model bundle directory (empty: the default bundle shipped with robocap_captioner).",
+    "use_boundary_topic": "Close actions on the executive's boundary hints when they are published.",
+    "diagnostics_period_s": "Period of /diagnostics reports (s).",
+    "warn_throttle_s": "Minimum time between two warnings about rejected messages (s).",
+}
+ASSEMBLY_PARAMETERS = {
+    "reorder_window_s": "Stamp time to wait for the other half (joints/image) of a frame before dropping it.",
+    "clock_jump_s": "A stamp this far behind the newest one means the publisher restarted.",
+}
+BOUNDARY_PARAMETERS = {
+    "hold_time_s": "The robot still this long (stamp time) means the action ended.",
+    "joint_tolerance": "Largest per-frame joint change counted as still (rad or m).",
+    "twist_tolerance": "Largest base speed counted as still (m/s, rad/s).",
+    "min_action_frames": "Moving bursts shorter than this many frames are ignored.",
+    "max_action_s": "An action open this long is closed anyway (s).",
+    "boundary_fallback_factor": "With boundary hints present, stillness closes only after hold_time_s times this.",
+}
+
+
+class SegmenterNode(Node):
+    def __init__(self) -> None:
+        super().__init__("robocap_segmenter")
+        self.config = declare_config(self, SegmenterNodeConfig(), NODE_PARAMETERS)
+        assembly = declare_config(self, AssemblyConfig(), ASSEMBLY_PARAMETERS)
+        boundary = declare_config(self, BoundaryConfig(), BOUNDARY_PARAMETERS)
+        bundle_path = self.config.model or str(default_bundle_path())
+        self.encoder: FrameEncoder
+        self.encoder, manifest = load_frame_encoder(bundle_path)
+        self._encoder_sha256 = str(manifest["files"][FRAME_ENCODER_FILE]["sha256"])
+        self._assembler = FrameAssembler(assembly)
+        self._segmenter = ActionSegmenter(boundary)
+        self._session = time.time_ns()
+        self._next_action_id = 0
+        self._frame_codes: dict[int, tuple[npt.NDArray[np.float32], int]] = {}
+        self._live_bpe = self.encoder.incremental()
+        self._counter = RejectionCounter()
+        self._frames = 0
+        self._frame_cpu_s = 0.0
+
+        self._tokens_pub = self.create_publisher(String, topics.TOKENS, 100)
+        self._action_pub = self.create_publisher(String, topics.CLOSED_ACTION, ACTION_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._guard(topics.JOINT_STATES, self._on_joints),
+                                 SENSOR_QOS)
+        self.create_subscription(Twist, topics.BASE_VELOCITY, self._guard(topics.BASE_VELOCITY, self._on_twist),
+                                 SENSOR_QOS)
+        self.create_subscription(Image, topics.HAND_CAMERA_IMAGE,
+                                 self._guard(topics.HAND_CAMERA_IMAGE, self._on_image), SENSOR_QOS)
+        if self.config.use_boundary_topic:
+            self.create_subscription(Header, topics.ACTION_BOUNDARY,
+                                     self._guard(topics.ACTION_BOUNDARY, self._on_boundary), EVENT_QOS)
+        self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
+        self.get_logger().info(
+            f"segmenter ready: bundle {bundle_path} ({manifest['variant']}), k={self.encoder.k}, "
+            f"{self.encoder.vocab_size} tokens, hold {boundary.hold_time_s} s"
+        )
+
+    # --- message intake -------------------------------------------------------------------------------------
+
+    def _guard(self, topic: str, handler: Callable[[MsgT], list[Frame]]) -> Callable[[MsgT], None]:
+        """Wraps a handler: rejected messages are counted and warned about (throttled), never fatal."""
+
+        def callback(msg: MsgT) -> None:
+            try:
+                frames = handler(msg)
+            except MessageRejected as exc:
+                self._counter.reject(topic, exc.reason, exc.detail)
+                self.get_logger().warning(
+                    f"rejected a message on {topic}: {exc}", throttle_duration_sec=self.config.warn_throttle_s
+                )
+                return
+            self._counter.accept(topic)
+            for frame in frames:
+                self._on_frame(frame)
+
+        return callback
+
+    def _on_joints(self, msg: JointState) -> list[Frame]:
+        return self._assembler.add_joints(stamp_to_ns(msg.header.stamp), joint_state_to_array(msg))
+
+    def _on_twist(self, msg: Twist) -> list[Frame]:
+        return self._assembler.add_twist(twist_to_array(msg))
+
+    def _on_image(self, msg: Image) -> list[Frame]:
+        return self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
+
+    def _on_boundary(self, msg: Header) -> list[Frame]:
+        for segment in self._segmenter.boundary(stamp_to_ns(msg.stamp)):
+            self._publish_action(segment)
+        return []
+
+    # --- frames and actions ---------------------------------------------------------------------------------
+
+    def _on_frame(self, frame: Frame) -> None:
+        started = time.process_time()
+        features = self.encoder.features(frame.joints[None], frame.twist[None], frame.image[None])
+        cluster = int(self.encoder.cluster_ids(features)[0])
+        self._frame_codes[frame.stamp_ns] = (features[0], cluster)
+        was_open = self._segmenter.in_action
+        segments = self._segmenter.push(frame)
+        if self._segmenter.in_action and not was_open:
+            self._live_bpe.reset()
+        live_tokens = self._live_bpe.push(cluster) if self._segmenter.in_action else []
+        self._frame_cpu_s += time.process_time() - started
+        self._frames += 1
+        self._tokens_pub.publish(dict_to_json_string({
+            "stamp_ns": frame.stamp_ns, "cluster_id": cluster, "in_action": self._segmenter.in_action,
+            "action_id": self._next_action_id, "tokens": live_tokens,
+        }))
+        for segment in segments:
+            self._publish_action(segment)
+
+    def _publish_action(self, segment: ActionSegment) -> None:
+        codes = [self._frame_codes[f.stamp_ns] for f in segment.frames]
+        cluster_ids = [c for _, c in codes]
+        action = ClosedAction(
+            session=self._session,
+            action_id=self._next_action_id,
+            start_stamp_ns=segment.start_stamp_ns,
+            end_stamp_ns=segment.end_stamp_ns,
+            closed_by=segment.closed_by,
+            cluster_ids=tuple(cluster_ids),
+            tokens=tuple(self.encoder.tokens(cluster_ids)),
+            features=np.stack([f for f, _ in codes]).astype(np.float32),
+            encoder_sha256=self._encoder_sha256,
+        )
+        self._action_pub.publish(closed_action_to_msg(action))
+        self._next_action_id += 1
+        self._live_bpe.reset()
+        # Codes of frames before the end of this action are no longer needed.
+        for stamp in [s for s in self._frame_codes if s <= segment.end_stamp_ns]:
+            del self._frame_codes[stamp]
+        self.get_logger().info(
+            f"action {action.action_id} closed by {segment.closed_by}: {len(cluster_ids)} frames, "
+            f"{len(action.tokens)} tokens"
+        )
+
+    def _publish_diagnostics(self) -> None:
+        extra = {
+            "frames": str(self._frames),
+            "actions_closed": str(self._next_action_id),
+            "mean_cpu_ms_per_frame": f"{1000 * self._frame_cpu_s / max(self._frames, 1):.3f}",
+            "ignored_boundaries": str(self._segmenter.ignored_boundaries),
+            "session": str(self._session),
+        }
+        extra.update({f"dropped_frames/{k}": str(v) for k, v in sorted(self._assembler.dropped.items())})
+        status = self._counter.to_status("robocap_segmenter", "robot", extra)
+        self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [status]))
+        # Keep the frame-code cache bounded while no action is open.
+        if not self._segmenter.in_action and len(self._frame_codes) > 64:
+            for stamp in sorted(self._frame_codes)[:-64]:
+                del self._frame_codes[stamp]
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node: SegmenterNode | None = None
+    try:
+        node = SegmenterNode()
+        rclpy.spin(node)
+    except BundleError as exc:
+        print(f"robocap_segmenter: cannot load the model bundle: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        print(f"robocap_segmenter: invalid parameter: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
