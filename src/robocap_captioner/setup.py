@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", ["config/robocap_params.yaml"]),
+        ("share/" + package_name + "/launch", ["launch/robocap.launch.py"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -17,5 +19,10 @@ setup(
     description="LSTM encoder-decoder captioner (with and without attention) publishing robot behaviour captions.",
     license="Apache-2.0",
     tests_require=["pytest"],
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "node = robocap_captioner.node:main",
+            "demo = robocap_captioner.demo:main",
+        ],
+    },
 )

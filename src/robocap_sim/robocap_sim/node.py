@@ -49,6 +49,8 @@ class SimNodeConfig:
     """Simulated seconds per wall second."""
     frame_id: str = "hand_camera_frame"
     exit_when_done: bool = True
+    wait_for_subscribers: int = 0
+    """Hold the simulation until this many subscribers listen to the joint states and images."""
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -57,6 +59,8 @@ class SimNodeConfig:
             raise ValueError(f"num_actions must be >= 0 (0 = endless), got {self.num_actions}")
         if not 0.01 <= self.speed_factor <= 1000.0:
             raise ValueError(f"speed_factor must be in [0.01, 1000], got {self.speed_factor}")
+        if self.wait_for_subscribers < 0:
+            raise ValueError(f"wait_for_subscribers must be >= 0, got {self.wait_for_subscribers}")
 
 
 NODE_PARAMETER_DESCRIPTIONS = {
@@ -65,6 +69,7 @@ NODE_PARAMETER_DESCRIPTIONS = {
     "speed_factor": "Simulated seconds per wall second (>1 runs faster than real time).",
     "frame_id": "frame_id of the camera image and joint state headers.",
     "exit_when_done": "Exit the process once num_actions are done.",
+    "wait_for_subscribers": "Start simulating only once this many nodes subscribe to joint states and images.",
 }
 
 
@@ -82,6 +87,7 @@ class SimNode(Node):
         self._boundary_pub = self.create_publisher(Header, topics.ACTION_BOUNDARY, EVENT_QOS)
         self._stream = self._ticks()
         self._actions_done = 0
+        self._started = False
         self.done = False
         self._timer = self.create_timer(self.sim_config.period_s / self.config.speed_factor, self._on_timer)
         self.get_logger().info(
@@ -111,7 +117,19 @@ class SimNode(Node):
     def _stamp_ns(self, sim_time: float) -> int:
         return self._t0_ns + seconds_to_ns(sim_time)
 
+    def _subscribers_ready(self) -> bool:
+        wanted = self.config.wait_for_subscribers
+        return wanted == 0 or (
+            self._joints_pub.get_subscription_count() >= wanted and self._image_pub.get_subscription_count() >= wanted
+        )
+
     def _on_timer(self) -> None:
+        if not self._started:
+            if not self._subscribers_ready():
+                return
+            self._started = True
+            # Stamps count from the first published tick.
+            self._t0_ns = self.get_clock().now().nanoseconds - seconds_to_ns(self._sim.sim_time)
         try:
             obs, truth = next(self._stream)
         except StopIteration:

@@ -1,0 +1,60 @@
+"""`make demo`: simulator, segmenter and captioner as three processes on loopback; captions beside the truth."""
+
+import argparse
+import os
+import statistics
+import sys
+
+from robocap_captioner.live_graph import ActionOutcome, GraphConfig, LiveGraph
+
+
+def _print_outcome(outcome: ActionOutcome) -> None:
+    truth, caption = outcome.truth, outcome.caption or {}
+    what = f"{truth['kind']} {truth['object_name'] or ''} @ {truth['place']}".replace("  ", " ")
+    mark = "ok " if outcome.correct else f"({outcome.grade})"
+    latency = outcome.latency_s or 0.0
+    print(f"[{truth['index']:>2}] {mark} {caption.get('caption')!r:<58} truth: {what:<36} {1000 * latency:6.0f} ms",
+          flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="demo", description=__doc__)
+    parser.add_argument("--actions", type=int, default=10, help="actions the robot performs (default 10)")
+    parser.add_argument("--speed", type=float, default=3.0, help="simulated seconds per wall second (default 3)")
+    parser.add_argument("--seed", type=int, default=1, help="simulator seed (default 1)")
+    parser.add_argument("--model", default="", help="model bundle directory (default: the shipped bundle)")
+    args = parser.parse_args(argv)
+    try:
+        config = GraphConfig(actions=args.actions, speed_factor=args.speed, seed=args.seed, model=args.model,
+                             domain_id=int(os.environ.get("ROS_DOMAIN_ID", "21")))
+    except ValueError as exc:
+        parser.error(f"--{str(exc).split()[0]}: {exc}")
+    print(f"robocap demo: {config.actions} actions at x{config.speed_factor}, seed {config.seed}, "
+          f"ROS_DOMAIN_ID={config.domain_id} (loopback only)", flush=True)
+    graph = LiveGraph(config, on_caption=_print_outcome)
+    try:
+        record = graph.run()
+    except KeyboardInterrupt:
+        print("interrupted: stopping all nodes", flush=True)
+        graph.stop()
+        return 130
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        graph.stop()
+        return 1
+    codes = graph.stop()
+    outcomes = record.outcomes
+    captioned = [o for o in outcomes if o.caption is not None]
+    right = sum(o.correct for o in outcomes)
+    latencies = sorted(1000 * o.latency_s for o in captioned if o.latency_s is not None)
+    print(f"summary: {right}/{len(outcomes)} captions fully right (action, object, place), "
+          f"{len(captioned)}/{len(outcomes)} actions captioned")
+    if latencies:
+        print(f"latency after the closing frame: median {statistics.median(latencies):.0f} ms, "
+              f"max {latencies[-1]:.0f} ms")
+    print("nodes stopped: " + ", ".join(f"{k} exit {v}" for k, v in codes.items()))
+    return 0 if len(captioned) == len(outcomes) == config.actions and not any(codes.values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

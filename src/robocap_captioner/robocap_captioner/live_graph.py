@@ -1,0 +1,195 @@
+"""Running the whole graph (simulator, segmenter, captioner) as three processes on loopback, and scoring it.
+
+Used by `ros2 run robocap_captioner demo` (`make demo`), the latency benchmark and the integration tests, so all
+three start and judge the graph the same way: each node is started as `ros2 run` would, the simulator holds
+still until the segmenter listens, and every caption is paired with the simulator's ground truth by stamps.
+"""
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from robocap_msgs_py.qos import EVENT_QOS
+from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
+from std_msgs.msg import String
+
+from robocap_captioner.metrics import grade_caption
+from robocap_msgs_py import topics
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """One run of the live graph."""
+
+    actions: int = 10
+    speed_factor: float = 5.0
+    seed: int = 0
+    model: str = ""
+    """Bundle for segmenter and captioner; empty = the shipped default."""
+    beam_size: int = 5
+    use_boundary_topic: bool = True
+    domain_id: int = 21
+    log_dir: Path | None = None
+    startup_timeout_s: float = 90.0
+    drain_timeout_s: float = 15.0
+    """After the simulator exits, how long to wait for the last captions."""
+
+    def __post_init__(self) -> None:
+        if self.actions < 1:
+            raise ValueError(f"actions must be >= 1, got {self.actions}")
+        if not 0 <= self.domain_id <= 232:
+            raise ValueError(f"domain_id must be in [0, 232], got {self.domain_id}")
+
+
+@dataclass
+class ActionOutcome:
+    """One action the simulator performed, and the caption robocap gave it (if any)."""
+
+    truth: dict[str, object]
+    truth_received_s: float
+    caption: dict[str, object] | None = None
+    caption_received_s: float | None = None
+
+    @property
+    def grade(self) -> str | None:
+        if self.caption is None:
+            return None
+        slots = (self.truth["kind"], self.truth["object_name"], self.truth["place"])
+        return grade_caption(str(self.caption["caption"]), slots)
+
+    @property
+    def correct(self) -> bool:
+        return self.grade == "a"
+
+    @property
+    def latency_s(self) -> float | None:
+        """Wall time from the action's last frame (its ground truth is published with it) to the caption."""
+        if self.caption_received_s is None:
+            return None
+        return self.caption_received_s - self.truth_received_s
+
+
+def _overlap(a: dict[str, object], b: dict[str, object]) -> int:
+    start = max(int(a["start_stamp_ns"]), int(b["start_stamp_ns"]))  # type: ignore[call-overload]
+    end = min(int(a["end_stamp_ns"]), int(b["end_stamp_ns"]))  # type: ignore[call-overload]
+    return end - start
+
+
+@dataclass
+class GraphRecord:
+    outcomes: list[ActionOutcome] = field(default_factory=list)
+    unmatched_captions: list[dict[str, object]] = field(default_factory=list)
+    diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
+
+
+class LiveGraph:
+    """Starts segmenter and captioner, waits until they listen, then the simulator; records what happens."""
+
+    def __init__(self, config: GraphConfig, on_caption: Callable[[ActionOutcome], None] | None = None) -> None:
+        self.config = config
+        self.record = GraphRecord()
+        self._on_caption = on_caption
+        self._env = loopback_environment(config.domain_id)
+        self._context = Context()
+        rclpy.init(context=self._context, domain_id=config.domain_id)
+        self._node = Node("robocap_graph_observer", context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._node.create_subscription(String, topics.GROUND_TRUTH, self._truth, EVENT_QOS)
+        self._node.create_subscription(String, topics.CAPTION_DETAIL, self._caption, EVENT_QOS)
+        self._node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._diagnostics, 10)
+        self.processes: dict[str, RunningNode] = {}
+
+    def _log(self, name: str) -> Path | None:
+        return None if self.config.log_dir is None else self.config.log_dir / f"{name}.log"
+
+    def _truth(self, msg: String) -> None:
+        self.record.outcomes.append(ActionOutcome(json.loads(msg.data), time.monotonic()))
+
+    def _caption(self, msg: String) -> None:
+        detail = json.loads(msg.data)
+        now = time.monotonic()
+        candidates = [o for o in self.record.outcomes if o.caption is None and _overlap(o.truth, detail) > 0]
+        if not candidates:
+            self.record.unmatched_captions.append(detail)
+            return
+        outcome = max(candidates, key=lambda o: _overlap(o.truth, detail))
+        outcome.caption, outcome.caption_received_s = detail, now
+        if self._on_caption is not None:
+            self._on_caption(outcome)
+
+    def _diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.record.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self._executor.spin_once(timeout_sec=min(0.05, max(deadline - time.monotonic(), 0.0)))
+
+    def start(self) -> None:
+        model = {"model": self.config.model} if self.config.model else {}
+        self.processes["segmenter"] = RunningNode(
+            "robocap_segmenter", "node",
+            ros_args({**model, "use_boundary_topic": self.config.use_boundary_topic}),
+            self._env, self._log("segmenter"),
+        )
+        self.processes["captioner"] = RunningNode(
+            "robocap_captioner", "node", ros_args({**model, "beam_size": self.config.beam_size}),
+            self._env, self._log("captioner"),
+        )
+        deadline = time.monotonic() + self.config.startup_timeout_s
+        while self._node.count_subscribers(topics.CLOSED_ACTION) < 1 or self._node.count_publishers(
+            topics.CLOSED_ACTION
+        ) < 1:
+            for name, proc in self.processes.items():
+                if proc.poll() is not None:
+                    raise RuntimeError(f"the {name} exited during start-up with code {proc.poll()}")
+            if time.monotonic() > deadline:
+                raise TimeoutError("segmenter and captioner did not come up in time")
+            self.spin_for(0.1)
+        self.processes["sim"] = RunningNode(
+            "robocap_sim", "node",
+            ros_args({"seed": self.config.seed, "num_actions": self.config.actions,
+                      "speed_factor": self.config.speed_factor, "wait_for_subscribers": 1}),
+            self._env, self._log("sim"),
+        )
+
+    def run(self) -> GraphRecord:
+        """Start everything, wait for the simulator to finish and the last captions to arrive."""
+        self.start()
+        sim = self.processes["sim"]
+        while sim.poll() is None:
+            self.spin_for(0.1)
+            for name in ("segmenter", "captioner"):
+                if self.processes[name].poll() is not None:
+                    raise RuntimeError(f"the {name} died (exit code {self.processes[name].poll()})")
+        deadline = time.monotonic() + self.config.drain_timeout_s
+        while time.monotonic() < deadline and any(o.caption is None for o in self.record.outcomes):
+            self.spin_for(0.1)
+        self.spin_for(1.5)  # one more diagnostics period
+        return self.record
+
+    def stop(self) -> dict[str, int]:
+        """Stop every child with SIGINT; their exit codes."""
+        codes = {name: proc.stop() for name, proc in reversed(list(self.processes.items()))}
+        self._executor.shutdown()
+        self._node.destroy_node()
+        rclpy.try_shutdown(context=self._context)
+        return codes
+
+    def __enter__(self) -> "LiveGraph":
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()
