@@ -14,11 +14,16 @@ from types import TracebackType
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from robocap_msgs_py.conversions import image_to_array, joint_state_to_array, stamp_to_ns, twist_to_array
 from robocap_msgs_py.qos import EVENT_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
+from robocap_segmenter.frame_assembly import Frame, FrameAssembler
+from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 
 from robocap_captioner.metrics import grade_caption
@@ -38,6 +43,8 @@ class GraphConfig:
     use_boundary_topic: bool = True
     domain_id: int = 21
     log_dir: Path | None = None
+    record_frames: bool = False
+    """Also keep every frame the simulator published (reliable subscription), to check live against offline."""
     startup_timeout_s: float = 90.0
     drain_timeout_s: float = 15.0
     """After the simulator exits, how long to wait for the last captions."""
@@ -88,6 +95,11 @@ class GraphRecord:
     outcomes: list[ActionOutcome] = field(default_factory=list)
     unmatched_captions: list[dict[str, object]] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
+    frames: list[Frame] = field(default_factory=list)
+
+    def frames_between(self, start_ns: int, end_ns: int) -> list[Frame]:
+        """Recorded frames with start_ns <= stamp <= end_ns."""
+        return [f for f in self.frames if start_ns <= f.stamp_ns <= end_ns]
 
 
 class LiveGraph:
@@ -107,6 +119,21 @@ class LiveGraph:
         self._node.create_subscription(String, topics.CAPTION_DETAIL, self._caption, EVENT_QOS)
         self._node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._diagnostics, 10)
         self.processes: dict[str, RunningNode] = {}
+        if config.record_frames:
+            self._assembler = FrameAssembler()
+            frame_qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
+            self._node.create_subscription(JointState, topics.JOINT_STATES, self._joints, frame_qos)
+            self._node.create_subscription(Twist, topics.BASE_VELOCITY, self._twist, frame_qos)
+            self._node.create_subscription(Image, topics.HAND_CAMERA_IMAGE, self._image, frame_qos)
+
+    def _joints(self, msg: JointState) -> None:
+        self.record.frames += self._assembler.add_joints(stamp_to_ns(msg.header.stamp), joint_state_to_array(msg))
+
+    def _twist(self, msg: Twist) -> None:
+        self.record.frames += self._assembler.add_twist(twist_to_array(msg))
+
+    def _image(self, msg: Image) -> None:
+        self.record.frames += self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
 
     def _log(self, name: str) -> Path | None:
         return None if self.config.log_dir is None else self.config.log_dir / f"{name}.log"
@@ -159,7 +186,8 @@ class LiveGraph:
         self.processes["sim"] = RunningNode(
             "robocap_sim", "node",
             ros_args({"seed": self.config.seed, "num_actions": self.config.actions,
-                      "speed_factor": self.config.speed_factor, "wait_for_subscribers": 1}),
+                      "speed_factor": self.config.speed_factor,
+                      "wait_for_subscribers": 2 if self.config.record_frames else 1}),
             self._env, self._log("sim"),
         )
 
@@ -176,6 +204,8 @@ class LiveGraph:
         while time.monotonic() < deadline and any(o.caption is None for o in self.record.outcomes):
             self.spin_for(0.1)
         self.spin_for(1.5)  # one more diagnostics period
+        if self.config.record_frames:
+            self.record.frames += self._assembler.flush()
         return self.record
 
     def stop(self) -> dict[str, int]:

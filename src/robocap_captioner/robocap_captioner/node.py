@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import rclpy
+import torch
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -115,12 +116,12 @@ class CaptionerNode(Node):
             )
             return
         self._counter.accept(topics.CLOSED_ACTION)
-        started = time.process_time()
+        started = time.thread_time()
         wall = time.perf_counter()
         decoded = self.bundle.caption(inputs, beam_size=self.config.beam_size,
                                       length_penalty=self.config.length_penalty)
         caption_ms = 1000 * (time.perf_counter() - wall)
-        self._caption_cpu_s += time.process_time() - started
+        self._caption_cpu_s += time.thread_time() - started
         self._captioned += 1
         text = decoded.text
         self._caption_pub.publish(String(data=text))
@@ -153,6 +154,8 @@ class CaptionerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    # One intra-op thread: per-message inference is tiny, and extra threads only contend with the other nodes.
+    torch.set_num_threads(1)
     rclpy.init(args=args)
     node: CaptionerNode | None = None
     try:

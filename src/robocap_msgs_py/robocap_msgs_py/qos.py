@@ -5,11 +5,16 @@ from rclpy.qos import (
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
-    qos_profile_sensor_data,
 )
 
-SENSOR_QOS: QoSProfile = qos_profile_sensor_data
-"""Subscribers of sensor streams: best effort, so a best-effort camera driver also matches."""
+SENSOR_QOS: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=50,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Subscribers of sensor streams: best effort (like rclpy's sensor-data profile, so a best-effort camera driver also
+matches), with a deeper queue than that profile's 5 so that a busy moment does not drop frames."""
 
 SENSOR_PUBLISHER_QOS: QoSProfile = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

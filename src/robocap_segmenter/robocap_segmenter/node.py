@@ -14,6 +14,7 @@ from typing import TypeVar
 import numpy as np
 import numpy.typing as npt
 import rclpy
+import torch
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from rclpy.executors import ExternalShutdownException
@@ -155,7 +156,7 @@ class SegmenterNode(Node):
     # --- frames and actions ---------------------------------------------------------------------------------
 
     def _on_frame(self, frame: Frame) -> None:
-        started = time.process_time()
+        started = time.thread_time()
         features = self.encoder.features(frame.joints[None], frame.twist[None], frame.image[None])
         cluster = int(self.encoder.cluster_ids(features)[0])
         self._frame_codes[frame.stamp_ns] = (features[0], cluster)
@@ -164,7 +165,7 @@ class SegmenterNode(Node):
         if self._segmenter.in_action and not was_open:
             self._live_bpe.reset()
         live_tokens = self._live_bpe.push(cluster) if self._segmenter.in_action else []
-        self._frame_cpu_s += time.process_time() - started
+        self._frame_cpu_s += time.thread_time() - started
         self._frames += 1
         self._tokens_pub.publish(dict_to_json_string({
             "stamp_ns": frame.stamp_ns, "cluster_id": cluster, "in_action": self._segmenter.in_action,
@@ -216,6 +217,8 @@ class SegmenterNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    # One intra-op thread: per-message inference is tiny, and extra threads only contend with the other nodes.
+    torch.set_num_threads(1)
     rclpy.init(args=args)
     node: SegmenterNode | None = None
     try:
