@@ -162,7 +162,13 @@ class LiveGraph:
         while time.monotonic() < deadline:
             self._executor.spin_once(timeout_sec=min(0.05, max(deadline - time.monotonic(), 0.0)))
 
-    def start(self) -> None:
+    @property
+    def node(self) -> Node:
+        """The observer node (e.g. to publish test traffic into the graph)."""
+        return self._node
+
+    def start_nodes(self) -> None:
+        """Start segmenter and captioner and wait until they are connected to each other."""
         model = {"model": self.config.model} if self.config.model else {}
         self.processes["segmenter"] = RunningNode(
             "robocap_segmenter", "node",
@@ -183,6 +189,9 @@ class LiveGraph:
             if time.monotonic() > deadline:
                 raise TimeoutError("segmenter and captioner did not come up in time")
             self.spin_for(0.1)
+
+    def start_sim(self) -> None:
+        """Start the simulator; it holds still until the segmenter (and a frame recorder) subscribe."""
         self.processes["sim"] = RunningNode(
             "robocap_sim", "node",
             ros_args({"seed": self.config.seed, "num_actions": self.config.actions,
@@ -193,7 +202,12 @@ class LiveGraph:
 
     def run(self) -> GraphRecord:
         """Start everything, wait for the simulator to finish and the last captions to arrive."""
-        self.start()
+        self.start_nodes()
+        self.start_sim()
+        return self.wait()
+
+    def wait(self) -> GraphRecord:
+        """Wait for the simulator to finish and the last captions to arrive."""
         sim = self.processes["sim"]
         while sim.poll() is None:
             self.spin_for(0.1)
