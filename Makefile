@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := source $(BIN)/activate && source install/setup.bash
 
-.PHONY: setup build demo test lint typecheck unit integration dataset bench bench-generator clean
+.PHONY: setup build demo test lint typecheck unit integration dataset bench bench-generator bench-live clean
 
 setup: $(VENV)/.installed
 
@@ -29,7 +29,7 @@ build: setup
 
 demo: build
 	$(ENV)
-	python scripts/demo.py
+	scripts/ros2run robocap_captioner demo
 
 lint: setup
 	$(BIN)/ruff check src tests
@@ -38,6 +38,8 @@ typecheck: build
 	$(ENV)
 	mypy src/robocap_msgs_py/robocap_msgs_py src/robocap_sim/robocap_sim \
 	     src/robocap_segmenter/robocap_segmenter src/robocap_captioner/robocap_captioner tests
+	# Each package's test folder has its own conftest.py: check them one by one.
+	for dir in src/*/test; do mypy "$$dir"; done
 
 unit: build
 	$(ENV)
@@ -52,14 +54,18 @@ test: lint typecheck unit integration
 
 dataset: build
 	$(ENV)
-	generate_dataset=$$(python -c "from ament_index_python import get_package_prefix as p; print(p('robocap_sim'))")/lib/robocap_sim/generate_dataset
-	$$generate_dataset --episodes 50 --captions-per-episode 20 --seed 0 --out data/dataset --overwrite
+	scripts/ros2run robocap_sim generate_dataset --episodes 50 --captions-per-episode 20 --seed 0 \
+	    --out data/dataset --overwrite
 
 bench-generator: build
 	$(ENV)
-	$$(python -c "from ament_index_python import get_package_prefix as p; print(p('robocap_sim'))")/lib/robocap_sim/bench_generator
+	scripts/ros2run robocap_sim bench_generator
 
-bench: bench-generator
+bench-live: build
+	$(ENV)
+	scripts/ros2run robocap_captioner bench_live
+
+bench: bench-generator bench-live
 
 clean:
 	rm -rf build install log
