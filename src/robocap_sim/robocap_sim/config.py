@@ -39,9 +39,9 @@ class SimConfig:
     """Largest offset (rad) of the approach direction around the nominal one."""
     idle_between_actions_s: float = 1.5
     """How long the robot holds still between two actions in endless use (ROS node, continuous streams)."""
-    base_speed: float = 0.6
+    base_speed: float = 0.55
     """Nominal peak base speed (m/s) at speed factor 1."""
-    base_turn_speed: float = 1.2
+    base_turn_speed: float = 1.4
     """Nominal peak base turn rate (rad/s) at speed factor 1."""
     arm_speed_scale: float = 1.0
     """Multiplier of the nominal arm joint speeds."""

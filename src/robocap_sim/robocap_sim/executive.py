@@ -10,6 +10,7 @@ Each action starts and ends with the arm in a travel pose whose hand camera look
 held object), so the images show where the robot goes and what it carries.
 """
 
+import itertools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -17,13 +18,12 @@ from typing import Final, Protocol
 
 import numpy as np
 import numpy.typing as npt
-
 from robocap_msgs_py.joints import JOINT_NAMES
 
 from robocap_sim.catalog import OBJECT_BY_NAME, PLACE_BY_NAME, PLACES, GraspableObject
 from robocap_sim.config import SimConfig
 from robocap_sim.episode import ActionKind, ActionSpec
-from robocap_sim.robot import COMMAND_SIZE, GEOMETRY, J, Robot, finger_angle_for_width
+from robocap_sim.robot import GEOMETRY, J, Robot, finger_angle_for_width
 from robocap_sim.world import (
     KEEP_OUT_CENTER,
     KEEP_OUT_RADIUS,
@@ -33,7 +33,9 @@ from robocap_sim.world import (
     USER_TRAY_HEIGHT,
     USER_TRAY_SIZE,
     WALL_HALF_SPAN,
+    PlaceFrame,
     World,
+    footprint_radius,
     upright_half_height,
 )
 
@@ -42,11 +44,12 @@ FloatArray = npt.NDArray[np.float64]
 MIN_JERK_PEAK: Final[float] = 1.875
 """Peak speed of a minimum-jerk profile relative to the average speed."""
 JOINT_SPEEDS: Final[dict[str, float]] = {
-    "torso_lift_joint": 0.15, "arm_lift_joint": 0.3, "arm_flex_joint": 1.0, "arm_roll_joint": 1.2,
+    "torso_lift_joint": 0.2, "arm_lift_joint": 0.4, "arm_flex_joint": 1.0, "arm_roll_joint": 1.2,
     "wrist_flex_joint": 1.4, "wrist_roll_joint": 1.6, "head_pan_joint": 1.5, "head_tilt_joint": 1.5,
     "hand_motor_joint": 1.5,
 }
 """Nominal peak joint speeds (m/s or rad/s) at speed factor 1."""
+HAND_INDEX: Final[int] = JOINT_NAMES.index("hand_motor_joint")
 HOLD_SQUEEZE: Final[float] = 0.03
 """How much further than the object's width the fingers are commanded to close (rad)."""
 HEAD_HEIGHT: Final[float] = 0.99
@@ -54,6 +57,14 @@ HEAD_HEIGHT: Final[float] = 0.99
 STRAIGHT_DOWN: Final[float] = math.pi / 2
 DIRECT_MOVE_MAX: Final[float] = 0.6
 """Shorter base moves are done holonomically (no turn towards the direction of travel)."""
+PALM_CLEARANCE: Final[float] = 0.07
+"""Tall objects are grasped at most this far below their top, so the palm stays above them (m)."""
+EMPTY_TRAVEL_HAND: Final[float] = 0.75
+"""hand_motor_joint while travelling empty: open enough that the fingers frame the camera image."""
+TRAVEL_BLEND: Final[float] = 0.8
+"""Largest yaw offset (rad) from the direction of travel blended in or out while driving."""
+ROUTE_RADIUS: Final[float] = KEEP_OUT_RADIUS + 0.2
+"""Radius of the arc routes take around the user (from KEEP_OUT_CENTER, m)."""
 TRAY_APPROACH_YAW: Final[float] = math.atan2(-1.0, 1.0) + math.pi
 """The robot faces the user's tray from the south-east."""
 
@@ -108,27 +119,33 @@ class JointMove:
         return self.start + (self.goal - self.start) * min_jerk(t / self.duration)
 
 
-@dataclass(frozen=True, eq=False)
 class PathMove:
-    """Base drive along a polyline with a cruise arc-length profile; yaw interpolated per vertex."""
+    """Base drive along a densely sampled path with a cruise arc-length profile, yaw given per sample, joints
+    held."""
 
-    points: FloatArray
-    """[N, 2] waypoints."""
-    yaws: FloatArray
-    """[N] base yaw at each waypoint (unwrapped)."""
-    joints: FloatArray
-    """[9] joint set-points held during the drive."""
-    duration: float
+    def __init__(self, points: FloatArray, yaws: FloatArray, joints: FloatArray, duration: float) -> None:
+        self.points, self.yaws, self.joints = points, yaws, joints
+        self._seg = np.diff(points, axis=0)
+        self._cum = np.concatenate([[0.0], np.cumsum(np.hypot(self._seg[:, 0], self._seg[:, 1]))])
+        self.duration = duration
 
     def at(self, t: float) -> FloatArray:
-        seg = np.diff(self.points, axis=0)
-        cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+        cum = self._cum
         s = cruise(t / self.duration) * cum[-1]
-        i = int(min(max(np.searchsorted(cum, s, side="right") - 1, 0), len(seg) - 1))
+        i = int(min(max(np.searchsorted(cum, s, side="right") - 1, 0), len(self._seg) - 1))
         frac = 0.0 if cum[i + 1] <= cum[i] else (s - cum[i]) / (cum[i + 1] - cum[i])
-        xy = self.points[i] + frac * seg[i]
+        xy = self.points[i] + frac * self._seg[i]
         yaw = self.yaws[i] + frac * (self.yaws[i + 1] - self.yaws[i])
         return np.concatenate([xy, [yaw], self.joints])
+
+
+def resample_path(points: FloatArray, spacing: float) -> FloatArray:
+    """The polyline resampled at (about) equal arc-length spacing, endpoints kept."""
+    seg = np.diff(points, axis=0)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+    n = max(2, math.ceil(cum[-1] / spacing) + 1)
+    s = np.linspace(0.0, cum[-1], n)
+    return np.stack([np.interp(s, cum, points[:, 0]), np.interp(s, cum, points[:, 1])], axis=1)
 
 
 # --------------------------------------------------------------------------------------------- geometry helpers
@@ -146,17 +163,27 @@ def segment_distance(c: FloatArray, a: FloatArray, b: FloatArray) -> float:
 
 
 def plan_route(start: FloatArray, goal: FloatArray) -> FloatArray:
-    """Waypoints [N, 2] from start to goal that keep the base out of the disk around the user and the tray."""
+    """Waypoints [N, 2] from start to goal that keep the base out of the disk around the user and the tray.
+
+    A straight line when it clears the disk, else an arc around the disk's centre just outside it (radius
+    ROUTE_RADIUS, closer to the user than to any furniture so the arm never sweeps over a surface), entered
+    from the start and left towards the goal, corners cut twice (Chaikin).
+    """
     center = np.asarray(KEEP_OUT_CENTER, dtype=np.float64)
     start, goal = np.asarray(start, dtype=np.float64), np.asarray(goal, dtype=np.float64)
     if segment_distance(center, start, goal) >= KEEP_OUT_RADIUS + 0.05:
         return np.stack([start, goal])
-    radius = KEEP_OUT_RADIUS + 0.22
+    r0 = max(float(np.linalg.norm(start - center)), KEEP_OUT_RADIUS + 0.05)
+    r1 = max(float(np.linalg.norm(goal - center)), KEEP_OUT_RADIUS + 0.05)
     a0 = math.atan2(start[1] - center[1], start[0] - center[0])
     delta = wrap_angle(math.atan2(goal[1] - center[1], goal[0] - center[0]) - a0)
-    n = max(1, math.ceil(abs(delta) / (math.pi / 6)))
-    arc = [center + radius * np.array([math.cos(a0 + delta * k / n), math.sin(a0 + delta * k / n)])
-           for k in range(n + 1)]
+    n = max(2, math.ceil(abs(delta) / (math.pi / 12)))
+
+    def radius(k: int) -> float:  # leave the start's radius and reach the goal's over one step each
+        return ROUTE_RADIUS + (r0 - ROUTE_RADIUS) * max(0.0, 1.0 - k) + (r1 - ROUTE_RADIUS) * max(0.0, k + 1.0 - n)
+
+    arc = [center + radius(k) * np.array([math.cos(a0 + delta * k / n), math.sin(a0 + delta * k / n)])
+           for k in range(1, n)]
     points = np.stack([start, *arc, goal])
     for _ in range(2):  # Chaikin corner cutting, endpoints kept
         q = 0.75 * points[:-1] + 0.25 * points[1:]
@@ -260,8 +287,9 @@ def solve_arm(grasp_z: float, pitch: float) -> ArmSolution:
 
 
 def aim_pitch(sol: ArmSolution, target_forward: float, target_z: float) -> float:
-    """Hand pitch pointing the hand axis (and camera) from the wrist at a target ahead of the base."""
-    return math.atan2(sol.wrist_z - target_z, max(target_forward - sol.wrist_forward, 0.02))
+    """Hand pitch (below horizontal) that points the hand camera from the wrist at a target ahead of the base
+    (the camera looks GEOMETRY.camera_tilt above the hand axis)."""
+    return math.atan2(sol.wrist_z - target_z, max(target_forward - sol.wrist_forward, 0.02)) + GEOMETRY.camera_tilt
 
 
 def arm_vector(lift: float, arm_flex: float, wrist_flex: float, wrist_roll: float, hand: float,
@@ -306,7 +334,7 @@ class Executive:
         """The place the robot stands at after the last action (None: near the user)."""
         self._speed = 1.0
         self._rng = np.random.default_rng(0)
-        self._travel_lift, self._travel_pitch = 0.05, 0.5
+        self._travel_lift, self._travel_pitch = 0.05, 0.6
         self.setpoint = self.home_setpoint()
 
     # ----------------------------------------------------------------------------------------- poses
@@ -326,7 +354,7 @@ class Executive:
         """Arm folded forward with the hand camera looking ahead and down (or at the held object)."""
         a = 0.35
         if hand is None:
-            hand = self.hold.hand if self.hold is not None else 0.1
+            hand = self.hold.hand if self.hold is not None else EMPTY_TRAVEL_HAND
         return arm_vector(self._travel_lift, -a, wrist_flex_for_pitch(a, self._travel_pitch), 0.0, hand,
                           0.0, -0.35)
 
@@ -338,6 +366,7 @@ class Executive:
 
     # ----------------------------------------------------------------------------------------- primitives
     def _duration(self, delta: FloatArray, minimum: float) -> float:
+        """Minimum-jerk duration of a set-point change at the current speed factor."""
         c = self.config
         t = max(math.hypot(delta[0], delta[1]) / c.base_speed, abs(delta[2]) / c.base_turn_speed)
         for i, name in enumerate(JOINT_NAMES):
@@ -363,34 +392,54 @@ class Executive:
 
     def travel(self, goal: FloatArray, start_joints: FloatArray | None = None,
                end_joints: FloatArray | None = None) -> Iterator[Trajectory]:
-        """Drive the base to (x, y, yaw): turn towards the route (moving the joints to start_joints), follow
-        it, turn to the final yaw (moving the joints to end_joints)."""
+        """Drive the base to (x, y, yaw) around the user: turn in place towards the route (folding the joints to
+        start_joints), follow it facing the direction of travel (blending in and out of it over at most
+        TRAVEL_BLEND rad), turn in place into the goal yaw (moving the joints to end_joints). Turning happens
+        only at the ends, where the base stands clear of the furniture, so the arm never sweeps over it."""
         start = self._base()
+        j1 = self._joints() if start_joints is None else start_joints
+        j2 = j1 if end_joints is None else end_joints
         if math.hypot(goal[0] - start[0], goal[1] - start[1]) < DIRECT_MOVE_MAX:
             if start_joints is not None:
-                yield from self.move(joints=start_joints, minimum=0.5)
-            yield from self.move(joints=end_joints, base=goal, minimum=0.8)
+                yield from self.move(joints=j1, minimum=0.5)
+            yield from self.move(joints=j2, base=goal, minimum=0.8)
             return
-        route = plan_route(start[:2], goal[:2])
-        seg = np.diff(route, axis=0)
-        headings = np.arctan2(seg[:, 1], seg[:, 0])
-        yaws = [float(headings[0])]
-        for k in range(1, len(route) - 1):
-            mid = headings[k - 1] + wrap_angle(headings[k] - headings[k - 1]) / 2
-            yaws.append(yaws[-1] + wrap_angle(mid - yaws[-1]))
-        yaws.append(yaws[-1] + wrap_angle(headings[-1] - yaws[-1]))
-        yaws_arr = np.asarray(yaws) + (start[2] + wrap_angle(yaws[0] - start[2]) - yaws[0])
-        yield from self.move(joints=start_joints, base=np.array([start[0], start[1], yaws_arr[0]]), minimum=0.4)
-        length = float(np.sum(np.hypot(seg[:, 0], seg[:, 1])))
-        turn = float(np.sum(np.abs(np.diff(yaws_arr))))
-        duration = max(CRUISE_PEAK * max(length / self.config.base_speed,
-                                         turn / self.config.base_turn_speed) / self._speed, 1.0)
-        points = route.copy()
-        points[0] = self.setpoint[:2]
-        traj = PathMove(points, yaws_arr, self._joints(), duration)
+        points = resample_path(plan_route(start[:2], goal[:2]), 0.04)
+        seg = np.diff(points, axis=0)
+        lengths = np.hypot(seg[:, 0], seg[:, 1])
+        cum = np.concatenate([[0.0], np.cumsum(lengths)])
+        total = float(cum[-1])
+        heading = np.arctan2(seg[:, 1], seg[:, 0])
+        turns = np.array([wrap_angle(float(b - a)) for a, b in itertools.pairwise(heading)])
+        tangent = np.unwrap(np.concatenate([[heading[0]], heading[:-1] + turns / 2, [heading[-1]]]))
+        if len(tangent) > 3:  # round off the route's corners (moving average over ~0.4 m)
+            k = min(11, len(tangent) - (1 - len(tangent) % 2))
+            padded = np.concatenate([np.full(k // 2, tangent[0]), tangent, np.full(k // 2, tangent[-1])])
+            tangent = np.convolve(padded, np.ones(k) / k, mode="valid")
+        d_start = wrap_angle(float(start[2]) - float(tangent[0]))
+        d_goal = wrap_angle(float(goal[2]) - float(tangent[-1]))
+        d0 = min(max(d_start, -TRAVEL_BLEND), TRAVEL_BLEND)
+        d1 = min(max(d_goal, -TRAVEL_BLEND), TRAVEL_BLEND)
+        # turn in place (and fold the arm) until the start yaw is within the blend of the route direction
+        turned = self._base()
+        turned[2] = float(start[2]) - (d_start - d0)
+        yield from self.move(joints=j1, base=turned, minimum=0.4)
+        tangent = tangent + (float(self.setpoint[2]) - d0 - float(tangent[0]))
+        c = self.config
+        ratio = c.base_speed / c.base_turn_speed
+        b0, b1 = max(0.3, MIN_JERK_PEAK * abs(d0) * ratio), max(0.3, MIN_JERK_PEAK * abs(d1) * ratio)
+        if b0 + b1 > total:
+            b0, b1 = b0 * total / (b0 + b1), b1 * total / (b0 + b1)
+        w0 = np.array([min_jerk(1.0 - s / b0) for s in cum])
+        w1 = np.array([min_jerk(1.0 - (total - s) / b1) for s in cum])
+        yaws = tangent + d0 * w0 + d1 * w1
+        rate = float(np.max(np.abs(np.diff(yaws)) / np.maximum(lengths, 1e-6)))  # rad per metre
+        duration = max(CRUISE_PEAK * total * max(1.0 / c.base_speed, rate / c.base_turn_speed) / self._speed, 1.0)
+        traj = PathMove(points, yaws, j1.copy(), duration)
         self.setpoint = traj.at(duration)
         yield traj
-        yield from self.move(joints=end_joints, base=goal, minimum=0.4)
+        # turn in place into the goal yaw while moving the joints to end_joints
+        yield from self.move(joints=j2, base=goal, minimum=0.4)
 
     def to_travel_pose(self, minimum: float = 0.8) -> Iterator[Trajectory]:
         """Fold the arm into the travel pose."""
@@ -417,7 +466,7 @@ class Executive:
         rng = self._rng
         pos, orn = self.world.object_pose(name)
         top = self.world.object_top(name)
-        grasp_z = min(max(pos[2], top - 0.035, surface + 0.032), top - 0.01)
+        grasp_z = min(max(pos[2], top - PALM_CLEARANCE, surface + 0.032), top - 0.01)
         pre_z = max(grasp_z + 0.12, surface + 0.24) + float(rng.uniform(0.0, 0.03))
         grasp_sol = solve_arm(grasp_z, STRAIGHT_DOWN)
         pre_sol = solve_arm(pre_z, STRAIGHT_DOWN)
@@ -446,7 +495,7 @@ class Executive:
         down = arm_vector(grasp_sol.lift, grasp_sol.arm_flex, grasp_sol.wrist_flex, roll, open_hand, pan, tilt)
         yield from self.move(down, base=grasp_base, minimum=1.0)
         closed = down.copy()
-        closed[J["hand_motor_joint"] - 3] = close_hand
+        closed[HAND_INDEX] = close_hand
         yield from self.move(closed, minimum=0.8)
         yield from self.hold_still(0.2)
         body = self.world.object_ids[name]
@@ -495,10 +544,10 @@ class Executive:
         self.robot.release()
         self.hold = None
         opened = lowered.copy()
-        opened[J["hand_motor_joint"] - 3] = min(hand + 0.45, GEOMETRY.finger_open)
+        opened[HAND_INDEX] = min(hand + 0.45, GEOMETRY.finger_open)
         yield from self.move(opened, minimum=0.6)
         up_sol = solve_arm(place_z + 0.12, STRAIGHT_DOWN)
-        up = arm_vector(up_sol.lift, up_sol.arm_flex, up_sol.wrist_flex, roll, opened[8], pan, tilt)
+        up = arm_vector(up_sol.lift, up_sol.arm_flex, up_sol.wrist_flex, roll, opened[HAND_INDEX], pan, tilt)
         yield from self.move(up, base=self._approach_base(target, up_sol.reach, yaw), minimum=0.8)
         yield from self.move(base=stage_base, minimum=1.0)
         yield from self.to_travel_pose()
@@ -508,14 +557,10 @@ class Executive:
         """Back away from the place with the held object, raise it over the floor and let it fall."""
         frame = PLACE_FRAMES[place]
         rng = self._rng
-        base = self._base()
-        yaw = float(base[2])
-        back = float(rng.uniform(0.45, 0.55))
-        retreat = np.array([base[0] - back * math.cos(yaw), base[1] - back * math.sin(yaw), yaw])
-        if not base_is_clear(retreat[:2]):
-            retreat = base
         drop_z = min(max(frame.place.height + 0.3, 0.75), 1.15) + float(rng.uniform(0.0, 0.1))
         sol = solve_arm(drop_z, STRAIGHT_DOWN)
+        retreat = self._drop_base(frame, sol.reach, float(rng.uniform(0.0, 0.1)))
+        yaw = float(retreat[2])
         hand = self.hold.hand if self.hold is not None else 0.1
         roll = float(self.setpoint[J["wrist_roll_joint"]])
         fwd = np.array([retreat[0] + sol.reach * math.cos(yaw), retreat[1] + sol.reach * math.sin(yaw), 0.0])
@@ -526,11 +571,27 @@ class Executive:
         self.robot.release()
         self.hold = None
         opened = raised.copy()
-        opened[J["hand_motor_joint"] - 3] = GEOMETRY.finger_open
+        opened[HAND_INDEX] = GEOMETRY.finger_open
         yield from self.move(opened, minimum=0.4)
         yield from self.hold_still(1.2)
         yield from self.to_travel_pose()
         self.robot.restore_collisions()
+
+    def _drop_base(self, frame: PlaceFrame, reach: float, extra: float) -> FloatArray:
+        """Base pose, backed away from the place (or sideways if needed), from which the hand `reach` ahead is
+        over the floor at least 0.1 m (plus the object's radius, plus `extra`) outside the place's edge."""
+        base = self._base()
+        yaw = float(base[2])
+        heading = np.array([math.cos(yaw), math.sin(yaw)])
+        side = np.array(frame.tangent)
+        radius = footprint_radius(OBJECT_BY_NAME[self.hold.name]) if self.hold is not None else 0.05
+        outside = 0.1 + radius + extra
+        for k in range(30):
+            for lateral in (0.0, 0.25, -0.25, 0.5, -0.5):
+                xy = base[:2] - 0.05 * k * heading + lateral * side
+                if frame.to_local(xy + reach * heading)[1] <= -outside and base_is_clear(xy):
+                    return np.array([xy[0], xy[1], yaw])
+        return base
 
     # ----------------------------------------------------------------------------------------- setup
     def setup_hold(self, name: str) -> None:
@@ -543,11 +604,8 @@ class Executive:
         obj = OBJECT_BY_NAME[name]
         half = upright_half_height(obj)
         top_offset = half  # grasp near the top, as pick() does: grasp point above the centre
-        above_center = max(min(top_offset - 0.035, top_offset - 0.01), 0.0)
-        if obj.shape == "box":
-            width = 2 * min(obj.dimensions[0], obj.dimensions[1])
-        else:
-            width = 2 * obj.dimensions[0]
+        above_center = max(min(top_offset - PALM_CLEARANCE, top_offset - 0.01), 0.0)
+        width = 2 * (min(obj.dimensions[0], obj.dimensions[1]) if obj.shape == "box" else obj.dimensions[0])
         hand = finger_angle_for_width(width) - HOLD_SQUEEZE
         self.setpoint[3:] = self.travel_joints(hand=hand + HOLD_SQUEEZE - 0.01)
         self.robot.reset(self.setpoint)
@@ -574,7 +632,7 @@ class Executive:
         self._rng = rng
         self._speed = spec.speed
         self._travel_lift = float(rng.uniform(0.02, 0.1))
-        self._travel_pitch = float(rng.uniform(0.42, 0.6))
+        self._travel_pitch = float(rng.uniform(0.55, 0.7))
         kind = spec.kind
         if kind is ActionKind.GO_TO_SEE:
             yield from self._go_to_see(spec)
@@ -598,7 +656,6 @@ class Executive:
     def _bring(self, spec: ActionSpec) -> Iterator[Trajectory]:
         yield from self._ensure_held(spec)
         yield from self.move(base=self._retreat(0.3), minimum=1.0)
-        yield from self.to_travel_pose()
         rng = self._rng
         target = np.asarray(USER_TRAY_CENTER) + rng.uniform(-0.03, 0.03, size=2)
         yield from self.place_held(target, USER_TRAY_HEIGHT, TRAY_APPROACH_YAW, float(rng.uniform(-0.1, 0.1)))
@@ -608,7 +665,7 @@ class Executive:
         yield from self._ensure_held(spec)
         yield from self.move(base=self._retreat(float(self._rng.uniform(0.2, 0.35))), minimum=1.0)
         yield from self.to_travel_pose()
-        yield from self.hold_still(float(self._rng.uniform(0.5, 1.0)))
+        yield from self.hold_still(float(self._rng.uniform(1.0, 2.0)))
         self.at_place = spec.place
 
     def _drop(self, spec: ActionSpec) -> Iterator[Trajectory]:
@@ -651,6 +708,12 @@ class Executive:
         look = arm_vector(lift, -a, wrist_flex_for_pitch(a, pitch), 0.0, 0.3, pan, tilt)
         yield from self.travel(base, start_joints=self.travel_joints(), end_joints=look)
         yield from self.hold_still(self.config.look_hold_s + float(rng.uniform(-0.2, 0.4)))
+        # look along the place: turn the base a little to one side, then to the other, then back
+        sweep = float(rng.uniform(0.15, 0.25)) * (1.0 if rng.uniform() < 0.5 else -1.0)
+        for offset in (sweep, -sweep, 0.0):
+            turned = base.copy()
+            turned[2] = yaw + offset
+            yield from self.move(base=turned, minimum=1.2)
         yield from self.to_travel_pose(minimum=1.0)
         self.at_place = spec.place
 
@@ -688,5 +751,3 @@ def _quaternion_from_matrix(rot: FloatArray) -> tuple[float, float, float, float
     s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
     return ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s)
 
-
-assert COMMAND_SIZE == 3 + len(JOINT_NAMES)

@@ -13,7 +13,6 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 from pybullet_utils import bullet_client
-
 from robocap_msgs_py.joints import JOINT_NAMES
 
 from robocap_sim.catalog import GraspableObject
@@ -45,10 +44,16 @@ class Geometry:
     lift_max: float = 0.69
     arm_length: float = 0.40
     """arm_flex_joint to wrist_flex_joint."""
-    wrist_to_camera: float = 0.101
+    wrist_to_camera: float = 0.094
     """wrist_flex_joint to hand_camera_frame along the hand axis."""
-    camera_to_grasp: float = 0.05
-    """hand_camera_frame to the grasp point between the fingers, along the hand axis."""
+    camera_tilt: float = 0.45
+    """The camera looks this much (rad) above the hand axis, towards the hand's -x (image up)."""
+    hand_to_grasp: float = 0.155
+    """wrist_roll_link frame to the grasp point between the fingers, along the hand axis."""
+    wrist_roll_offset: float = 0.03
+    """wrist_flex_joint to the wrist_roll_link frame along the hand axis."""
+    finger_pivot_z: float = 0.07
+    """Finger pivots ahead of the wrist_roll_link frame."""
     finger_pivot_y: float = 0.03
     finger_half_thickness: float = 0.006
     finger_open: float = 1.2
@@ -58,7 +63,8 @@ class Geometry:
 
     @property
     def wrist_to_grasp(self) -> float:
-        return self.wrist_to_camera + self.camera_to_grasp
+        """wrist_flex_joint to the grasp point along the hand axis."""
+        return self.wrist_roll_offset + self.hand_to_grasp
 
 
 GEOMETRY: Final[Geometry] = Geometry()
@@ -66,7 +72,7 @@ GEOMETRY: Final[Geometry] = Geometry()
 
 def finger_angle_for_width(width: float, geometry: Geometry = GEOMETRY) -> float:
     """hand_motor_joint at which the finger inner faces are `width` apart at the grasp point."""
-    s = geometry.camera_to_grasp + 0.001  # pivot at the palm face, 1 mm behind the camera frame
+    s = geometry.hand_to_grasp - geometry.finger_pivot_z  # grasp point along the finger
     half = width / 2
     # solve pivot_y + s sin(t) - half_thickness cos(t) = half by bisection (monotonic on the range)
     lo, hi = geometry.finger_closed, geometry.finger_open
@@ -182,12 +188,13 @@ class Robot:
 
     def grasp_point(self) -> FloatArray:
         """World position of the point between the fingertips where grasped objects sit."""
-        pos, rot = self.link_frame(self.camera_link)
-        return pos + rot[:, 2] * GEOMETRY.camera_to_grasp
+        pos, rot = self.link_frame(self.hand_link)
+        return pos + rot[:, 2] * GEOMETRY.hand_to_grasp
 
     # ----------------------------------------------------------------------------------------- camera
     def camera_view_matrix(self) -> tuple[float, ...]:
-        """View matrix of the hand camera: at hand_camera_frame, looking out of the hand (+z of the link)."""
+        """View matrix of the hand camera: at hand_camera_frame, looking along its +z (out of the hand,
+        tilted by GEOMETRY.camera_tilt), image up = the frame's -x."""
         pos, rot = self.link_frame(self.camera_link)
         forward, up = rot[:, 2], -rot[:, 0]
         return tuple(self._p.computeViewMatrix(cameraEyePosition=pos.tolist(),
@@ -221,15 +228,25 @@ class Robot:
         assert mask is not None
         return mask
 
-    def render_third_person(self, width: int, height: int) -> npt.NDArray[np.uint8]:
-        """RGB image [height, width, 3] from a camera behind and beside the robot, looking at its hand."""
+    def render_third_person(self, width: int, height: int,
+                            avoid_xy: tuple[float, float] = (0.0, 0.0),
+                            room_half: float = 3.0) -> npt.NDArray[np.uint8]:
+        """RGB image [height, width, 3] from a camera beside and behind the robot looking at its hand: of the
+        two sides, the one inside the room (|x|, |y| <= room_half) farther from avoid_xy (the user)."""
         x, y, yaw = self.base_pose()
         hand, _ = self.link_frame(self.camera_link)
-        target = np.array([(x + hand[0]) / 2, (y + hand[1]) / 2, 0.55])
-        view_yaw = yaw + math.radians(215.0)
-        eye = np.array([x + 2.4 * math.cos(view_yaw), y + 2.4 * math.sin(view_yaw), 2.1])
-        view = tuple(self._p.computeViewMatrix(eye.tolist(), target.tolist(), [0.0, 0.0, 1.0]))
-        projection = tuple(self._p.computeProjectionMatrixFOV(fov=55.0, aspect=width / height, nearVal=0.05,
+        target = np.array([(x + 2 * hand[0]) / 3, (y + 2 * hand[1]) / 3, 0.6])
+        best: tuple[float, npt.NDArray[np.float64]] | None = None
+        for side in (1.0, -1.0):
+            view_yaw = yaw + side * math.radians(125.0)
+            eye = np.array([target[0] + 2.1 * math.cos(view_yaw), target[1] + 2.1 * math.sin(view_yaw), 1.7])
+            eye[:2] = np.clip(eye[:2], -room_half, room_half)
+            score = math.hypot(eye[0] - avoid_xy[0], eye[1] - avoid_xy[1])
+            if best is None or score > best[0]:
+                best = (score, eye)
+        assert best is not None
+        view = tuple(self._p.computeViewMatrix(best[1].tolist(), target.tolist(), [0.0, 0.0, 1.0]))
+        projection = tuple(self._p.computeProjectionMatrixFOV(fov=60.0, aspect=width / height, nearVal=0.05,
                                                               farVal=20.0))
         image, _ = self._render(width, height, view, projection, with_mask=False)
         return image

@@ -13,6 +13,7 @@ before the action's first observation), exactly as a recorded put episode starts
 """
 
 import math
+import operator
 from collections.abc import Iterator
 from types import TracebackType
 
@@ -21,19 +22,23 @@ import numpy.typing as npt
 import pybullet
 from pybullet_utils import bullet_client
 
-from robocap_sim.catalog import OBJECT_BY_NAME, OBJECTS, PLACE_BY_NAME, PLACES
+from robocap_sim.catalog import OBJECT_BY_NAME, OBJECTS, PLACE_BY_NAME, PLACES, USER_XY
 from robocap_sim.config import SimConfig
-from robocap_sim.episode import ACTION_KINDS, ActionKind, ActionSpec, EpisodeRecording, GroundTruth, Observation
+from robocap_sim.episode import ActionKind, ActionSpec, EpisodeRecording, GroundTruth, Observation
 from robocap_sim.executive import Executive, Trajectory
 from robocap_sim.robot import COMMAND_SIZE, Robot
-from robocap_sim.world import World
+from robocap_sim.world import WALL_HALF_SPAN, World
 
 
 class HomeSimulator:
     """A home with the HSR-like robot that performs actions and emits observations."""
 
     def __init__(self, config: SimConfig, seed: int) -> None:
-        if not isinstance(seed, int) or seed < 0:
+        try:
+            seed = operator.index(seed)
+        except TypeError:
+            raise ValueError(f"HomeSimulator seed={seed!r}: must be an int >= 0") from None
+        if seed < 0:
             raise ValueError(f"HomeSimulator seed={seed!r}: must be an int >= 0")
         self.config = config
         self.seed = seed
@@ -94,10 +99,15 @@ class HomeSimulator:
 
     # ----------------------------------------------------------------------------------------- actions
     def perform(self, spec: ActionSpec) -> Iterator[Observation]:
-        """Carry out one action; yields one Observation per period, then sets last_ground_truth."""
+        """Carry out one action; the iterator yields one Observation per period and, once exhausted, has set
+        last_ground_truth. The spec is checked at call time (ValueError if it cannot start now). Abandoning
+        the iterator early leaves the robot mid-motion and last_ground_truth None."""
         self._check_open()
         self._validate(spec)
         self.last_ground_truth = None
+        return self._perform(spec)
+
+    def _perform(self, spec: ActionSpec) -> Iterator[Observation]:
         if spec.kind is ActionKind.PUT and (self.executive.hold is None
                                             or self.executive.hold.name != spec.object_name):
             assert spec.object_name is not None
@@ -126,6 +136,9 @@ class HomeSimulator:
         self._check_open()
         if not (math.isfinite(duration_s) and duration_s >= 0.0):
             raise ValueError(f"idle duration_s={duration_s!r}: must be finite and >= 0")
+        return self._idle(duration_s)
+
+    def _idle(self, duration_s: float) -> Iterator[Observation]:
         self._tidy()
         periods = round(duration_s / self.config.period_s)
         if periods > 0:
@@ -241,7 +254,9 @@ class HomeSimulator:
     def render_third_person(self, width: int = 320, height: int = 240) -> npt.NDArray[np.uint8]:
         """RGB overview image [height, width, 3] of the robot and what it works on (crowd-worker videos)."""
         self._check_open()
-        return self.robot.render_third_person(width, height)
+        if not (8 <= width <= 4096 and 8 <= height <= 4096):
+            raise ValueError(f"render_third_person: width={width}, height={height} must be in [8, 4096]")
+        return self.robot.render_third_person(width, height, avoid_xy=USER_XY, room_half=WALL_HALF_SPAN - 0.3)
 
     @property
     def holding(self) -> str | None:
@@ -296,4 +311,4 @@ def record_episode(seed: int, kind: ActionKind, config: SimConfig | None = None)
     )
 
 
-__all__ = ["ACTION_KINDS", "HomeSimulator", "record_episode"]
+__all__ = ["HomeSimulator", "record_episode"]

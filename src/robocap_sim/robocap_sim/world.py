@@ -233,12 +233,12 @@ class World:
 
     def object_top(self, name: str) -> float:
         """Height of the object's highest point (m)."""
-        lo, hi = self._p.getAABB(self.object_ids[name])
+        _, hi = self._p.getAABB(self.object_ids[name])
         return float(hi[2])
 
     def object_bottom(self, name: str) -> float:
         """Height of the object's lowest point (m)."""
-        lo, hi = self._p.getAABB(self.object_ids[name])
+        lo, _ = self._p.getAABB(self.object_ids[name])
         return float(lo[2])
 
     def band_place_of(self, name: str) -> str | None:

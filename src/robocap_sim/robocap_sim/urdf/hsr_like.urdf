@@ -18,6 +18,7 @@
       <inertia ixx="1e-05" ixy="0" ixz="0" iyy="1e-05" iyz="0" izz="1e-05"/>
     </inertial>
   </link>
+  <!-- Virtual omnidirectional base: x, y (world frame) and yaw. -->
   <joint name="odom_x" type="prismatic">
     <parent link="world"/>
     <child link="odom_x_link"/>
@@ -149,6 +150,7 @@
       <geometry><box size="0.14 0.24 0.12"/></geometry>
     </collision>
   </link>
+  <!-- Arm: lift 0..0.69 m (the torso follows at half in the code, as on the HSR), flex, roll, wrist. -->
   <joint name="arm_lift_joint" type="prismatic">
     <parent link="base_link"/>
     <child link="arm_lift_link"/>
@@ -252,8 +254,8 @@
       <inertia ixx="0.000433333" ixy="0" ixz="0" iyy="0.000283333" iyz="0" izz="0.00039"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.035" rpy="0 0 0"/>
-      <geometry><box size="0.06 0.09 0.07"/></geometry>
+      <origin xyz="0 0 0.031" rpy="0 0 0"/>
+      <geometry><box size="0.06 0.09 0.062"/></geometry>
       <material name="body_white"/>
     </visual>
     <collision>
@@ -261,10 +263,12 @@
       <geometry><box size="0.06 0.09 0.066"/></geometry>
     </collision>
   </link>
+  <!-- Hand (arm-tip) camera: in the palm between the finger pivots, looking out of the hand (+z), tilted
+       0.45 rad towards the hand's -x (image up) so a held object fills the lower part of the image. -->
   <joint name="hand_camera_frame_joint" type="fixed">
     <parent link="wrist_roll_link"/>
     <child link="hand_camera_frame"/>
-    <origin xyz="0 0 0.071" rpy="0 0 0"/>
+    <origin xyz="0 0 0.064" rpy="0 -0.45 0"/>
   </joint>
   <link name="hand_camera_frame">
     <inertial>
@@ -273,6 +277,7 @@
       <inertia ixx="1e-05" ixy="0" ixz="0" iyy="1e-05" iyz="0" izz="1e-05"/>
     </inertial>
   </link>
+  <!-- Gripper: hand_motor_joint opens the left finger; hand_r_finger_joint mirrors it (driven by the code). -->
   <joint name="hand_motor_joint" type="revolute">
     <parent link="wrist_roll_link"/>
     <child link="hand_l_finger_link"/>
@@ -283,18 +288,18 @@
   </joint>
   <link name="hand_l_finger_link">
     <inertial>
-      <origin xyz="0 0 0.04" rpy="0 0 0"/>
+      <origin xyz="0 0 0.055" rpy="0 0 0"/>
       <mass value="0.05"/>
-      <inertia ixx="2.72667e-05" ixy="0" ixz="0" iyy="3.04167e-05" iyz="0" izz="4.35e-06"/>
+      <inertia ixx="5.10167e-05" ixy="0" ixz="0" iyy="5.41667e-05" iyz="0" izz="4.35e-06"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.04" rpy="0 0 0"/>
-      <geometry><box size="0.03 0.012 0.08"/></geometry>
+      <origin xyz="0 0 0.055" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.012 0.11"/></geometry>
       <material name="finger_black"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.04" rpy="0 0 0"/>
-      <geometry><box size="0.03 0.012 0.08"/></geometry>
+      <origin xyz="0 0 0.055" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.012 0.11"/></geometry>
     </collision>
   </link>
   <joint name="hand_r_finger_joint" type="revolute">
@@ -307,18 +312,18 @@
   </joint>
   <link name="hand_r_finger_link">
     <inertial>
-      <origin xyz="0 0 0.04" rpy="0 0 0"/>
+      <origin xyz="0 0 0.055" rpy="0 0 0"/>
       <mass value="0.05"/>
-      <inertia ixx="2.72667e-05" ixy="0" ixz="0" iyy="3.04167e-05" iyz="0" izz="4.35e-06"/>
+      <inertia ixx="5.10167e-05" ixy="0" ixz="0" iyy="5.41667e-05" iyz="0" izz="4.35e-06"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.04" rpy="0 0 0"/>
-      <geometry><box size="0.03 0.012 0.08"/></geometry>
+      <origin xyz="0 0 0.055" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.012 0.11"/></geometry>
       <material name="finger_black"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.04" rpy="0 0 0"/>
-      <geometry><box size="0.03 0.012 0.08"/></geometry>
+      <origin xyz="0 0 0.055" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.012 0.11"/></geometry>
     </collision>
   </link>
 </robot>
