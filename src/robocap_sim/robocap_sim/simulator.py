@@ -12,8 +12,11 @@ spot of a random place. A put while the hand is empty first puts the object into
 before the action's first observation), exactly as a recorded put episode starts.
 """
 
+import contextlib
 import math
 import operator
+import os
+import sys
 from collections.abc import Iterator
 from types import TracebackType
 
@@ -30,6 +33,20 @@ from robocap_sim.robot import COMMAND_SIZE, Robot
 from robocap_sim.world import WALL_HALF_SPAN, World
 
 
+@contextlib.contextmanager
+def _stdout_silenced() -> Iterator[None]:
+    """pybullet's C core prints 'argv[0]=' to file descriptor 1 on connect; keep CLI and node output clean."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 class HomeSimulator:
     """A home with the HSR-like robot that performs actions and emits observations."""
 
@@ -44,7 +61,8 @@ class HomeSimulator:
         self.seed = seed
         world_seq, action_seq = np.random.SeedSequence(seed).spawn(2)
         self._rng = np.random.default_rng(action_seq)
-        self._p = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        with _stdout_silenced():
+            self._p = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         p = self._p
         p.setPhysicsEngineParameter(fixedTimeStep=config.time_step, numSolverIterations=config.solver_iterations,
                                     deterministicOverlappingPairs=1)
