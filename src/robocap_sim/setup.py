@@ -24,6 +24,9 @@ setup(
             "node = robocap_sim.node:main",
             "generate_dataset = robocap_sim.generate_dataset:main",
             "bench_generator = robocap_sim.bench_generator:main",
+            "record = robocap_sim.record:main",
+            "replay = robocap_sim.replay:main",
+            "bag_to_dataset = robocap_sim.bag_dataset:main",
         ],
     },
 )

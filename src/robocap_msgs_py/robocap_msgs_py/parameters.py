@@ -7,6 +7,7 @@ from typing import Any, TypeVar
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 ConfigT = TypeVar("ConfigT")
 
@@ -25,6 +26,8 @@ def _parameter_type(annotation: Any) -> int | None:
     args = typing.get_args(annotation)
     if origin is tuple and args and all(a in (float, int) or a is Ellipsis for a in args):
         return ParameterType.PARAMETER_DOUBLE_ARRAY
+    if origin is tuple and args and all(a is str or a is Ellipsis for a in args):
+        return ParameterType.PARAMETER_STRING_ARRAY
     return None
 
 
@@ -44,9 +47,14 @@ def declare_config(
         default = getattr(config, field.name)
         if ptype == ParameterType.PARAMETER_DOUBLE_ARRAY:
             default = [float(v) for v in default]
+        elif ptype == ParameterType.PARAMETER_STRING_ARRAY:
+            # rclpy types an empty list as a byte array: declare an empty default by its type alone.
+            default = [str(v) for v in default] or Parameter.Type.STRING_ARRAY
         elif ptype == ParameterType.PARAMETER_DOUBLE:
             default = float(default)
         descriptor = ParameterDescriptor(description=descriptions[field.name], type=ptype)
         value = node.declare_parameter(prefix + field.name, default, descriptor).value
-        overrides[field.name] = tuple(value) if ptype == ParameterType.PARAMETER_DOUBLE_ARRAY else value
+        if ptype in (ParameterType.PARAMETER_DOUBLE_ARRAY, ParameterType.PARAMETER_STRING_ARRAY):
+            value = tuple(value or ())
+        overrides[field.name] = value
     return dataclasses.replace(config, **overrides)  # type: ignore[type-var]

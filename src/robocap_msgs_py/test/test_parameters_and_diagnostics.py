@@ -75,3 +75,20 @@ def test_rejection_counter_reports_counts_and_level() -> None:
     assert values["frames"] == "3"
     assert counter.total_rejected() == 2
     assert diagnostic_array(ns_to_stamp(5), [status]).status[0].name == "seg"
+
+
+@dataclass(frozen=True)
+class _ListConfig:
+    names: tuple[str, ...] = ()
+    more: tuple[str, ...] = ("a", "b")
+
+
+def test_declare_config_string_arrays_with_empty_defaults(node: Node) -> None:
+    overridden = Node("list_params", context=node.context,
+                      parameter_overrides=[Parameter("names", value=["x:=y", "z:=w"])])
+    try:
+        assert declare_config(overridden, _ListConfig(), {"names": "n", "more": "m"}) == \
+            _ListConfig(names=("x:=y", "z:=w"))
+        assert declare_config(node, _ListConfig(), {"names": "n", "more": "m"}) == _ListConfig()
+    finally:
+        overridden.destroy_node()
