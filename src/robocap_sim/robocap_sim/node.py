@@ -6,6 +6,7 @@ ground truth of each finished action (JSON in std_msgs/String) and an executive 
 """
 
 import sys
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -51,6 +52,8 @@ class SimNodeConfig:
     exit_when_done: bool = True
     wait_for_subscribers: int = 0
     """Hold the simulation until this many subscribers listen to the joint states and images."""
+    settle_s: float = 1.0
+    """After those subscribers appear, wait this long (wall time) so that their side of discovery completes too."""
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -59,6 +62,8 @@ class SimNodeConfig:
             raise ValueError(f"num_actions must be >= 0 (0 = endless), got {self.num_actions}")
         if not 0.01 <= self.speed_factor <= 1000.0:
             raise ValueError(f"speed_factor must be in [0.01, 1000], got {self.speed_factor}")
+        if not 0.0 <= self.settle_s <= 60.0:
+            raise ValueError(f"settle_s must be in [0, 60], got {self.settle_s}")
         if self.wait_for_subscribers < 0:
             raise ValueError(f"wait_for_subscribers must be >= 0, got {self.wait_for_subscribers}")
 
@@ -70,6 +75,7 @@ NODE_PARAMETER_DESCRIPTIONS = {
     "frame_id": "frame_id of the camera image and joint state headers.",
     "exit_when_done": "Exit the process once num_actions are done.",
     "wait_for_subscribers": "Start simulating only once this many nodes subscribe to joint states and images.",
+    "settle_s": "With wait_for_subscribers: wall seconds to wait after they appear, before the first tick.",
 }
 
 
@@ -88,6 +94,7 @@ class SimNode(Node):
         self._stream = self._ticks()
         self._actions_done = 0
         self._started = False
+        self._ready_since: float | None = None
         self.done = False
         self._timer = self.create_timer(self.sim_config.period_s / self.config.speed_factor, self._on_timer)
         self.get_logger().info(
@@ -126,6 +133,12 @@ class SimNode(Node):
     def _on_timer(self) -> None:
         if not self._started:
             if not self._subscribers_ready():
+                self._ready_since = None
+                return
+            now = time.monotonic()
+            if self.config.wait_for_subscribers and self._ready_since is None:
+                self._ready_since = now
+            if self._ready_since is not None and now - self._ready_since < self.config.settle_s:
                 return
             self._started = True
             # Stamps count from the first published tick.
