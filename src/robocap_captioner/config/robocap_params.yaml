@@ -10,10 +10,14 @@ robocap_segmenter:
     min_action_frames: 3
     max_action_s: 180.0
     boundary_fallback_factor: 4.0
+    max_frame_gap_s: 2.0         # frames further apart (stamp time): the stream broke, the open action is lost
     reorder_window_s: 1.0
     clock_jump_s: 10.0
+    clock_reset_frames: 3        # consecutive increasing stale stamps: the publisher restarted
     diagnostics_period_s: 1.0
     warn_throttle_s: 5.0
+    stall_timeout_s: 2.0         # no frame this long (wall): the sensor stream is reported stalled
+    caption_timeout_s: 15.0      # a closed action not captioned this long after (wall) is reported lost
 robocap_captioner:
   ros__parameters:
     model: ""                    # must be the same bundle as the segmenter's

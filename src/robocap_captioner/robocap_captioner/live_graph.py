@@ -5,9 +5,12 @@ three start and judge the graph the same way: each node is started as `ros2 run`
 still until the segmenter listens, and every caption is paired with the simulator's ground truth by stamps.
 """
 
+import contextlib
 import json
+import os
+import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -19,7 +22,13 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from robocap_msgs_py.conversions import image_to_array, joint_state_to_array, stamp_to_ns, twist_to_array
+from robocap_msgs_py.conversions import (
+    MessageRejected,
+    image_to_array,
+    joint_state_to_array,
+    stamp_to_ns,
+    twist_to_array,
+)
 from robocap_msgs_py.qos import EVENT_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
 from robocap_segmenter.frame_assembly import Frame, FrameAssembler
@@ -48,6 +57,8 @@ class GraphConfig:
     startup_timeout_s: float = 90.0
     drain_timeout_s: float = 15.0
     """After the simulator exits, how long to wait for the last captions."""
+    parameters: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
+    """Extra ROS parameters per node ("sim", "segmenter", "captioner"), e.g. for fault tests and soak runs."""
 
     def __post_init__(self) -> None:
         if self.actions < 1:
@@ -96,6 +107,12 @@ class GraphRecord:
     unmatched_captions: list[dict[str, object]] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
     frames: list[Frame] = field(default_factory=list)
+    diagnostics_received: int = 0
+    """/diagnostics messages received (a node that stops responding stops sending them)."""
+    diagnostic_levels: dict[str, int] = field(default_factory=dict)
+    """Per node, how many of its reports were not OK (WARN or worse)."""
+    in_action_frames: int = 0
+    """Frames the segmenter reported on its tokens topic while an action was open."""
 
     def frames_between(self, start_ns: int, end_ns: int) -> list[Frame]:
         """Recorded frames with start_ns <= stamp <= end_ns."""
@@ -118,7 +135,9 @@ class LiveGraph:
         self._node.create_subscription(String, topics.GROUND_TRUTH, self._truth, EVENT_QOS)
         self._node.create_subscription(String, topics.CAPTION_DETAIL, self._caption, EVENT_QOS)
         self._node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._diagnostics, 10)
+        self._node.create_subscription(String, topics.TOKENS, self._tokens, 100)
         self.processes: dict[str, RunningNode] = {}
+        self.log_paths: dict[str, Path | None] = {}
         if config.record_frames:
             self._assembler = FrameAssembler()
             frame_qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
@@ -127,13 +146,25 @@ class LiveGraph:
             self._node.create_subscription(Image, topics.HAND_CAMERA_IMAGE, self._image, frame_qos)
 
     def _joints(self, msg: JointState) -> None:
-        self.record.frames += self._assembler.add_joints(stamp_to_ns(msg.header.stamp), joint_state_to_array(msg))
+        # e.g. stale stamps of a restarted simulator: the observer must not die of them
+        with contextlib.suppress(MessageRejected):
+            self.record.frames += self._assembler.add_joints(stamp_to_ns(msg.header.stamp),
+                                                             joint_state_to_array(msg))
 
     def _twist(self, msg: Twist) -> None:
-        self.record.frames += self._assembler.add_twist(twist_to_array(msg))
+        with contextlib.suppress(MessageRejected):
+            self.record.frames += self._assembler.add_twist(twist_to_array(msg))
 
     def _image(self, msg: Image) -> None:
-        self.record.frames += self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
+        with contextlib.suppress(MessageRejected):
+            self.record.frames += self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
+
+    def _tokens(self, msg: String) -> None:
+        try:
+            if json.loads(msg.data).get("in_action"):
+                self.record.in_action_frames += 1
+        except (ValueError, AttributeError):
+            pass
 
     def _log(self, name: str) -> Path | None:
         return None if self.config.log_dir is None else self.config.log_dir / f"{name}.log"
@@ -154,8 +185,12 @@ class LiveGraph:
             self._on_caption(outcome)
 
     def _diagnostics(self, msg: DiagnosticArray) -> None:
+        self.record.diagnostics_received += 1
         for status in msg.status:
             self.record.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            level = status.level if isinstance(status.level, int) else int.from_bytes(status.level, "little")
+            if level:
+                self.record.diagnostic_levels[status.name] = self.record.diagnostic_levels.get(status.name, 0) + 1
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -167,38 +202,87 @@ class LiveGraph:
         """The observer node (e.g. to publish test traffic into the graph)."""
         return self._node
 
-    def start_nodes(self) -> None:
-        """Start segmenter and captioner and wait until they are connected to each other."""
+    def start_node(self, name: str, overrides: Mapping[str, object] | None = None) -> RunningNode:
+        """Start (or restart) one node: "segmenter", "captioner" or "sim", with this graph's parameters
+        (and `overrides`, e.g. another seed for a restarted simulator)."""
         model = {"model": self.config.model} if self.config.model else {}
-        self.processes["segmenter"] = RunningNode(
-            "robocap_segmenter", "node",
-            ros_args({**model, "use_boundary_topic": self.config.use_boundary_topic}),
-            self._env, self._log("segmenter"),
-        )
-        self.processes["captioner"] = RunningNode(
-            "robocap_captioner", "node", ros_args({**model, "beam_size": self.config.beam_size}),
-            self._env, self._log("captioner"),
-        )
+        extra = {**self.config.parameters.get(name, {}), **(overrides or {})}
+        if name == "segmenter":
+            params = {**model, "use_boundary_topic": self.config.use_boundary_topic, **extra}
+            package = "robocap_segmenter"
+        elif name == "captioner":
+            params = {**model, "beam_size": self.config.beam_size, **extra}
+            package = "robocap_captioner"
+        elif name == "sim":
+            params = {"seed": self.config.seed, "num_actions": self.config.actions,
+                      "speed_factor": self.config.speed_factor,
+                      "wait_for_subscribers": 2 if self.config.record_frames else 1, **extra}
+            package = "robocap_sim"
+        else:
+            raise ValueError(f"unknown node '{name}': expected segmenter, captioner or sim")
+        generation = sum(1 for p in self.processes if p == name or p.startswith(name + "#"))
+        old = self.processes.get(name)
+        if old is not None:
+            self.processes[f"{name}#{generation}"] = old  # keep the stopped one for its exit code
+        log = self._log(name if old is None else f"{name}.{generation}")
+        self.processes[name] = RunningNode(package, "node", ros_args(params), self._env, log)
+        self.log_paths[name] = log
+        return self.processes[name]
+
+    def wait_ready(self, name: str, timeout_s: float | None = None) -> float:
+        """Wait until the (re)started node logged that it is ready (needs `log_dir`); returns the seconds waited.
+        Unlike publisher/subscriber counts this is not fooled by a killed process DDS has not yet noticed."""
+        log = self.log_paths.get(name)
+        if log is None:
+            raise ValueError("wait_ready needs GraphConfig.log_dir")
+        marker = {"sim": "simulating seed="}.get(name, " ready: ")
+        started = time.monotonic()
+        deadline = started + (self.config.startup_timeout_s if timeout_s is None else timeout_s)
+        while marker not in (log.read_text(errors="replace") if log.exists() else ""):
+            if self.processes[name].poll() is not None:
+                raise RuntimeError(f"the {name} exited during start-up with code {self.processes[name].poll()}")
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the {name} did not come up in time")
+            self.spin_for(0.1)
+        return time.monotonic() - started
+
+    def kill(self, name: str, sig: int = signal.SIGKILL, timeout_s: float = 20.0) -> int | None:
+        """Send `sig` to a node's process group; for SIGKILL/SIGTERM/SIGINT wait for it to exit (its code)."""
+        proc = self.processes[name].process
+        if proc.poll() is None:
+            os.killpg(proc.pid, sig)
+        if sig in (signal.SIGSTOP, signal.SIGCONT):
+            return None
+        deadline = time.monotonic() + timeout_s
+        while proc.poll() is None and time.monotonic() < deadline:
+            self.spin_for(0.1)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        return proc.returncode
+
+    def wait_connected(self) -> None:
+        """Wait until a segmenter publishes closed actions and a captioner subscribes to them."""
         deadline = time.monotonic() + self.config.startup_timeout_s
         while self._node.count_subscribers(topics.CLOSED_ACTION) < 1 or self._node.count_publishers(
             topics.CLOSED_ACTION
         ) < 1:
             for name, proc in self.processes.items():
-                if proc.poll() is not None:
+                if name in ("segmenter", "captioner") and proc.poll() is not None:
                     raise RuntimeError(f"the {name} exited during start-up with code {proc.poll()}")
             if time.monotonic() > deadline:
                 raise TimeoutError("segmenter and captioner did not come up in time")
             self.spin_for(0.1)
 
+    def start_nodes(self) -> None:
+        """Start segmenter and captioner and wait until they are connected to each other."""
+        self.start_node("segmenter")
+        self.start_node("captioner")
+        self.wait_connected()
+
     def start_sim(self) -> None:
         """Start the simulator; it holds still until the segmenter (and a frame recorder) subscribe."""
-        self.processes["sim"] = RunningNode(
-            "robocap_sim", "node",
-            ros_args({"seed": self.config.seed, "num_actions": self.config.actions,
-                      "speed_factor": self.config.speed_factor,
-                      "wait_for_subscribers": 2 if self.config.record_frames else 1}),
-            self._env, self._log("sim"),
-        )
+        self.start_node("sim")
 
     def run(self) -> GraphRecord:
         """Start everything, wait for the simulator to finish and the last captions to arrive."""

@@ -96,11 +96,14 @@ class CaptionerNode(Node):
                 f"captioner's bundle has {self._encoder_sha256[:12]}; give both nodes the same `model` parameter",
             )
         config = self.bundle.config
-        inputs: npt.NDArray[np.generic] = (
-            np.asarray(action.tokens, dtype=np.int64) if config.uses_tokens else action.features
-        )
         try:
+            # (A JSON integer beyond int64 raised OverflowError here and killed the node: found by fuzzing.)
+            inputs: npt.NDArray[np.generic] = (
+                np.asarray(action.tokens, dtype=np.int64) if config.uses_tokens else action.features
+            )
             check_input_sequence(config, inputs, where=f"action {action.action_id}")
+        except OverflowError:
+            raise MessageRejected("action_inputs", f"action {action.action_id}: token id out of range") from None
         except ValueError as exc:
             raise MessageRejected("action_inputs", str(exc)) from None
         return inputs
@@ -159,13 +162,17 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node: CaptionerNode | None = None
     try:
-        node = CaptionerNode()
+        try:
+            node = CaptionerNode()
+        except ValueError as exc:
+            if isinstance(exc, BundleError):
+                raise
+            # Only start-up errors are parameter errors: a ValueError while spinning is a bug and must show.
+            print(f"robocap_captioner: invalid parameter: {exc}", file=sys.stderr)
+            return 2
         rclpy.spin(node)
     except BundleError as exc:
         print(f"robocap_captioner: cannot load the model bundle: {exc}", file=sys.stderr)
-        return 2
-    except ValueError as exc:
-        print(f"robocap_captioner: invalid parameter: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -3,8 +3,13 @@
 An executive that announces the end of each task (a boundary stamp) gives lower latency; once such hints have been
 seen, stillness only closes an action after a much longer fallback hold, so a lost hint cannot merge two actions
 and a pause inside an action cannot split it.
+
+A segmenter that joins a stream in the middle of an action (it was restarted, or the stream had a gap or a clock
+reset) never closes the frames it saw of that action into an action of its own: it is out of sync until the action
+in flight has ended (an executive boundary hint, or stillness for hold_time_s), and counts that action in `lost`.
 """
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -29,6 +34,9 @@ class BoundaryConfig:
     """An action still open after this long is closed anyway."""
     boundary_fallback_factor: float = 4.0
     """With executive boundary hints present, stillness closes an action only after hold_time_s times this."""
+    max_frame_gap_s: float = 2.0
+    """Consecutive frames further apart than this (stamp time) mean the stream was interrupted (a restarted
+    publisher, lost frames): the open action is dropped as lost and the segmenter re-synchronises."""
 
     def __post_init__(self) -> None:
         if not 0.1 <= self.hold_time_s <= 60.0:
@@ -41,6 +49,8 @@ class BoundaryConfig:
             raise ValueError(f"max_action_s ({self.max_action_s}) must exceed hold_time_s ({self.hold_time_s})")
         if self.boundary_fallback_factor < 1.0:
             raise ValueError(f"boundary_fallback_factor must be >= 1, got {self.boundary_fallback_factor}")
+        if not 0.0 < self.max_frame_gap_s <= 600.0:
+            raise ValueError(f"max_frame_gap_s must be in (0, 600], got {self.max_frame_gap_s}")
 
 
 @dataclass(frozen=True)
@@ -86,6 +96,28 @@ class ActionSegmenter:
         self._pending_boundary_ns: list[int] = []
         self.hints_seen = False
         self.ignored_boundaries = 0
+        self.lost: Counter[str] = Counter()
+        """Actions seen only in part and therefore not closed, by reason (partial_start, stream_gap, ...)."""
+        self._unsynced()
+
+    def _unsynced(self) -> None:
+        self.synced = False
+        self._sync_first_ns: int | None = None
+        self._partial_first_ns: int | None = None
+        self._partial_last_moving_ns: int | None = None
+
+    def abandon(self, reason: str) -> bool:
+        """The stream broke (e.g. the publisher's clock was reset): drop the open action, if any, as lost under
+        `reason`, forget pending boundaries and re-synchronise. Returns whether an action was dropped."""
+        dropped = bool(self._open) or self._partial_first_ns is not None
+        if dropped:
+            self.lost[reason] += 1
+        self._open = []
+        self._last_moving_ns = None
+        self._previous = None
+        self._pending_boundary_ns.clear()
+        self._unsynced()
+        return dropped
 
     @property
     def in_action(self) -> bool:
@@ -116,9 +148,39 @@ class ActionSegmenter:
             out += self._apply_boundary(self._pending_boundary_ns.pop(0))
         return out
 
+    def _sync_step(self, previous: Frame | None, frame: Frame, moving: bool) -> None:
+        """Out of sync: find out whether the stream was joined while the robot was still (then in sync at once)
+        or inside an action (then in sync once it ends: hold_time_s still, or its boundary hint)."""
+        if self._sync_first_ns is None:
+            self._sync_first_ns = frame.stamp_ns
+        if previous is None:
+            return
+        if moving:
+            if self._partial_first_ns is None:
+                self._partial_first_ns = previous.stamp_ns
+            self._partial_last_moving_ns = frame.stamp_ns
+            return
+        if self._partial_first_ns is None:
+            self.synced = True  # joined while the robot was still
+            return
+        assert self._partial_last_moving_ns is not None
+        still_ns = frame.stamp_ns - self._partial_last_moving_ns
+        if still_ns >= self.config.hold_time_s * 1e9 or (
+            frame.stamp_ns - self._partial_first_ns > self.config.max_action_s * 1e9
+        ):
+            self.lost["partial_start"] += 1
+            self._unsynced()
+            self.synced = True
+
     def _step(self, frame: Frame) -> list[ActionSegment]:
         previous, self._previous = self._previous, frame
+        if previous is not None and frame.stamp_ns - previous.stamp_ns > self.config.max_frame_gap_s * 1e9:
+            self.abandon("stream_gap")
+            self._previous, previous = frame, None
         moving = previous is not None and is_moving(previous, frame, self.config)
+        if not self.synced:
+            self._sync_step(previous, frame, moving)
+            return []
         if not self._open:
             if moving:
                 self._open = [frame]
@@ -144,6 +206,16 @@ class ActionSegmenter:
         return []
 
     def _apply_boundary(self, end_stamp_ns: int) -> list[ActionSegment]:
+        if not self.synced:
+            if self._sync_first_ns is not None and end_stamp_ns >= self._sync_first_ns:
+                # The action in flight when the stream was joined has ended.
+                if self._partial_first_ns is not None:
+                    self.lost["partial_start"] += 1
+                self._unsynced()
+                self.synced = True
+            else:
+                self.ignored_boundaries += 1
+            return []
         if not self._open or self._open[0].stamp_ns > end_stamp_ns:
             self.ignored_boundaries += 1
             return []
@@ -152,6 +224,9 @@ class ActionSegmenter:
     def flush(self) -> list[ActionSegment]:
         """End of stream: close the open action, if any."""
         self._pending_boundary_ns.clear()
+        if not self.synced and self._partial_first_ns is not None:
+            self.lost["partial_start"] += 1
+            self._unsynced()
         if not self._open:
             return []
         assert self._last_moving_ns is not None

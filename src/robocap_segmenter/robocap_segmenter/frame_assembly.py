@@ -21,6 +21,9 @@ class AssemblyConfig:
     """A frame missing its image or joints this long (in stamp time) after newer stamps arrived is dropped."""
     clock_jump_s: float = 10.0
     """A stamp this far behind the newest one means the publisher's clock restarted: start afresh."""
+    clock_reset_frames: int = 3
+    """This many consecutive, increasing JointState stamps behind the last frame used also mean a clock restart
+    (a restarted publisher whose clock went back by less than clock_jump_s)."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.reorder_window_s <= 60.0:
@@ -29,6 +32,8 @@ class AssemblyConfig:
             raise ValueError(
                 f"clock_jump_s ({self.clock_jump_s}) must be larger than reorder_window_s ({self.reorder_window_s})"
             )
+        if self.clock_reset_frames < 2:
+            raise ValueError(f"clock_reset_frames must be >= 2, got {self.clock_reset_frames}")
 
 
 @dataclass(frozen=True)
@@ -55,6 +60,8 @@ class FrameAssembler:
     config: AssemblyConfig = field(default_factory=AssemblyConfig)
     dropped: Counter[str] = field(default_factory=Counter)
     """Frames given up on, by reason (image_missing, joints_missing, clock_jump); rejected messages raise instead."""
+    clock_resets: int = 0
+    """How often the publisher's clock went back (restarted publisher): everything pending was dropped."""
 
     def __post_init__(self) -> None:
         self._pending: dict[int, _Partial] = {}
@@ -63,17 +70,30 @@ class FrameAssembler:
         self._last_twist = np.zeros(3)
         self._twist_target_ns: int | None = None
         self._orphan_twist: npt.NDArray[np.float64] | None = None
+        self._stale_joints: list[int] = []
 
     def reset(self) -> None:
         """Forget everything pending (e.g. after a clock jump)."""
         self.__post_init__()
 
-    def _check_stamp(self, stamp_ns: int) -> None:
+    def _clock_reset(self) -> None:
+        self.dropped["clock_jump"] += len(self._pending) or 1
+        self.clock_resets += 1
+        self.reset()
+
+    def _check_stamp(self, stamp_ns: int, joints: bool = False) -> None:
         if self._newest_ns is not None and self._newest_ns - stamp_ns > self.config.clock_jump_s * 1e9:
-            self.dropped["clock_jump"] += len(self._pending) or 1
-            self.reset()
+            self._clock_reset()
             return
         if self._last_emitted_ns is not None and stamp_ns <= self._last_emitted_ns:
+            if joints:
+                run = self._stale_joints
+                if run and stamp_ns <= run[-1]:
+                    run.clear()
+                run.append(stamp_ns)
+                if len(run) >= self.config.clock_reset_frames:
+                    self._clock_reset()
+                    return
             raise MessageRejected(
                 "stale_stamp",
                 f"stamp {stamp_ns} ns is not newer than the last frame already used ({self._last_emitted_ns} ns)",
@@ -85,10 +105,11 @@ class FrameAssembler:
 
     def add_joints(self, stamp_ns: int, joints: npt.NDArray[np.float64]) -> list[Frame]:
         """A validated joint vector; returns the frames that became complete and releasable."""
-        self._check_stamp(stamp_ns)
+        self._check_stamp(stamp_ns, joints=True)
         slot = self._slot(stamp_ns)
         if slot.joints is not None:
             raise MessageRejected("duplicate_stamp", f"a JointState with stamp {stamp_ns} ns was already received")
+        self._stale_joints.clear()
         slot.joints = joints
         if self._orphan_twist is not None:
             slot.twist, self._orphan_twist = self._orphan_twist, None

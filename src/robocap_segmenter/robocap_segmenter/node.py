@@ -2,11 +2,14 @@
 
 Frames are paired by stamp (robocap_segmenter.frame_assembly), embedded and quantised by the bundle's frame
 encoder, chunked by BPE, and closed into actions by stillness or an executive's boundary hint
-(robocap_segmenter.action_boundaries). Every rejected message is counted and reported on /diagnostics.
+(robocap_segmenter.action_boundaries). Every rejected message is counted and reported on /diagnostics, and so is
+every action lost to a fault: joined mid-action (restarted segmenter), a gap or clock reset in the stream (restarted
+simulator), or closed but never captioned (no captioner listening); a stalled sensor stream is reported too.
 """
 
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TypeVar
@@ -15,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 import rclpy
 import torch
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -25,6 +28,7 @@ from robocap_msgs_py.conversions import (
     dict_to_json_string,
     image_to_array,
     joint_state_to_array,
+    json_string_to_dict,
     stamp_to_ns,
     twist_to_array,
 )
@@ -53,8 +57,14 @@ class SegmenterNodeConfig:
     use_boundary_topic: bool = True
     diagnostics_period_s: float = 1.0
     warn_throttle_s: float = 5.0
+    stall_timeout_s: float = 2.0
+    """No frame for this long (wall time) after frames were flowing: the sensor stream is reported stalled."""
+    caption_timeout_s: float = 15.0
+    """A closed action with no caption detail this long (wall time) after it was published is reported lost."""
 
     def __post_init__(self) -> None:
+        if self.stall_timeout_s <= 0 or self.caption_timeout_s <= 0:
+            raise ValueError("stall_timeout_s and caption_timeout_s must be > 0")
         if not 0.05 <= self.diagnostics_period_s <= 60.0:
             raise ValueError(f"diagnostics_period_s must be in [0.05, 60], got {self.diagnostics_period_s}")
         if self.warn_throttle_s < 0:
@@ -66,10 +76,13 @@ NODE_PARAMETERS = {
     "use_boundary_topic": "Close actions on the executive's boundary hints when they are published.",
     "diagnostics_period_s": "Period of /diagnostics reports (s).",
     "warn_throttle_s": "Minimum time between two warnings about rejected messages (s).",
+    "stall_timeout_s": "No frame for this long (wall time) while the stream was flowing: reported as a stall (s).",
+    "caption_timeout_s": "A closed action not captioned within this time (wall) is reported lost (s).",
 }
 ASSEMBLY_PARAMETERS = {
     "reorder_window_s": "Stamp time to wait for the other half (joints/image) of a frame before dropping it.",
     "clock_jump_s": "A stamp this far behind the newest one means the publisher restarted.",
+    "clock_reset_frames": "This many consecutive increasing stale JointState stamps also mean a restarted publisher.",
 }
 BOUNDARY_PARAMETERS = {
     "hold_time_s": "The robot still this long (stamp time) means the action ended.",
@@ -78,7 +91,19 @@ BOUNDARY_PARAMETERS = {
     "min_action_frames": "Moving bursts shorter than this many frames are ignored.",
     "max_action_s": "An action open this long is closed anyway (s).",
     "boundary_fallback_factor": "With boundary hints present, stillness closes only after hold_time_s times this.",
+    "max_frame_gap_s": "Frames further apart than this (stamp time): the stream broke, the open action is lost.",
 }
+
+
+MAX_ABS_VALUE = 1e6
+"""Joint positions (rad, m) and base velocities (m/s, rad/s) beyond this are not physical. (Finite float64 values
+beyond float32's range became inf in the frame features and crashed the node: found by fuzzing.)"""
+
+
+def _in_range(values: npt.NDArray[np.float64], reason: str, what: str) -> npt.NDArray[np.float64]:
+    if values.size and float(np.max(np.abs(values))) > MAX_ABS_VALUE:
+        raise MessageRejected(reason, f"{what} {float(np.max(np.abs(values))):.3g} is beyond +-{MAX_ABS_VALUE:g}")
+    return values
 
 
 class SegmenterNode(Node):
@@ -100,6 +125,12 @@ class SegmenterNode(Node):
         self._counter = RejectionCounter()
         self._frames = 0
         self._frame_cpu_s = 0.0
+        self._lost_reported: Counter[str] = Counter()
+        self._awaiting_caption: dict[int, float] = {}
+        self._uncaptioned = 0
+        self._last_frame_wall: float | None = None
+        self._stalled = False
+        self._stalls = 0
 
         self._tokens_pub = self.create_publisher(String, topics.TOKENS, 100)
         self._action_pub = self.create_publisher(String, topics.CLOSED_ACTION, ACTION_QOS)
@@ -113,6 +144,8 @@ class SegmenterNode(Node):
         if self.config.use_boundary_topic:
             self.create_subscription(Header, topics.ACTION_BOUNDARY,
                                      self._guard(topics.ACTION_BOUNDARY, self._on_boundary), EVENT_QOS)
+        self.create_subscription(String, topics.CAPTION_DETAIL,
+                                 self._guard(topics.CAPTION_DETAIL, self._on_caption_detail), EVENT_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f"segmenter ready: bundle {bundle_path} ({manifest['variant']}), k={self.encoder.k}, "
@@ -125,6 +158,7 @@ class SegmenterNode(Node):
         """Wraps a handler: rejected messages are counted and warned about (throttled), never fatal."""
 
         def callback(msg: MsgT) -> None:
+            resets = self._assembler.clock_resets
             try:
                 frames = handler(msg)
             except MessageRejected as exc:
@@ -133,6 +167,9 @@ class SegmenterNode(Node):
                     f"rejected a message on {topic}: {exc}", throttle_duration_sec=self.config.warn_throttle_s
                 )
                 return
+            finally:
+                if self._assembler.clock_resets != resets:
+                    self._on_clock_reset()
             self._counter.accept(topic)
             for frame in frames:
                 self._on_frame(frame)
@@ -140,10 +177,11 @@ class SegmenterNode(Node):
         return callback
 
     def _on_joints(self, msg: JointState) -> list[Frame]:
-        return self._assembler.add_joints(stamp_to_ns(msg.header.stamp), joint_state_to_array(msg))
+        joints = _in_range(joint_state_to_array(msg), "joint_out_of_range", "joint position")
+        return self._assembler.add_joints(stamp_to_ns(msg.header.stamp), joints)
 
     def _on_twist(self, msg: Twist) -> list[Frame]:
-        return self._assembler.add_twist(twist_to_array(msg))
+        return self._assembler.add_twist(_in_range(twist_to_array(msg), "twist_out_of_range", "base velocity"))
 
     def _on_image(self, msg: Image) -> list[Frame]:
         return self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
@@ -151,11 +189,41 @@ class SegmenterNode(Node):
     def _on_boundary(self, msg: Header) -> list[Frame]:
         for segment in self._segmenter.boundary(stamp_to_ns(msg.stamp)):
             self._publish_action(segment)
+        self._report_lost()
         return []
+
+    def _on_caption_detail(self, msg: String) -> list[Frame]:
+        detail = json_string_to_dict(msg, required=("session", "action_id"))
+        if detail["session"] == self._session and isinstance(detail["action_id"], int):
+            self._awaiting_caption.pop(detail["action_id"], None)
+        return []
+
+    def _on_clock_reset(self) -> None:
+        """The publisher's clock went back (it restarted): the open action cannot be completed."""
+        self._segmenter.abandon("clock_reset")
+        self._frame_codes.clear()
+        self._live_bpe.reset()
+        self.get_logger().warning("sensor stamps jumped back: the publisher restarted; re-synchronising")
+        self._report_lost()
+
+    def _report_lost(self) -> None:
+        for reason, count in self._segmenter.lost.items():
+            if count > self._lost_reported[reason]:
+                self.get_logger().warning(
+                    f"an action was lost ({reason}): "
+                    + {"partial_start": "the stream was joined in the middle of it",
+                       "stream_gap": "the sensor stream broke off in the middle of it",
+                       "clock_reset": "the sensor clock was reset in the middle of it"}.get(reason, reason)
+                )
+                self._lost_reported[reason] = count
 
     # --- frames and actions ---------------------------------------------------------------------------------
 
     def _on_frame(self, frame: Frame) -> None:
+        self._last_frame_wall = time.monotonic()
+        if self._stalled:
+            self._stalled = False
+            self.get_logger().info("sensor stream resumed")
         started = time.thread_time()
         features = self.encoder.features(frame.joints[None], frame.twist[None], frame.image[None])
         cluster = int(self.encoder.cluster_ids(features)[0])
@@ -173,6 +241,7 @@ class SegmenterNode(Node):
         }))
         for segment in segments:
             self._publish_action(segment)
+        self._report_lost()
 
     def _publish_action(self, segment: ActionSegment) -> None:
         codes = [self._frame_codes[f.stamp_ns] for f in segment.frames]
@@ -189,6 +258,7 @@ class SegmenterNode(Node):
             encoder_sha256=self._encoder_sha256,
         )
         self._action_pub.publish(closed_action_to_msg(action))
+        self._awaiting_caption[action.action_id] = time.monotonic()
         self._next_action_id += 1
         self._live_bpe.reset()
         # Codes of frames before the end of this action are no longer needed.
@@ -199,16 +269,44 @@ class SegmenterNode(Node):
             f"{len(action.tokens)} tokens"
         )
 
+    def _check_health(self) -> None:
+        now = time.monotonic()
+        if (self._last_frame_wall is not None and not self._stalled
+                and now - self._last_frame_wall > self.config.stall_timeout_s):
+            self._stalled = True
+            self._stalls += 1
+            self.get_logger().warning(f"no sensor frame for {self.config.stall_timeout_s} s: stream stalled")
+        for action_id, published in list(self._awaiting_caption.items()):
+            if now - published > self.config.caption_timeout_s:
+                del self._awaiting_caption[action_id]
+                self._uncaptioned += 1
+                self.get_logger().warning(
+                    f"action {action_id} was not captioned within {self.config.caption_timeout_s} s: lost"
+                )
+
     def _publish_diagnostics(self) -> None:
+        self._check_health()
         extra = {
             "frames": str(self._frames),
             "actions_closed": str(self._next_action_id),
             "mean_cpu_ms_per_frame": f"{1000 * self._frame_cpu_s / max(self._frames, 1):.3f}",
             "ignored_boundaries": str(self._segmenter.ignored_boundaries),
             "session": str(self._session),
+            "synced": str(self._segmenter.synced).lower(),
+            "clock_resets": str(self._assembler.clock_resets),
+            "stream_stalled": str(self._stalled).lower(),
+            "stream_stalls": str(self._stalls),
+            "uncaptioned_actions": str(self._uncaptioned),
+            "awaiting_caption": str(len(self._awaiting_caption)),
         }
+        extra.update({f"lost_actions/{k}": str(v) for k, v in sorted(self._segmenter.lost.items())})
         extra.update({f"dropped_frames/{k}": str(v) for k, v in sorted(self._assembler.dropped.items())})
         status = self._counter.to_status("robocap_segmenter", "robot", extra)
+        faults = sum(self._segmenter.lost.values()) + self._uncaptioned + self._assembler.clock_resets
+        if self._stalled or faults:
+            status.level = DiagnosticStatus.WARN
+            status.message += (f"; {faults} stream faults (lost actions, clock resets)"
+                               + ("; sensor stream stalled" if self._stalled else ""))
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [status]))
         # Keep the frame-code cache bounded while no action is open.
         if not self._segmenter.in_action and len(self._frame_codes) > 64:
@@ -222,13 +320,17 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node: SegmenterNode | None = None
     try:
-        node = SegmenterNode()
+        try:
+            node = SegmenterNode()
+        except ValueError as exc:
+            if isinstance(exc, BundleError):
+                raise
+            # Only start-up errors are parameter errors: a ValueError while spinning is a bug and must show.
+            print(f"robocap_segmenter: invalid parameter: {exc}", file=sys.stderr)
+            return 2
         rclpy.spin(node)
     except BundleError as exc:
         print(f"robocap_segmenter: cannot load the model bundle: {exc}", file=sys.stderr)
-        return 2
-    except ValueError as exc:
-        print(f"robocap_segmenter: invalid parameter: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

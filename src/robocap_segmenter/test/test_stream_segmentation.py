@@ -107,8 +107,9 @@ def test_boundary_hints_close_immediately_even_before_the_frame_arrives() -> Non
 def test_with_hints_a_long_pause_does_not_split_an_action() -> None:
     segmenter = ActionSegmenter(BoundaryConfig(hold_time_s=0.9))
     segmenter.hints_seen = True
-    got = _segment(_stream(".mmm" + "." * 6 + "mmm..."), segmenter)
-    assert got == [(2, 13, "flush")]
+    # (At least one still frame pair first: a stream that starts moving was joined mid-action; see test_resync.)
+    got = _segment(_stream("..mmm" + "." * 6 + "mmm..."), segmenter)
+    assert got == [(3, 14, "flush")]
 
 
 def test_moving_span() -> None:

@@ -1,0 +1,153 @@
+"""Fuzzing the message <-> numpy conversions: any message either converts cleanly or raises MessageRejected.
+
+Short by default; `ROBOCAP_FUZZ_EXAMPLES=10000 pytest src/*/test/test_fuzz_*.py` is the long mode.
+"""
+
+import json
+import math
+import os
+
+import numpy as np
+from geometry_msgs.msg import Twist
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from robocap_msgs_py.closed_action import FEATURE_DIM, msg_to_closed_action
+from robocap_msgs_py.conversions import (
+    MessageRejected,
+    image_to_array,
+    joint_state_to_array,
+    json_string_to_dict,
+    twist_to_array,
+)
+from robocap_msgs_py.joints import JOINT_NAMES
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import String
+
+EXAMPLES = int(os.environ.get("ROBOCAP_FUZZ_EXAMPLES", "200"))
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
+
+floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
+stamps = st.tuples(st.integers(0, 2**31 - 1), st.integers(0, 999_999_999))
+
+
+@st.composite
+def images(draw: st.DrawFn) -> Image:
+    msg = Image()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = draw(stamps)
+    msg.encoding = draw(st.sampled_from(["rgb8", "bgr8", "mono8", "rgba8", "", "16UC1", "RGB8"]))
+    msg.height = draw(st.sampled_from([0, 1, 119, 120, 121, 240]))
+    msg.width = draw(st.sampled_from([0, 1, 159, 160, 161, 320]))
+    msg.step = draw(st.sampled_from([0, 1, msg.width * 3, msg.width * 3 + 4, 480, 484, 2**31]))
+    msg.is_bigendian = draw(st.integers(0, 1))
+    size = draw(st.sampled_from([0, 1, msg.step * msg.height, msg.step * msg.height + 1, 57600, 58080]))
+    msg.data = bytes(draw(st.integers(0, 255)) for _ in range(1)) * min(size, 200_000)
+    return msg
+
+
+@given(images())
+@FUZZ
+def test_image_conversion_never_fails_otherwise(msg: Image) -> None:
+    try:
+        pixels = image_to_array(msg)
+    except MessageRejected as exc:
+        assert exc.reason.startswith(("image_", "zero_stamp"))
+        return
+    assert pixels.shape == (120, 160, 3) and pixels.dtype == np.uint8
+    assert msg.encoding in ("rgb8", "bgr8")
+
+
+names = st.one_of(st.sampled_from(JOINT_NAMES), st.text(max_size=12))
+
+
+@st.composite
+def joint_states(draw: st.DrawFn) -> JointState:
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = draw(stamps)
+    if draw(st.booleans()):
+        joint_names = list(draw(st.permutations(JOINT_NAMES)))
+        joint_names += draw(st.lists(names, max_size=3))
+    else:
+        joint_names = draw(st.lists(names, max_size=12))
+    msg.name = joint_names
+    n = len(joint_names) + draw(st.sampled_from([0, 0, 0, -1, 1]))
+    msg.position = draw(st.lists(st.one_of(st.floats(-10, 10), floats), min_size=max(n, 0), max_size=max(n, 0)))
+    return msg
+
+
+@given(joint_states())
+@FUZZ
+def test_joint_state_conversion_never_fails_otherwise(msg: JointState) -> None:
+    try:
+        positions = joint_state_to_array(msg)
+    except MessageRejected as exc:
+        assert exc.reason.startswith(("joint_", "zero_stamp"))
+        return
+    assert positions.shape == (9,) and np.all(np.isfinite(positions))
+    assert [msg.position[list(msg.name).index(n)] for n in JOINT_NAMES] == list(positions)
+
+
+@given(st.lists(floats, min_size=6, max_size=6))
+@FUZZ
+def test_twist_conversion_never_fails_otherwise(values: list[float]) -> None:
+    msg = Twist()
+    msg.linear.x, msg.linear.y, msg.linear.z, msg.angular.x, msg.angular.y, msg.angular.z = values
+    try:
+        out = twist_to_array(msg)
+    except MessageRejected as exc:
+        assert exc.reason == "twist_not_finite" and not all(math.isfinite(v) for v in values)
+        return
+    assert list(out) == [values[0], values[1], values[5]]
+
+
+json_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**70), 2**70) | st.floats() | st.text(max_size=8),
+    lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=6), children, max_size=4),
+    max_leaves=20,
+)
+
+
+@st.composite
+def closed_action_texts(draw: st.DrawFn) -> str:
+    kind = draw(st.integers(0, 3))
+    if kind == 0:
+        return draw(st.text(max_size=60))  # anything, mostly not JSON
+    if kind == 1:
+        return json.dumps(draw(json_values))
+    frames = draw(st.integers(0, 4))
+    record: dict[str, object] = {
+        "session": draw(st.one_of(st.integers(), json_values)),
+        "action_id": draw(st.one_of(st.integers(), json_values)),
+        "start_stamp_ns": draw(st.integers(-5, 10)), "end_stamp_ns": draw(st.integers(-5, 10)),
+        "closed_by": draw(st.one_of(st.text(max_size=5), json_values)),
+        "cluster_ids": draw(st.lists(st.integers(-2, 50), min_size=frames, max_size=frames) | json_values),
+        "tokens": draw(st.lists(st.integers(-2, 50), max_size=4) | json_values),
+        "features": draw(st.lists(st.lists(st.one_of(st.floats(-3, 3), floats, st.booleans()),
+                                           min_size=FEATURE_DIM - 1, max_size=FEATURE_DIM + 1),
+                                  min_size=frames, max_size=frames) | json_values),
+        "encoder_sha256": draw(st.text(max_size=4)),
+    }
+    for key in draw(st.lists(st.sampled_from(sorted(record)), max_size=2)) if kind == 3 else []:
+        record.pop(key, None)
+    return json.dumps(record)  # NaN/Infinity become non-standard JSON tokens, which json.loads accepts
+
+
+@given(closed_action_texts())
+@FUZZ
+def test_closed_action_decoding_never_fails_otherwise(text: str) -> None:
+    msg = String(data=text)
+    try:
+        action = msg_to_closed_action(msg)
+    except MessageRejected as exc:
+        assert exc.reason.startswith(("json_", "action_")), exc
+        return
+    assert action.features.shape == (len(action.cluster_ids), FEATURE_DIM)
+    assert np.all(np.isfinite(action.features)) and action.tokens and min(action.tokens) >= 0
+
+
+@given(st.text(max_size=80))
+@FUZZ
+def test_json_strings_never_fail_otherwise(text: str) -> None:
+    try:
+        json_string_to_dict(String(data=text), required=("a",))
+    except MessageRejected as exc:
+        assert exc.reason.startswith("json_")

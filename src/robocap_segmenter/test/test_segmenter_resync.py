@@ -1,0 +1,110 @@
+"""A segmenter that joins a stream mid-action, or sees the stream break, never closes part of an action."""
+
+import numpy as np
+import pytest
+from robocap_msgs_py.conversions import MessageRejected
+from robocap_segmenter.action_boundaries import ActionSegmenter, BoundaryConfig
+from robocap_segmenter.frame_assembly import AssemblyConfig, Frame, FrameAssembler
+
+PERIOD = 300_000_000
+IMAGE = np.zeros((120, 160, 3), dtype=np.uint8)
+
+
+def _stream(pattern: str, start: int = 1, value: float = 0.0) -> list[Frame]:
+    """'m' = moving frame, '.' = still frame."""
+    frames = []
+    for i, c in enumerate(pattern):
+        value += 0.1 if c == "m" else 0.0
+        frames.append(Frame((start + i) * PERIOD, np.full(9, value), np.zeros(3), IMAGE))
+    return frames
+
+
+def _spans(segments: list) -> list[tuple[int, int, str]]:  # type: ignore[type-arg]
+    return [(s.start_stamp_ns // PERIOD, s.end_stamp_ns // PERIOD, s.closed_by) for s in segments]
+
+
+def _push(segmenter: ActionSegmenter, frames: list[Frame]) -> list[tuple[int, int, str]]:
+    out = []
+    for frame in frames:
+        out += segmenter.push(frame)
+    return _spans(out)
+
+
+def test_joined_mid_action_the_partial_action_is_lost_not_closed_by_hold() -> None:
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
+    got = _push(seg, _stream("mmmm" + "." * 6 + "mmmm" + "." * 6))
+    assert got == [(11, 14, "hold")]
+    assert seg.lost == {"partial_start": 1}
+
+
+def test_joined_mid_action_the_partial_action_is_lost_not_closed_by_its_boundary() -> None:
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
+    seg.boundary(PERIOD // 2)  # replayed (transient local) hint of an older action: ignored
+    frames = _stream("mmmmm" + ".." + "mmmm" + "...")
+    out = _push(seg, frames[:5])
+    out += _spans(seg.boundary(5 * PERIOD))  # the action in flight ends
+    out += _push(seg, frames[5:])
+    out += _spans(seg.boundary(11 * PERIOD))
+    assert out == [(8, 11, "boundary")]
+    assert seg.lost == {"partial_start": 1}
+    assert seg.ignored_boundaries == 1
+
+
+def test_joined_while_still_nothing_is_lost() -> None:
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
+    assert _push(seg, _stream("..mmmm" + "." * 6)) == [(3, 6, "hold")]
+    assert not seg.lost
+
+
+def test_a_gap_in_the_stream_drops_the_open_action_instead_of_gluing_two() -> None:
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5, max_frame_gap_s=1.0))
+    out = _push(seg, _stream("..mmm"))
+    # The publisher restarted: 10 periods later, a different pose, still, then a new action.
+    out += _push(seg, _stream(".." + "mmm" + "." * 6, start=16, value=5.0))
+    out += _spans(seg.flush())
+    assert out == [(18, 20, "hold")]
+    assert seg.lost == {"stream_gap": 1}
+
+
+def test_abandon_forgets_pending_boundaries_and_resyncs() -> None:
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
+    _push(seg, _stream("..mmm"))
+    seg.boundary(100 * PERIOD)  # pending, from the old clock
+    assert seg.abandon("clock_reset") and seg.lost == {"clock_reset": 1}
+    assert not seg.in_action and not seg.synced
+    got = _push(seg, _stream("..mmm..", start=1)) + _spans(seg.boundary(5 * PERIOD))
+    assert got == [(3, 5, "boundary")]
+
+
+def test_a_small_clock_step_back_is_a_reset_after_a_few_frames() -> None:
+    asm = FrameAssembler(AssemblyConfig(clock_reset_frames=3))
+    for i in range(10, 14):
+        asm.add_joints(i * PERIOD, np.zeros(9))
+        asm.add_twist(np.zeros(3))
+        asm.add_image(i * PERIOD, IMAGE)
+    # Restarted publisher, clock 2 s back (less than clock_jump_s): two stale frames, then a reset.
+    for i in (6, 7):
+        with pytest.raises(MessageRejected, match="stale_stamp"):
+            asm.add_joints(i * PERIOD, np.zeros(9))
+    asm.add_joints(8 * PERIOD, np.zeros(9))
+    asm.add_twist(np.zeros(3))
+    assert asm.clock_resets == 1
+    assert [f.stamp_ns for f in asm.add_image(8 * PERIOD, IMAGE)] == [8 * PERIOD]
+
+
+def test_isolated_stale_stamps_are_only_rejected() -> None:
+    asm = FrameAssembler()
+    for i in range(10, 20):
+        asm.add_joints(i * PERIOD, np.zeros(9))
+        asm.add_twist(np.zeros(3))
+        asm.add_image(i * PERIOD, IMAGE)
+        with pytest.raises(MessageRejected):
+            asm.add_joints((i - 5) * PERIOD, np.zeros(9))
+    assert asm.clock_resets == 0
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ValueError, match="max_frame_gap_s"):
+        BoundaryConfig(max_frame_gap_s=0)
+    with pytest.raises(ValueError, match="clock_reset_frames"):
+        AssemblyConfig(clock_reset_frames=1)
