@@ -72,7 +72,10 @@ def _merge_pass(tokens: Sequence[int], left: int, right: int, new: int) -> list[
 def _check_ids(seq: Iterable[int], upper: int, what: str) -> list[int]:
     out: list[int] = []
     for pos, value in enumerate(seq):
-        v = int(value)
+        try:
+            v = int(value)
+        except (OverflowError, ValueError, TypeError):
+            raise SegmenterInputError(f"{what}[{pos}] = {value!r} is not an id in [0, {upper})") from None
         if v != value or not 0 <= v < upper:
             raise SegmenterInputError(f"{what}[{pos}] = {value!r} is not an id in [0, {upper})")
         out.append(v)

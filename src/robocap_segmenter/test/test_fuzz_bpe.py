@@ -66,10 +66,7 @@ def test_malformed_model_dicts_raise_value_errors(data: dict[str, object]) -> No
     assert model.vocab_size >= model.base_vocab_size
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="found by fuzzing: bpe._check_ids does int(inf) -> OverflowError instead of "
-                          "SegmenterInputError (NaN gives a plain ValueError); unreachable from ROS input")
-@pytest.mark.parametrize("bad", [float("inf"), float("-inf")])
+@pytest.mark.parametrize("bad", [float("inf"), float("-inf"), float("nan")])
 def test_non_finite_ids_raise_a_typed_error(bad: float) -> None:
     model = learn_bpe([[0, 1, 0, 1]], BASE, BPEConfig(num_merges=1))
     with pytest.raises(SegmenterInputError):
