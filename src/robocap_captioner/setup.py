@@ -1,6 +1,13 @@
+from pathlib import Path
+
 from setuptools import find_packages, setup
 
 package_name = "robocap_captioner"
+here = Path(__file__).resolve().parent
+# The shipped default model bundle (robocap_captioner.models_path.default_bundle_path finds it).
+default_bundle = sorted(
+    str(p.relative_to(here)) for p in (here / "models" / "default").glob("*") if p.is_file()
+)
 
 setup(
     name=package_name,
@@ -11,6 +18,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", ["config/robocap_params.yaml"]),
         ("share/" + package_name + "/launch", ["launch/robocap.launch.py"]),
+        ("share/" + package_name + "/models/default", default_bundle),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -23,6 +31,10 @@ setup(
         "console_scripts": [
             "node = robocap_captioner.node:main",
             "demo = robocap_captioner.demo:main",
+            "soak = robocap_captioner.soak:main",
+            "train = robocap_captioner.train:main",
+            "evaluate = robocap_captioner.evaluate:main",
+            "check_bundle = robocap_captioner.bundle:main",
         ],
     },
 )

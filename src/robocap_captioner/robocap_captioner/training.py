@@ -69,6 +69,12 @@ class TrainConfig:
     """Encode each distinct action input once per batch and share it among its reference captions.
     Same loss and gradients as separate passes, except that those copies share one encoder-input dropout
     mask; about twice as fast with 20 references per action. False: one encoder pass per example."""
+    group_references: bool = False
+    """Form batches of whole actions: all reference captions of an action (examples sharing one `inputs`
+    array, see `expand_examples`) go into the same batch, batch_size // references actions per batch (at
+    least one), action order and caption order reshuffled every epoch. With `share_encoder` the encoder then
+    runs once per action per epoch instead of once per action per batch (about 10x faster with 20 references
+    and batch 64). False (the paper's plain minibatches): examples shuffled independently."""
 
     def __post_init__(self) -> None:
         def check_int(name: str, value: object, low: int, high: int) -> None:
@@ -94,6 +100,8 @@ class TrainConfig:
         check_int("seed", self.seed, 0, 2**63 - 1)
         if not isinstance(self.share_encoder, bool):
             raise ValueError(f"share_encoder: must be a bool, got {self.share_encoder!r}")
+        if not isinstance(self.group_references, bool):
+            raise ValueError(f"group_references: must be a bool, got {self.group_references!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
@@ -156,6 +164,34 @@ def _targets(examples: Sequence[CaptionExample]) -> tuple[Tensor, Tensor]:
         words_in[i, : len(ids) + 1] = torch.tensor([BOS_ID, *ids])
         words_out[i, : len(ids) + 1] = torch.tensor([*ids, EOS_ID])
     return words_in, words_out
+
+
+def _epoch_batches(
+    train: Sequence[CaptionExample], cfg: "TrainConfig", rng: np.random.Generator
+) -> list[list[int]]:
+    """Example indices of each batch of one epoch (see `TrainConfig.group_references`)."""
+    if not cfg.group_references:
+        order = rng.permutation(len(train))
+        return [[int(j) for j in order[s : s + cfg.batch_size]] for s in range(0, len(order), cfg.batch_size)]
+    slot: dict[int, int] = {}
+    groups: list[list[int]] = []
+    for i, ex in enumerate(train):
+        key = id(ex.inputs)
+        if key not in slot:
+            slot[key] = len(groups)
+            groups.append([])
+        groups[slot[key]].append(i)
+    mean_size = len(train) / len(groups)
+    per_batch = max(1, int(cfg.batch_size // mean_size))
+    batches: list[list[int]] = []
+    order = rng.permutation(len(groups))
+    for start in range(0, len(order), per_batch):
+        batch: list[int] = []
+        for g in order[start : start + per_batch]:
+            members = groups[int(g)]
+            batch.extend(members[int(j)] for j in rng.permutation(len(members)))
+        batches.append(batch)
+    return batches
 
 
 def _batch_loss(model: CaptionModel, batch: Sequence[CaptionExample], share_encoder: bool) -> tuple[Tensor, int]:
@@ -234,10 +270,9 @@ def train_caption_model(
         )
         for epoch in bar:
             model.train()
-            order = rng.permutation(len(train))
             total, tokens = 0.0, 0
-            for start in range(0, len(order), cfg.batch_size):
-                batch = [train[int(j)] for j in order[start : start + cfg.batch_size]]
+            for indices in _epoch_batches(train, cfg, rng):
+                batch = [train[j] for j in indices]
                 loss_sum, n = _batch_loss(model, batch, cfg.share_encoder)
                 optimizer.zero_grad(set_to_none=True)
                 (loss_sum / n).backward()

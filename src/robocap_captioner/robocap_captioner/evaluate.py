@@ -1,0 +1,279 @@
+"""The paper's evaluation: 10-fold cross-validation of the four variants, plus a fresh-seed test set.
+
+    evaluate [--dataset DIR | --generate 50 --dataset-seed 0] [--out out/eval] [--workers 2]
+             [--variant all] [--bundle PATH] [--fresh 25 --fresh-seed 1000 | --no-fresh]
+
+(`ros2 run robocap_captioner evaluate ...` once installed.) Every fold (40/5/5 episodes, stratified by
+action, each episode tested once) fits its own frame encoder on its training episodes and trains all
+selected variants on the same split (`robocap_captioner.experiment.run_fold`); folds run in parallel in
+`--workers` spawned processes with one torch thread each. The elbow curve is computed once, on fold 0's
+training frames (for the report; with `--k elbow` its choice is used for every fold). Then the default
+bundle (or `--bundle`) captions `--fresh` newly simulated episodes of another seed, which no model has seen.
+The report folder gets report.md, results.json, folds/fold_NN.json and the PNG plots (`report.py`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import torch
+from tqdm import tqdm
+
+from robocap_captioner.cross_validation import Fold
+from robocap_captioner.experiment import (
+    CaptionedSet,
+    ElbowResult,
+    ExperimentConfig,
+    FoldResult,
+    caption_and_score,
+    elbow_k,
+    make_folds,
+    pool_results,
+    run_fold,
+    with_k,
+)
+from robocap_captioner.seq2seq import VARIANTS
+from robocap_captioner.train import (
+    DEFAULT_FRESH_SEED,
+    CliError,
+    Parser,
+    add_dataset_options,
+    add_experiment_options,
+    experiment_config,
+    fail,
+    generate_dataset,
+    int_option,
+    load_dataset_dir,
+    manifest_sha256,
+    sigterm_as_interrupt,
+    summary_line,
+)
+
+# ----------------------------------------------------------------------------------------------------------
+# Worker processes (spawn): each loads the dataset once and runs folds with one torch thread.
+
+_WORKER_DATASET: Any = None
+
+
+def _init_worker(dataset_path: str, threads: int) -> None:
+    global _WORKER_DATASET
+    torch.set_num_threads(threads)
+    os.environ.setdefault("OMP_NUM_THREADS", str(threads))
+    from robocap_sim.dataset import load_dataset
+
+    _WORKER_DATASET = load_dataset(dataset_path)
+
+
+def _fold_task(fold: dict[str, Any], config: dict[str, Any], k: int | None, with_elbow: bool) -> dict[str, Any]:
+    f = Fold(int(fold["index"]), tuple(fold["train"]), tuple(fold["validation"]), tuple(fold["test"]))
+    result = run_fold(_WORKER_DATASET, f, ExperimentConfig.from_dict(config), k=k, with_elbow=with_elbow)
+    return result.to_dict()
+
+
+def _elbow_task(fold: dict[str, Any], config: dict[str, Any]) -> dict[str, Any]:
+    f = Fold(int(fold["index"]), tuple(fold["train"]), tuple(fold["validation"]), tuple(fold["test"]))
+    return elbow_k(_WORKER_DATASET, f, ExperimentConfig.from_dict(config)).to_dict()
+
+
+def _fold_dict(f: Fold) -> dict[str, Any]:
+    return {"index": f.index, "train": list(f.train), "validation": list(f.validation), "test": list(f.test)}
+
+
+def run_cross_validation(dataset: Any, config: ExperimentConfig, workers: int, folds: Sequence[Fold] | None = None,
+                         progress: bool = True) -> tuple[list[FoldResult], ElbowResult | None, int]:
+    """Run the folds (all of `make_folds` by default) on `workers` processes (0 or 1: in this process).
+
+    Returns the fold results (by fold index), the elbow result (fold 0's training frames; None when fold 0
+    is not run) and the k used.
+    """
+    folds = list(folds) if folds is not None else make_folds(dataset, config)
+    cfg = config.to_dict()
+    has_fold0 = any(f.index == 0 for f in folds)
+    fold0 = next((f for f in folds if f.index == 0), folds[0])
+    elbow: ElbowResult | None = None
+    results: list[FoldResult] = []
+    bar = tqdm(total=len(folds) + (config.k is None), desc="cross-validation", unit="fold", disable=not progress)
+    if workers <= 1:
+        k = config.k
+        if k is None:
+            elbow = elbow_k(dataset, fold0, config)
+            k = elbow.chosen_k
+            bar.update(1)
+        for f in folds:
+            r = run_fold(dataset, f, config, k=k, with_elbow=(config.k is not None and f.index == 0))
+            results.append(r)
+            bar.update(1)
+    else:
+        ctx = get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(str(dataset.path), 1)) as pool:
+            k = config.k
+            if k is None:
+                elbow = ElbowResult.from_dict(pool.submit(_elbow_task, _fold_dict(fold0), cfg).result())
+                k = elbow.chosen_k
+                bar.update(1)
+            # Fold 0 first: it also computes the elbow curve, so it is the longest.
+            ordered = sorted(folds, key=lambda f: (f.index != 0, f.index))
+            futures: list[Future[dict[str, Any]]] = [
+                pool.submit(_fold_task, _fold_dict(f), cfg, k, config.k is not None and f.index == 0) for f in ordered]
+            try:
+                for fut in as_completed(futures):
+                    r = FoldResult.from_dict(fut.result())
+                    results.append(r)
+                    bar.set_postfix(last=f"fold {r.fold} {r.total_seconds:.0f}s")
+                    bar.update(1)
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+    bar.close()
+    results.sort(key=lambda r: r.fold)
+    if elbow is None and has_fold0:
+        elbow = next((r.elbow for r in results if r.fold == 0), None)
+    assert k is not None
+    return results, elbow, k
+
+
+def score_bundle_on(bundle_path: Path, dataset: Any, beam_size: int) -> tuple[CaptionedSet, dict[str, Any]]:
+    """Caption every episode of `dataset` with the bundle (offline, whole actions) and score them."""
+    from robocap_captioner.bundle import load_bundle
+
+    b = load_bundle(bundle_path)
+    scored = caption_and_score(b.model, b.vocab, b.frame_encoder, list(dataset.episodes), beam_size)
+    info = {"bundle": str(bundle_path), "variant": b.config.variant, "bundle_provenance_dataset_seed":
+            b.provenance.get("dataset_seed"), "bundle_train_seed": b.provenance.get("train_seed")}
+    return scored, info
+
+
+# ----------------------------------------------------------------------------------------------------------
+# CLI
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = Parser(prog="evaluate", description=(__doc__ or "").split("\n\n")[0],
+               formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    add_dataset_options(p)
+    p.add_argument("--out", default="out/eval", metavar="DIR", help="report folder (created or updated)")
+    p.add_argument("--variant", choices=[*VARIANTS, "all"], default="all", help="variants to cross-validate")
+    p.add_argument("--folds", type=int_option(3), default=10, help="number of folds")
+    p.add_argument("--fold-seed", type=int_option(0), default=0, help="seed of the stratified fold assignment")
+    p.add_argument("--only-folds", metavar="I,J", default=None,
+                   help="run only these fold indices (quick checks; the report then covers only them)")
+    p.add_argument("--workers", type=int_option(0), default=2, help="fold processes (0 or 1: no subprocesses)")
+    p.add_argument("--bundle", metavar="DIR", default=None,
+                   help="bundle for the fresh-seed test set (default: the shipped default bundle)")
+    p.add_argument("--fresh", metavar="N", type=int_option(5), default=25,
+                   help="fresh-seed test episodes to simulate (a multiple of 5)")
+    p.add_argument("--fresh-seed", type=int_option(0), default=DEFAULT_FRESH_SEED, help="seed of the fresh set")
+    p.add_argument("--fresh-dataset", metavar="DIR", default=None, help="use this dataset as the fresh set")
+    p.add_argument("--no-fresh", action="store_true", help="skip the fresh-seed test set")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_experiment_options(p)
+    return p
+
+
+def _only_folds(text: str | None, n_folds: int) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        ids = sorted({int(t) for t in text.split(",") if t.strip()})
+    except ValueError:
+        raise CliError("--only-folds", f"expected comma-separated fold indices, got {text!r}") from None
+    if not ids or ids[0] < 0 or ids[-1] >= n_folds:
+        raise CliError("--only-folds", f"indices must be in 0..{n_folds - 1}, got {text!r}")
+    return ids
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console entry point: 0 ok, 2 bad arguments or input, 130 interrupted."""
+    from robocap_captioner.models_path import default_bundle_path
+    from robocap_captioner.report import write_report
+
+    args = build_parser().parse_args(argv)
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    variants = list(VARIANTS) if args.variant == "all" else [args.variant]
+    config = experiment_config(args, variants, n_folds=args.folds, fold_seed=args.fold_seed)
+    out = Path(args.out)
+    progress = not args.quiet
+    timing: dict[str, float] = {}
+    try:
+        with sigterm_as_interrupt():
+            if out.exists() and not out.is_dir():
+                raise CliError("--out", f"{out} exists and is not a directory; choose another path")
+            if args.fresh % 5:
+                raise CliError("--fresh", f"must be a multiple of 5 (equal episodes per action), got {args.fresh}")
+            bundle_path = Path(args.bundle) if args.bundle is not None else default_bundle_path()
+            if not args.no_fresh and not (bundle_path / "manifest.json").is_file():
+                raise CliError("--bundle", f"{bundle_path} is not a model bundle; train one with `train --dataset "
+                                           "DIR --out DIR`, pass --bundle DIR, or --no-fresh")
+            only = _only_folds(args.only_folds, args.folds)
+            t = time.perf_counter()
+            if args.dataset is not None:
+                dataset = load_dataset_dir(args.dataset)
+            elif args.generate is not None:
+                dataset = generate_dataset(out / "dataset", args.generate, args.dataset_seed, progress)
+            else:
+                raise CliError("--dataset", "required (or --generate N); e.g. --dataset data/dataset")
+            if len(dataset.episodes) < args.folds:
+                raise CliError("--folds", f"{args.folds} folds need at least as many episodes; the dataset has "
+                                          f"{len(dataset.episodes)}")
+            timing["dataset_s"] = time.perf_counter() - t
+            folds = make_folds(dataset, config)
+            if only is not None:
+                folds = [f for f in folds if f.index in only]
+            t = time.perf_counter()
+            results, elbow, k = run_cross_validation(dataset, config, args.workers, folds, progress)
+            timing["cross_validation_s"] = time.perf_counter() - t
+            pooled = {v: pool_results(dataset, results, v) for v in variants}
+            fresh: dict[str, Any] | None = None
+            fresh_ds: Any = None
+            if not args.no_fresh:
+                t = time.perf_counter()
+                if args.fresh_dataset is not None:
+                    fresh_ds = load_dataset_dir(args.fresh_dataset, "--fresh-dataset")
+                else:
+                    fresh_ds = generate_dataset(out / "fresh_dataset", args.fresh, args.fresh_seed, progress, "--fresh")
+                timing["fresh_dataset_s"] = time.perf_counter() - t
+                t = time.perf_counter()
+                try:
+                    scored, info = score_bundle_on(bundle_path, fresh_ds, config.beam_size)
+                except Exception as e:  # a broken bundle: BundleError names the file and field
+                    raise CliError("--bundle", f"{e}") from None
+                timing["fresh_scoring_s"] = time.perf_counter() - t
+                fresh = {**info, "dataset_seed": fresh_ds.manifest.seed, "num_episodes": len(fresh_ds.episodes),
+                         "dataset_manifest_sha256": manifest_sha256(fresh_ds), **scored.to_dict()}
+            timing["total_s"] = time.perf_counter() - start
+            report_path = write_report(out, dataset=dataset, config=with_k(config, k), folds=results, pooled=pooled,
+                                       elbow=elbow, fresh=fresh, fresh_dataset=fresh_ds,
+                                       timing=timing)
+    except CliError as e:
+        fail(f"{e.option}: {e.message}")
+    except KeyboardInterrupt:
+        fail("interrupted", 130)
+    print(f"{'variant':9s} {'BLEU-2/3/4 (paper protocol)':>28s} {'BLEU-2/3/4 (corpus)':>22s} "
+          f"{'action':>7s} {'object':>7s} {'place':>6s} {'full':>5s} {'a-c':>5s}")
+    for v, p in pooled.items():
+        m = p.metrics
+        print(f"{v:9s} {m['paper_bleu2']:10.1f}{m['paper_bleu3']:9.1f}{m['paper_bleu4']:9.1f} "
+              f"{m['corpus_bleu2']:8.1f}{m['corpus_bleu3']:7.1f}{m['corpus_bleu4']:7.1f} "
+              f"{m['action_accuracy']:7.1f} {m['object_accuracy']:7.1f} {m['place_accuracy']:6.1f} "
+              f"{m['fully_correct']:5.1f} {m['grade_a-c']:5.1f}")
+    if fresh is not None:
+        print(summary_line(f"fresh seed {fresh['dataset_seed']} ({fresh['variant']} bundle)", fresh["metrics"]))
+    print(f"report: {report_path}")
+    print(f"total wall time {timing['total_s']:.1f} s ({timing['total_s'] / 60:.1f} min) with {args.workers} "
+          f"worker(s), k = {k}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,225 @@
+"""Offline pipeline: experiment core, train / evaluate CLIs and the report, on a tiny synthetic dataset.
+
+The dataset is written with robocap_sim.dataset.write_dataset from synthetic observations (no physics
+simulation, so these tests are fast and do not move when the simulator is re-tuned): each action kind has
+its own joint pattern, each place its own base turn, and the arm camera shows the object's colour.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from robocap_captioner.bundle import check_bundle, load_bundle
+from robocap_captioner.experiment import (
+    ExperimentConfig,
+    FoldResult,
+    golden_caption,
+    make_folds,
+    pool_results,
+    run_fold,
+    train_validation_split,
+)
+from robocap_captioner.seq2seq import VARIANTS
+from robocap_captioner.training import CaptionExample, TrainConfig, _epoch_batches
+from robocap_segmenter.synthetic import OBJECT_COLOURS
+from robocap_sim.captions import CaptionConfig, generate_captions
+from robocap_sim.catalog import OBJECTS, PLACES
+from robocap_sim.dataset import EpisodeToWrite, load_dataset, write_dataset
+from robocap_sim.episode import ACTION_KINDS, ActionKind, EpisodeRecording, GroundTruth
+
+from robocap_captioner import evaluate, train
+
+TINY_OPTIONS = ["--k", "8", "--bpe-merges", "10", "--cae-epochs", "1", "--cae-images", "64", "--hidden-size", "16",
+                "--max-epochs", "2", "--patience", "1", "--beam-size", "2"]
+TINY_CONFIG = ExperimentConfig(n_folds=3, k=8, bpe_merges=10, cae_epochs=1, cae_max_train_images=64, hidden_size=16,
+                               embedding_dim=16, max_epochs=2, patience=1, beam_size=2, max_caption_length=20)
+
+
+def _synthetic_episode(index: int, kind: ActionKind, seed: int) -> EpisodeToWrite:
+    rng = np.random.default_rng(seed)
+    t = int(rng.integers(14, 22))
+    obj = None if kind is ActionKind.GO_TO_SEE else OBJECTS[int(rng.integers(len(OBJECTS)))]
+    place = PLACES[int(rng.integers(len(PLACES)))]
+    k = ACTION_KINDS.index(kind)
+    phase = np.linspace(0.0, 1.0, t)[:, None]
+    joints = (0.5 * np.sin(np.pi * phase * (k + 1) * np.arange(1, 10) / 5) + rng.normal(0, 0.01, (t, 9)))
+    twist = np.zeros((t, 3))
+    twist[: t // 3, 2] = 0.3 * (PLACES.index(place) - 1.5)
+    twist[t // 3 : 2 * t // 3, 0] = 0.4
+    images = np.empty((t, 120, 160, 3), np.uint8)
+    images[:] = (np.asarray(place.color_rgba[:3]) * 255).astype(np.uint8)
+    if obj is not None:
+        colour = (np.asarray(OBJECT_COLOURS[OBJECTS.index(obj)]) * 255).astype(np.uint8)
+        images[t // 2 :, 40:100, 50:110] = colour
+    times = 0.3 * np.arange(1, t + 1)
+    gt = GroundTruth(kind, None if obj is None else obj.name, place.name, float(times[0]), float(times[-1]))
+    rec = EpisodeRecording(joints.astype(np.float32), twist.astype(np.float32), images, times, gt, seed)
+    captions = generate_captions(gt, CaptionConfig(captions_per_episode=6), np.random.default_rng(seed + 1))
+    return EpisodeToWrite(rec, captions, caption_seed=seed + 1)
+
+
+def write_synthetic_dataset(out: Path, per_kind: int, seed: int) -> Path:
+    """`per_kind` synthetic episodes of each action kind, in a seeded order."""
+    rng = np.random.default_rng(seed)
+    kinds = [k for k in ACTION_KINDS for _ in range(per_kind)]
+    order = rng.permutation(len(kinds))
+    episodes = [_synthetic_episode(i, kinds[int(j)], seed * 1000 + i) for i, j in enumerate(order)]
+    return write_dataset(out, episodes, seed=seed)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_synthetic_dataset(tmp_path_factory.mktemp("data") / "tiny", per_kind=2, seed=3)
+
+
+@pytest.fixture(scope="module")
+def tiny_fresh(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_synthetic_dataset(tmp_path_factory.mktemp("data") / "fresh", per_kind=1, seed=4)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Core
+
+
+def test_run_fold_trains_scores_and_round_trips_through_json(tiny: Path) -> None:
+    ds = load_dataset(tiny)
+    folds = make_folds(ds, TINY_CONFIG)
+    assert sorted(i for f in folds for i in f.test) == list(range(10))
+    result = run_fold(ds, folds[0], TINY_CONFIG)
+    assert set(result.variants) == set(VARIANTS)
+    assert result.k == 8 and result.token_vocab_size == 8 + result.num_merges
+    for v, vr in result.variants.items():
+        assert len(vr.captions) == len(folds[0].test) == len(vr.grades)
+        assert all(g in "abcde" for g in vr.grades)
+        assert 0.0 <= vr.metrics["paper_bleu2"] <= 100.0 and 0.0 <= vr.metrics["corpus_bleu4"] <= 100.0
+        assert vr.history["epochs_run"] <= 2
+        assert (vr.attention[0] is not None) == (v in ("implicit", "hybrid"))
+    seg = result.segmentation[0]
+    assert sum(seg["token_lengths"]) == len(seg["cluster_ids"]) and len(seg["tokens"]) == len(seg["token_lengths"])
+    back = FoldResult.from_dict(json.loads(json.dumps(result.to_dict())))
+    assert back.to_dict() == result.to_dict()
+    pooled = pool_results(ds, [result], "hybrid")
+    assert pooled.episodes == folds[0].test
+
+
+def test_run_fold_is_deterministic_for_a_seed(tiny: Path) -> None:
+    ds = load_dataset(tiny)
+    config = ExperimentConfig(**{**TINY_CONFIG.to_dict(), "variants": ("explicit",)})
+    fold = make_folds(ds, config)[1]
+    a, b = run_fold(ds, fold, config), run_fold(ds, fold, config)
+    assert a.variants["explicit"].captions == b.variants["explicit"].captions
+    assert a.variants["explicit"].history == b.variants["explicit"].history
+
+
+def test_experiment_config_validation_names_the_field() -> None:
+    with pytest.raises(ValueError, match="variants"):
+        ExperimentConfig(variants=("bogus",))
+    with pytest.raises(ValueError, match="n_folds"):
+        ExperimentConfig(n_folds=2)
+    with pytest.raises(ValueError, match="dropout"):
+        ExperimentConfig(dropout=1.5)
+    d = ExperimentConfig()
+    assert (d.hidden_size, d.batch_size, d.dropout, d.learning_rate, d.weight_decay, d.k, d.bpe_merges) == (
+        160, 64, 0.5, 1e-3, 1e-6, 150, 200)
+    assert ExperimentConfig.from_dict(d.to_dict()) == d
+
+
+def test_grouped_batches_hold_whole_actions() -> None:
+    inputs = [np.zeros((3, 22), np.float32) for _ in range(7)]
+    examples = [CaptionExample(x, [4]) for x in inputs for _ in range(20)]
+    batches = _epoch_batches(examples, TrainConfig(group_references=True), np.random.default_rng(0))
+    assert sorted(i for b in batches for i in b) == list(range(140))
+    assert [len(b) for b in batches] == [60, 60, 20]
+    for b in batches:
+        assert len({id(examples[i].inputs) for i in b}) == len(b) // 20
+
+
+def test_train_validation_split_is_stratified(tiny: Path) -> None:
+    ds = load_dataset(tiny)
+    train_ids, val_ids = train_validation_split(ds, n_groups=5, seed=0)
+    assert sorted(train_ids + val_ids) == list(range(10)) and len(val_ids) == 2
+    assert len({ds.episodes[i].ground_truth.kind for i in val_ids}) == 2
+
+
+# ----------------------------------------------------------------------------------------------------------
+# CLIs and report
+
+
+def test_train_cli_writes_a_loadable_bundle_with_golden_caption(tiny: Path, tiny_fresh: Path, tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "bundle"
+    assert train.main(["--dataset", str(tiny), "--out", str(out), "--variant", "hybrid", "--quiet", *TINY_OPTIONS]) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert check_bundle(out).startswith("ok:")
+    b = load_bundle(out)
+    assert b.config.variant == "hybrid"
+    prov = b.provenance
+    assert prov["dataset_seed"] == 3 and prov["train_seed"] == 0 and len(prov["split"]["validation"]) == 1
+    assert len(prov["dataset_manifest_sha256"]) == 64 and "val_paper_bleu4" in b.metrics
+    golden = golden_caption(b.model, b.vocab, b.frame_encoder, beam_size=prov["golden"]["beam_size"])
+    assert golden == prov["golden"]
+
+
+def test_evaluate_cli_writes_the_whole_report(tiny: Path, tiny_fresh: Path, tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    bundle = tmp_path / "bundle"
+    assert train.main(["--dataset", str(tiny), "--out", str(bundle), "--variant", "explicit", "--quiet",
+                       *TINY_OPTIONS]) == 0
+    out = tmp_path / "eval"
+    code = evaluate.main(["--dataset", str(tiny), "--out", str(out), "--folds", "3", "--workers", "2", "--quiet",
+                          "--bundle", str(bundle), "--fresh-dataset", str(tiny_fresh), *TINY_OPTIONS])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "total wall time" in text and "fresh seed 4" in text
+    for name in ("report.md", "results.json", "elbow.png", "timeline.png", "attention_implicit.png",
+                 "attention_hybrid.png", "training_curves.png", "folds/fold_00.json", "folds/fold_02.json"):
+        assert (out / name).is_file(), name
+    for png in out.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["variants"]) == set(VARIANTS)
+    assert sorted(results["variants"]["vanilla"]["episodes"]) == list(range(10))
+    assert results["fresh"]["variant"] == "explicit" and len(results["fresh"]["captions"]) == 5
+    assert results["elbow"]["fold"] == 0 and results["k_used"] == 8
+    md = (out / "report.md").read_text()
+    for heading in ("Table 1", "Table 2", "Semantic accuracy", "Diversity", "Table 3", "Fresh-seed test set"):
+        assert heading in md
+    assert "| hybrid |" in md and "23.4" in md  # the paper's hybrid BLEU-2 beside ours
+    assert not list(out.glob(".*tmp*"))  # atomic writes leave no temporaries
+
+
+def _error_line(capsys: pytest.CaptureFixture[str]) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+@pytest.mark.parametrize("cli", [train.main, evaluate.main])
+def test_missing_dataset_is_one_clear_line(cli: object, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as e:
+        cli(["--dataset", str(tmp_path / "nope"), "--out", str(tmp_path / "o"), "--no-fresh"]  # type: ignore[operator]
+            if cli is evaluate.main else ["--dataset", str(tmp_path / "nope"), "--out", str(tmp_path / "o")])
+    assert e.value.code == 2
+    line = _error_line(capsys)
+    assert line.startswith("error: --dataset: ") and "not a directory" in line and "generate" in line
+
+
+@pytest.mark.parametrize("cli", [train.main, evaluate.main])
+def test_unknown_variant_is_one_clear_line(cli: object, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as e:
+        cli(["--dataset", str(tmp_path), "--out", str(tmp_path / "o"), "--variant", "fancy"])  # type: ignore[operator]
+    assert e.value.code == 2
+    line = _error_line(capsys)
+    assert line.startswith("error: --variant: invalid choice: 'fancy'") and "--help" in line
+
+
+def test_bad_numbers_are_reported_under_their_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as e:
+        train.main(["--dataset", str(tmp_path), "--out", str(tmp_path / "o"), "--max-epochs", "0"])
+    assert e.value.code == 2
+    assert _error_line(capsys).startswith("error: --max-epochs: must be >= 1")
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(["--dataset", str(tmp_path), "--bundle", str(tmp_path / "none")])
+    assert e.value.code == 2
+    assert _error_line(capsys).startswith("error: --bundle: ")
