@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := source $(BIN)/activate && source install/setup.bash
 
-.PHONY: setup build demo test lint typecheck unit integration dataset bench bench-generator bench-live clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval bench bench-generator bench-live clean
 
 setup: $(VENV)/.installed
 
@@ -56,6 +56,19 @@ dataset: build
 	$(ENV)
 	scripts/ros2run robocap_sim generate_dataset --episodes 50 --captions-per-episode 20 --seed 0 \
 	    --out data/dataset --overwrite
+
+train: build
+	$(ENV)
+	test -f data/dataset/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 50 \
+	    --captions-per-episode 20 --seed 0 --out data/dataset
+	scripts/ros2run robocap_captioner train --dataset data/dataset --out out/models/implicit --variant implicit \
+	    --seed 0 --fresh 25 --fresh-seed 1000
+
+eval: build
+	$(ENV)
+	test -f data/dataset/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 50 \
+	    --captions-per-episode 20 --seed 0 --out data/dataset
+	scripts/ros2run robocap_captioner evaluate --dataset data/dataset --out out/eval
 
 bench-generator: build
 	$(ENV)
