@@ -4,7 +4,7 @@ from setuptools import find_packages, setup
 
 package_name = "robocap_captioner"
 here = Path(__file__).resolve().parent
-# The shipped default model bundle (robocap_captioner.models_path.default_bundle_path finds it).
+# The shipped default model bundle (robocap_segmenter.default_bundle.default_bundle_path finds it).
 default_bundle = sorted(
     str(p.relative_to(here)) for p in (here / "models" / "default").glob("*") if p.is_file()
 )

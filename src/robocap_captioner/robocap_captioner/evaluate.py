@@ -194,7 +194,8 @@ def _only_folds(text: str | None, n_folds: int) -> list[int] | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point: 0 ok, 2 bad arguments or input, 130 interrupted."""
-    from robocap_captioner.models_path import default_bundle_path
+    from robocap_segmenter.default_bundle import default_bundle_path
+
     from robocap_captioner.report import write_report
 
     args = build_parser().parse_args(argv)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from robocap_captioner.bundle import check_bundle, load_bundle, main
 from robocap_captioner.experiment import golden_caption
-from robocap_captioner.models_path import default_bundle_path
+from robocap_segmenter.default_bundle import default_bundle_path
 
 from robocap_captioner import train
 
