@@ -153,13 +153,37 @@ def experiment_config(args: argparse.Namespace, variants: Sequence[str], **more:
         config_error(e)
 
 
-def add_dataset_options(p: argparse.ArgumentParser) -> None:
+def add_dataset_options(p: argparse.ArgumentParser, bags: bool = False) -> None:
     g = p.add_argument_group("data")
     src = g.add_mutually_exclusive_group()
     src.add_argument("--dataset", metavar="DIR", default=None, help="a dataset written by generate_dataset")
     src.add_argument("--generate", metavar="N", type=int_option(5), default=None,
                      help="simulate N episodes (a multiple of 5) with --dataset-seed instead")
     g.add_argument("--dataset-seed", type=int_option(0), default=0, help="generator seed for --generate")
+    if bags:
+        src.add_argument("--bag", metavar="BAG", nargs="+", default=None,
+                         help="rosbag2 bags of a robot; actions and references come from --captions "
+                              "(see src/robocap_sim/BAGS.md)")
+        g.add_argument("--captions", metavar="CSV", default=None, help="with --bag: the captions CSV")
+        g.add_argument("--topic-map", metavar="FROM:=TO", nargs="*", default=[], help="with --bag: topic renames")
+        g.add_argument("--joint-map", metavar="FROM:=TO", nargs="*", default=[], help="with --bag: joint renames")
+
+
+def dataset_from_bags(args: argparse.Namespace, out: Path) -> Any:
+    """The standard dataset made from `--bag` and `--captions` (robocap_sim.bag_dataset), loaded."""
+    from robocap_sim.bag_dataset import bags_to_dataset
+    from robocap_sim.bag_io import BagError
+
+    if not args.captions:
+        raise CliError("--captions",
+                       "required with --bag: a CSV of bag,start,end,caption rows (src/robocap_sim/BAGS.md)")
+    try:
+        bags_to_dataset(args.bag, args.captions, out, topic_map=args.topic_map, joint_map=args.joint_map)
+    except (BagError, ValueError) as e:
+        first, *rest = str(e).splitlines() or [""]
+        raise CliError("--bag" if isinstance(e, BagError) else "--captions",
+                       first + (f" (+{len(rest)} more: {'; '.join(rest)})" if rest else "")) from None
+    return load_dataset_dir(out, "--bag")
 
 
 def load_dataset_dir(path: str | Path, option: str = "--dataset") -> Any:
@@ -241,7 +265,7 @@ def summary_line(name: str, m: dict[str, Any]) -> str:
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="train", description=(__doc__ or "").split("\n\n")[0],
                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    add_dataset_options(p)
+    add_dataset_options(p, bags=True)
     p.add_argument("--out", required=True, metavar="BUNDLE_DIR", help="bundle directory to write (replaced)")
     p.add_argument("--variant", choices=[*VARIANTS, "all"], default=DEFAULT_VARIANT,
                    help="captioner variant; 'all' writes BUNDLE_DIR/<variant> for each")
@@ -258,8 +282,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check_args(args: argparse.Namespace) -> None:
-    if args.dataset is None and args.generate is None:
-        raise CliError("--dataset", "required (or --generate N); e.g. --dataset data/dataset")
+    if args.dataset is None and args.generate is None and args.bag is None:
+        raise CliError("--dataset",
+                       "required (or --generate N, or --bag BAG... --captions CSV); e.g. --dataset data/dataset")
+    if args.captions and args.bag is None:
+        raise CliError("--captions", "only used with --bag")
     if args.generate is not None and args.generate % 5:
         raise CliError("--generate", f"must be a multiple of 5 (equal episodes per action), got {args.generate}")
     if args.fresh and args.fresh % 5:
@@ -340,6 +367,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _check_args(args)
             if args.dataset is not None:
                 dataset = load_dataset_dir(args.dataset)
+            elif args.bag is not None:
+                dataset = dataset_from_bags(args, Path(tmp) / "from_bags")
             else:
                 dataset = generate_dataset(Path(tmp) / "dataset", args.generate, args.dataset_seed, not args.quiet)
             fresh = None
