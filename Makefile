@@ -59,9 +59,9 @@ dataset: build
 
 train: build
 	$(ENV)
-	test -f data/dataset/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 50 \
-	    --captions-per-episode 20 --seed 0 --out data/dataset
-	scripts/ros2run robocap_captioner train --dataset data/dataset --out out/models/implicit --variant implicit \
+	test -f data/dataset_250/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 250 \
+	    --captions-per-episode 20 --seed 2000 --out data/dataset_250
+	scripts/ros2run robocap_captioner train --dataset data/dataset_250 --out out/models/default --variant implicit \
 	    --seed 0 --fresh 25 --fresh-seed 1000
 
 eval: build

@@ -50,7 +50,7 @@ def test_n_actions_give_n_captions_in_order_identical_to_offline(ros_domain: int
 
     live_correct = 100.0 * sum(o.correct for o in record.outcomes) / ACTIONS
     print(f"live fully-correct: {live_correct:.0f} % over {ACTIONS} actions; bundle reports {bundle.metrics}")
-    reported = bundle.metrics.get("fresh_test", {}).get("fully_correct")
+    reported = bundle.metrics.get("fresh_fully_correct")
     if reported is not None:
         # Ten actions are a small sample: a generous band around the offline figure.
         assert abs(live_correct - float(reported)) <= 35.0
