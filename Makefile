@@ -11,7 +11,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 ifndef ROS_DOMAIN_ID
 export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
-ENV := source $(BIN)/activate && source install/setup.bash
+ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
 .PHONY: setup build demo test lint typecheck unit integration dataset train eval bench bench-generator bench-live clean
 

@@ -62,7 +62,7 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
     assert len(truths) == 2 and len(boundaries) == 2
     for index, truth in enumerate(truths):
         assert truth["index"] == index
-        assert ActionKind(truth["kind"])
+        assert ActionKind(str(truth["kind"]))
         assert int(truth["start_stamp_ns"]) < int(truth["end_stamp_ns"])  # type: ignore[call-overload]
     assert [stamp_to_ns(b.stamp) for b in boundaries] == [t["end_stamp_ns"] for t in truths]
 
