@@ -30,8 +30,9 @@ def test_shipped_bundle_loads_and_is_small(capsys: pytest.CaptureFixture[str]) -
     assert size < 20e6
     b = load_bundle(SHIPPED)
     prov = b.provenance
-    assert prov["dataset_seed"] == 0 and prov["train_seed"] == 0 and prov["dataset_episodes"] == 50
-    assert len(prov["split"]["train"]) == 45 and len(prov["split"]["validation"]) == 5
+    # The recipe of models/README.md: 250 simulated episodes (seed 2000), 225/25 split, train seed 0.
+    assert prov["dataset_seed"] == 2000 and prov["train_seed"] == 0 and prov["dataset_episodes"] == 250
+    assert len(prov["split"]["train"]) == 225 and len(prov["split"]["validation"]) == 25
     assert {"val_fully_correct", "val_paper_bleu4", "fresh_fully_correct", "fresh_paper_bleu4"} <= set(b.metrics)
 
 
