@@ -35,6 +35,7 @@ setup(
             "train = robocap_captioner.train:main",
             "evaluate = robocap_captioner.evaluate:main",
             "check_bundle = robocap_captioner.bundle:main",
+            "bench_live = robocap_captioner.bench_live:main",
         ],
     },
 )
