@@ -174,6 +174,9 @@ def test_paused_simulator_resumes_and_the_stall_is_reported(ros_domain: int, tmp
         graph.spin_for(4.0)
         stalled = graph.record.diagnostics["robocap_segmenter"]["stream_stalled"]
         graph.kill("sim", signal.SIGCONT)
+        graph.spin_for(2.5)
+        # Snapshot while the simulator still runs: once it exits, the stream stalls again by design.
+        resumed = dict(graph.record.diagnostics["robocap_segmenter"])
         record = graph.wait()
     finally:
         codes = graph.stop()
@@ -181,8 +184,7 @@ def test_paused_simulator_resumes_and_the_stall_is_reported(ros_domain: int, tmp
     print(_summary(record))
     assert codes == {"sim": 0, "segmenter": 0, "captioner": 0}, logs
     assert stalled == "true", logs
-    seg = record.diagnostics["robocap_segmenter"]
-    assert seg["stream_stalled"] == "false" and int(seg["stream_stalls"]) >= 1, logs
+    assert resumed["stream_stalled"] == "false" and int(resumed["stream_stalls"]) >= 1, logs
     # Stamps are simulated time: the paused action is whole, and captioned.
     assert len(record.outcomes) == 2 and all(o.caption is not None for o in record.outcomes), logs
     _check_no_glued_captions(record, logs)
