@@ -11,14 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-import rclpy
 import torch
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from robocap_msgs_py.closed_action import ClosedAction, msg_to_closed_action
 from robocap_msgs_py.conversions import MessageRejected, dict_to_json_string
 from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
+from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS
 from robocap_segmenter.bundle_files import FRAME_ENCODER_FILE, BundleError
@@ -159,28 +158,8 @@ class CaptionerNode(Node):
 def main(args: list[str] | None = None) -> int:
     # One intra-op thread: per-message inference is tiny, and extra threads only contend with the other nodes.
     torch.set_num_threads(1)
-    rclpy.init(args=args)
-    node: CaptionerNode | None = None
-    try:
-        try:
-            node = CaptionerNode()
-        except ValueError as exc:
-            if isinstance(exc, BundleError):
-                raise
-            # Only start-up errors are parameter errors: a ValueError while spinning is a bug and must show.
-            print(f"robocap_captioner: invalid parameter: {exc}", file=sys.stderr)
-            return 2
-        rclpy.spin(node)
-    except BundleError as exc:
-        print(f"robocap_captioner: cannot load the model bundle: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("robocap_captioner", CaptionerNode, args=args,
+                    startup_errors=((BundleError, "cannot load the model bundle"), (ValueError, "invalid parameter")))
 
 
 if __name__ == "__main__":

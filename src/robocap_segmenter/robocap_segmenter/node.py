@@ -16,11 +16,9 @@ from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
-import rclpy
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from robocap_msgs_py.closed_action import ClosedAction, closed_action_to_msg
 from robocap_msgs_py.conversions import (
@@ -33,6 +31,7 @@ from robocap_msgs_py.conversions import (
     twist_to_array,
 )
 from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
+from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_QOS
 from sensor_msgs.msg import Image, JointState
@@ -317,28 +316,8 @@ class SegmenterNode(Node):
 def main(args: list[str] | None = None) -> int:
     # One intra-op thread: per-message inference is tiny, and extra threads only contend with the other nodes.
     torch.set_num_threads(1)
-    rclpy.init(args=args)
-    node: SegmenterNode | None = None
-    try:
-        try:
-            node = SegmenterNode()
-        except ValueError as exc:
-            if isinstance(exc, BundleError):
-                raise
-            # Only start-up errors are parameter errors: a ValueError while spinning is a bug and must show.
-            print(f"robocap_segmenter: invalid parameter: {exc}", file=sys.stderr)
-            return 2
-        rclpy.spin(node)
-    except BundleError as exc:
-        print(f"robocap_segmenter: cannot load the model bundle: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("robocap_segmenter", SegmenterNode, args=args,
+                    startup_errors=((BundleError, "cannot load the model bundle"), (ValueError, "invalid parameter")))
 
 
 if __name__ == "__main__":

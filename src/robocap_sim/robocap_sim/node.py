@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import rclpy
 from geometry_msgs.msg import Twist
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from robocap_msgs_py.conversions import (
     array_to_image,
@@ -22,6 +21,7 @@ from robocap_msgs_py.conversions import (
     ns_to_stamp,
     seconds_to_ns,
 )
+from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
 from robocap_msgs_py.qos import EVENT_QOS, SENSOR_PUBLISHER_QOS
 from sensor_msgs.msg import Image, JointState
@@ -173,26 +173,15 @@ class SimNode(Node):
         super().destroy_node()
 
 
+def _simulate(node: SimNode) -> None:
+    while rclpy.ok() and not node.done:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    if node.done and not node.config.exit_when_done:
+        rclpy.spin(node)
+
+
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node: SimNode | None = None
-    try:
-        node = SimNode()
-        while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        if node.done and not node.config.exit_when_done:
-            rclpy.spin(node)
-    except ValueError as exc:
-        # Invalid parameter values: one line saying which and how to fix it.
-        print(f"robocap_sim: invalid parameter: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("robocap_sim", SimNode, _simulate, args=args)
 
 
 if __name__ == "__main__":

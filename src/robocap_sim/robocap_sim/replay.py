@@ -17,11 +17,11 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.utilities import remove_ros_args
 from robocap_msgs_py.conversions import MessageRejected, joint_state_to_array
+from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
 from sensor_msgs.msg import JointState
 
@@ -195,31 +195,20 @@ def usage() -> str:
     return "\n".join(lines)
 
 
+def _replay(node: "ReplayNode") -> None:
+    run(node)
+    if not node.config.exit_when_done:
+        rclpy.spin(node)
+
+
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     if any(a in ("-h", "--help") for a in remove_ros_args(argv)[1:]):
         print(usage())
         return 0
-    rclpy.init(args=argv)
-    node: ReplayNode | None = None
-    try:
-        node = ReplayNode()
-        run(node)
-        if not node.config.exit_when_done:
-            rclpy.spin(node)
-    except (BagError, UnknownJoints) as exc:
-        print(f"robocap_sim replay: error: {exc}", file=sys.stderr)
-        return 2
-    except ValueError as exc:
-        print(f"robocap_sim replay: invalid parameter: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    bad_bag = ((BagError, "error"), (UnknownJoints, "error"))
+    return run_node("robocap_sim replay", ReplayNode, _replay, args=argv,
+                    startup_errors=(*bad_bag, (ValueError, "invalid parameter")), run_errors=bad_bag)
 
 
 if __name__ == "__main__":
