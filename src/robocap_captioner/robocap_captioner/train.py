@@ -326,11 +326,14 @@ def train_bundles(args: argparse.Namespace, dataset: Any, fresh: Any | None) -> 
                                           config.beam_size, config.length_penalty)
             metrics.update(flat_metrics("fresh_", fresh_set.metrics))
             lines.append(summary_line(f"{variant} fresh seed {fresh.manifest.seed}", fresh_set.metrics))
+        from robocap_sim.dataset import episodes_sha256
+
         provenance: dict[str, Any] = {
             "dataset_seed": int(dataset.manifest.seed) if dataset.manifest.seed is not None else -1,
             "fold": -1,
             "train_seed": config.seed,
             "dataset_manifest_sha256": manifest_sha256(dataset),
+            "dataset_episodes_sha256": episodes_sha256(dataset.manifest),
             "dataset_episodes": len(dataset.episodes),
             "split": {"scheme": f"stratified 10 groups, seed {args.split_seed}, group {args.val_group} validates",
                       "split_seed": args.split_seed, "val_group": args.val_group, "train": list(train_ids),

@@ -9,6 +9,7 @@ import pytest
 from robocap_captioner.bundle import check_bundle, load_bundle, main
 from robocap_captioner.experiment import golden_caption
 from robocap_segmenter.default_bundle import default_bundle_path
+from robocap_sim.dataset import episodes_sha256
 
 from robocap_captioner import train
 
@@ -49,18 +50,17 @@ def test_shipped_bundle_reproduces_its_golden_caption() -> None:
 
 @pytest.mark.slow
 def test_retraining_the_shipped_recipe_reproduces_its_metrics(tmp_path: Path) -> None:
-    """Regenerates the paper-sized dataset (seed 0) unless ROBOCAP_DATASET points at it, retrains with the
-    recorded config and compares the validation metrics. Skips when the simulator changed the data."""
+    """Regenerates the bundle's dataset (250 episodes, seed 2000) unless ROBOCAP_DATASET points at it, retrains
+    with the recorded config and compares the validation metrics. Skips only when the simulator now makes other
+    episodes (their file hashes differ), not for metadata such as library versions."""
     b = load_bundle(SHIPPED)
     prov = b.provenance
     cfg = prov["experiment_config"]
     dataset = os.environ.get("ROBOCAP_DATASET")
     data_args = ["--dataset", dataset] if dataset else ["--generate", str(prov["dataset_episodes"]),
                                                         "--dataset-seed", str(prov["dataset_seed"])]
-    if dataset:
-        sha = train.manifest_sha256(train.load_dataset_dir(dataset))
-        if sha != prov["dataset_manifest_sha256"]:
-            pytest.skip("ROBOCAP_DATASET is not the dataset the bundle was trained on (simulator changed?)")
+    if dataset and episodes_sha256(train.load_dataset_dir(dataset).manifest) != prov["dataset_episodes_sha256"]:
+        pytest.skip("ROBOCAP_DATASET is not the dataset the bundle was trained on (simulator changed?)")
     out = tmp_path / "retrained"
     args = [*data_args, "--out", str(out), "--variant", prov["experiment_config"]["variants"][0], "--quiet",
             "--seed", str(prov["train_seed"]), "--split-seed", str(prov["split"]["split_seed"]),
@@ -71,7 +71,7 @@ def test_retraining_the_shipped_recipe_reproduces_its_metrics(tmp_path: Path) ->
             "--patience", str(cfg["patience"]), "--beam-size", str(cfg["beam_size"])]
     assert train.main(args) == 0
     again = load_bundle(out)
-    if again.provenance["dataset_manifest_sha256"] != prov["dataset_manifest_sha256"]:
+    if again.provenance["dataset_episodes_sha256"] != prov["dataset_episodes_sha256"]:
         pytest.skip("the simulator now generates different data than when the bundle was trained; retrain it")
     for key in ("val_paper_bleu4", "val_corpus_bleu4", "val_fully_correct", "val_action_accuracy"):
         assert again.metrics[key] == pytest.approx(b.metrics[key], abs=2.0), key

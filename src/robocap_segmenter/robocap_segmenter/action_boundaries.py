@@ -4,9 +4,10 @@ An executive that announces the end of each task (a boundary stamp) gives lower 
 seen, stillness only closes an action after a much longer fallback hold, so a lost hint cannot merge two actions
 and a pause inside an action cannot split it.
 
-A segmenter that joins a stream in the middle of an action (it was restarted, or the stream had a gap or a clock
-reset) never closes the frames it saw of that action into an action of its own: it is out of sync until the action
-in flight has ended (an executive boundary hint, or stillness for hold_time_s), and counts that action in `lost`.
+A segmenter that joins a stream (it was started or restarted, or the stream had a gap or a clock reset) is out of
+sync until it knows no action is open: the robot held still for hold_time_s, or an executive boundary hint arrived.
+Frames of an action that was already under way (even one paused when the stream was joined) are never closed into
+an action of their own; that action is counted in `lost`.
 """
 
 from collections import Counter
@@ -161,7 +162,10 @@ class ActionSegmenter:
             self._partial_last_moving_ns = frame.stamp_ns
             return
         if self._partial_first_ns is None:
-            self.synced = True  # joined while the robot was still
+            # Joined while the robot was still. That may be a pause inside an action, so only stillness for a
+            # hold time (which by definition outlasts such pauses) or a boundary hint proves no action is open.
+            if frame.stamp_ns - self._sync_first_ns >= self.config.hold_time_s * 1e9:
+                self.synced = True
             return
         assert self._partial_last_moving_ns is not None
         still_ns = frame.stamp_ns - self._partial_last_moving_ns
@@ -174,7 +178,11 @@ class ActionSegmenter:
 
     def _step(self, frame: Frame) -> list[ActionSegment]:
         previous, self._previous = self._previous, frame
-        if previous is not None and frame.stamp_ns - previous.stamp_ns > self.config.max_frame_gap_s * 1e9:
+        gap = previous is not None and frame.stamp_ns - previous.stamp_ns > self.config.max_frame_gap_s * 1e9
+        # A gap while in sync, between actions, with the robot in the same pose on both sides (the publisher
+        # paused): nothing was missed. Anything else may hide motion: drop what is open and re-synchronise.
+        if gap and not (self.synced and not self._open and previous is not None
+                        and not is_moving(previous, frame, self.config)):
             self.abandon("stream_gap")
             self._previous, previous = frame, None
         moving = previous is not None and is_moving(previous, frame, self.config)

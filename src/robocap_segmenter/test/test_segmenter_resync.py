@@ -50,9 +50,36 @@ def test_joined_mid_action_the_partial_action_is_lost_not_closed_by_its_boundary
     assert seg.ignored_boundaries == 1
 
 
-def test_joined_while_still_nothing_is_lost() -> None:
+def test_joined_while_still_for_a_hold_time_nothing_is_lost() -> None:
     seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
-    assert _push(seg, _stream("..mmmm" + "." * 6)) == [(3, 6, "hold")]
+    assert _push(seg, _stream("." * 6 + "mmmm" + "." * 6)) == [(7, 10, "hold")]
+    assert not seg.lost
+
+
+def test_joined_during_a_pause_inside_an_action_the_rest_is_not_captioned() -> None:
+    """Still for less than a hold time when joined: that may be a pause mid-action, so what follows is partial."""
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
+    got = _push(seg, _stream("..." + "mmm" + "." * 6 + "mmmm" + "." * 6))
+    assert got == [(13, 16, "hold")]
+    assert seg.lost == {"partial_start": 1}
+
+
+def test_joined_while_still_a_boundary_hint_syncs_at_once() -> None:
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
+    out = _push(seg, _stream(".."))
+    out += _spans(seg.boundary(2 * PERIOD))  # an action ended while we watched the robot stand still
+    frames = _stream("mmmm..", start=3)
+    out += _push(seg, frames) + _spans(seg.boundary(7 * PERIOD))
+    assert out == [(3, 7, "boundary")]
+    assert not seg.lost
+
+
+def test_a_pause_of_the_publisher_between_actions_loses_nothing() -> None:
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5, max_frame_gap_s=1.0))
+    out = _push(seg, _stream("." * 6 + "mmm" + "." * 6))
+    # 20 periods without frames, the robot where it was; the next action starts right after.
+    out += _push(seg, _stream("." + "mmm" + "." * 6, start=36, value=0.3))
+    assert out == [(7, 9, "hold"), (37, 39, "hold")]
     assert not seg.lost
 
 
@@ -60,9 +87,9 @@ def test_a_gap_in_the_stream_drops_the_open_action_instead_of_gluing_two() -> No
     seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5, max_frame_gap_s=1.0))
     out = _push(seg, _stream("..mmm"))
     # The publisher restarted: 10 periods later, a different pose, still, then a new action.
-    out += _push(seg, _stream(".." + "mmm" + "." * 6, start=16, value=5.0))
+    out += _push(seg, _stream("." * 6 + "mmm" + "." * 6, start=16, value=5.0))
     out += _spans(seg.flush())
-    assert out == [(18, 20, "hold")]
+    assert out == [(22, 24, "hold")]
     assert seg.lost == {"stream_gap": 1}
 
 
@@ -72,8 +99,8 @@ def test_abandon_forgets_pending_boundaries_and_resyncs() -> None:
     seg.boundary(100 * PERIOD)  # pending, from the old clock
     assert seg.abandon("clock_reset") and seg.lost == {"clock_reset": 1}
     assert not seg.in_action and not seg.synced
-    got = _push(seg, _stream("..mmm..", start=1)) + _spans(seg.boundary(5 * PERIOD))
-    assert got == [(3, 5, "boundary")]
+    got = _push(seg, _stream("." * 6 + "mmm..", start=1)) + _spans(seg.boundary(9 * PERIOD))
+    assert got == [(7, 9, "boundary")]
 
 
 def test_a_small_clock_step_back_is_a_reset_after_a_few_frames() -> None:

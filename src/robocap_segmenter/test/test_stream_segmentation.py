@@ -85,31 +85,32 @@ def _segment(frames: list[Frame], segmenter: ActionSegmenter) -> list[tuple[int,
 
 def test_stillness_closes_actions_and_short_pauses_do_not_split_them() -> None:
     config = BoundaryConfig(hold_time_s=1.5)  # 5 frames
-    pattern = "..." + "mmmm...mmm" + "." * 8 + "mmmmm" + "." * 8
+    # Six still frames first: a segmenter is in sync once the robot was still for a hold time.
+    pattern = "......" + "mmmm...mmm" + "." * 8 + "mmmmm" + "." * 8
     got = _segment(_stream(pattern), ActionSegmenter(config))
-    assert got == [(4, 13, "hold"), (22, 26, "hold")]
+    assert got == [(7, 16, "hold"), (25, 29, "hold")]
 
 
 def test_boundary_hints_close_immediately_even_before_the_frame_arrives() -> None:
     segmenter = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
-    frames = _stream("..mmmmmm" + "mmmmm" + "...")
+    frames = _stream("......mmmmmm" + "mmmmm" + "...")
     out = []
-    for frame in frames[:6]:
+    for frame in frames[:10]:
         out += segmenter.push(frame)
-    assert segmenter.boundary(8 * PERIOD) == []  # frame 8 not there yet
-    for frame in frames[6:]:
+    assert segmenter.boundary(12 * PERIOD) == []  # frame 12 not there yet
+    for frame in frames[10:]:
         out += segmenter.push(frame)
     out += segmenter.flush()
     spans = [(s.start_stamp_ns // PERIOD, s.end_stamp_ns // PERIOD, s.closed_by) for s in out]
-    assert spans == [(3, 8, "boundary"), (9, 13, "flush")]
+    assert spans == [(7, 12, "boundary"), (13, 17, "flush")]
 
 
 def test_with_hints_a_long_pause_does_not_split_an_action() -> None:
     segmenter = ActionSegmenter(BoundaryConfig(hold_time_s=0.9))
     segmenter.hints_seen = True
-    # (At least one still frame pair first: a stream that starts moving was joined mid-action; see test_resync.)
-    got = _segment(_stream("..mmm" + "." * 6 + "mmm..."), segmenter)
-    assert got == [(3, 14, "flush")]
+    # (Still for a hold time first, else the stream may have been joined mid-action; see test_resync.)
+    got = _segment(_stream("...." + "mmm" + "." * 6 + "mmm..."), segmenter)
+    assert got == [(5, 16, "flush")]
 
 
 def test_moving_span() -> None:

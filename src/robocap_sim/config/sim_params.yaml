@@ -8,4 +8,4 @@ robocap_sim:
     exit_when_done: true
     period_s: 0.3           # paper: observations every 0.3 s
     action_mix: [1.0, 1.0, 1.0, 1.0, 1.0]   # bring, put, pick_up, drop, go_to_see
-    idle_between_actions_s: 1.5
+    idle_between_actions_s: 4.0

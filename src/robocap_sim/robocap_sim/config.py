@@ -37,8 +37,9 @@ class SimConfig:
     """Range of the per-action speed factor (multiplies nominal base and arm speeds)."""
     approach_angle_max: float = 0.3
     """Largest offset (rad) of the approach direction around the nominal one."""
-    idle_between_actions_s: float = 1.5
-    """How long the robot holds still between two actions in endless use (ROS node, continuous streams)."""
+    idle_between_actions_s: float = 4.0
+    """How long the robot holds still between two actions in endless use (ROS node, continuous streams). Longer
+    than the segmenter's hold_time_s (3 s), so that stillness alone (no boundary hints) separates actions."""
     base_speed: float = 0.55
     """Nominal peak base speed (m/s) at speed factor 1."""
     base_turn_speed: float = 1.4

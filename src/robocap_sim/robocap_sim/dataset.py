@@ -151,6 +151,19 @@ class DatasetManifest:
     generator: dict[str, Any]
 
 
+def episodes_sha256(manifest: DatasetManifest) -> str:
+    """sha256 identifying a dataset's data: its episodes (ids, kinds, file hashes), the caption grammar config and
+    the generator's seed/config. Unlike the manifest's own bytes, it ignores the library versions recorded and
+    simulator settings that episodes do not use, so the same episodes give the same digest wherever they were made."""
+    data = {
+        "episodes": [[e.episode_id, e.kind.value, e.frames, e.npz_sha256, e.json_sha256] for e in manifest.episodes],
+        "caption_config": manifest.caption_config,
+        "seed": manifest.seed,
+        "generator_config": manifest.generator.get("config", {}),
+    }
+    return _sha256(_json_bytes(data))
+
+
 @dataclass(frozen=True)
 class Dataset:
     """A loaded, fully validated dataset."""
