@@ -292,3 +292,54 @@ def test_interrupted_saving_never_leaves_a_bundle_that_does_not_load(sig: int, t
         leftovers = sorted(p.name for p in tmp_path.iterdir() if p.name != "model")
         # Temporaries of a killed save may stay behind (named as such), but never replace the bundle.
         assert all(name.startswith(".") or "tmp" in name for name in leftovers), leftovers
+
+
+def _captioner_testutils() -> object:
+    path = Path(__file__).resolve().parents[1] / "src" / "robocap_captioner" / "test"
+    if str(path) not in sys.path:
+        sys.path.insert(0, str(path))
+    return importlib.import_module("captioner_testutils")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
+def test_training_interrupted_at_any_point_never_leaves_a_broken_bundle(sig: int, tmp_path: Path) -> None:
+    """`ros2 run robocap_captioner train` killed while loading, fitting the segmenter, training or saving: what is
+    at --out afterwards is the previous complete bundle or the new complete one, never a half-written one."""
+    from robocap_captioner.bundle import load_bundle
+
+    utils = _captioner_testutils()
+    dataset = utils.write_synthetic_dataset(tmp_path / "data", per_kind=2, seed=3)  # type: ignore[attr-defined]
+    out = tmp_path / "bundles" / "model"
+    scratch = tmp_path / "scratch"  # the trainer's TMPDIR: what it leaves behind is visible here
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch)}
+    train = [str(find_executable("robocap_captioner", "train")), "--dataset", str(dataset), "--out", str(out),
+             "--variant", "hybrid", "--quiet", *utils.TINY_OPTIONS]  # type: ignore[attr-defined]
+    started = time.monotonic()
+    subprocess.run([*train, "--seed", "0"], env=env, check=True, capture_output=True, timeout=300)
+    full_s = time.monotonic() - started
+    seeds = [0]
+    for attempt, fraction in enumerate((0.2, 0.5, 0.8, 0.95), start=1):
+        proc = subprocess.Popen([*train, "--seed", str(attempt)], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        time.sleep(fraction * full_s)
+        proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=60)
+        bundle = load_bundle(out)  # raises BundleError on anything half-written
+        seed = bundle.provenance["train_seed"]
+        if proc.returncode == 0:  # finished before the signal
+            assert seed == attempt
+        else:
+            assert proc.returncode == (130 if sig == signal.SIGINT else -signal.SIGKILL), stderr
+            assert seed in (seeds[-1], attempt), (seed, seeds)
+        if sig == signal.SIGINT:
+            assert "Traceback" not in stderr, stderr
+            if proc.returncode == 130:  # one line: nothing done yet, no bundle written, or which one was
+                assert len(stderr.strip().splitlines()) == 1 and "interrupted" in stderr, stderr
+                assert (f"wrote only {out}" in stderr) == (seed == attempt), (stderr, seed)
+            ours = [p.name for p in scratch.iterdir() if p.name.startswith("robocap-")]  # (torch keeps a cache)
+            assert not ours, f"an interrupted trainer left its temporary files: {ours}"
+        seeds.append(seed)
+        leftovers = [p.name for p in out.parent.iterdir() if p != out]
+        assert all(name.startswith(".") for name in leftovers), leftovers  # only a killed save's hidden temporary
+    print(f"full training {full_s:.1f} s; bundle seeds after each interruption: {seeds}")

@@ -1,4 +1,4 @@
-"""A short soak: the full graph at 10x speed for about a minute and a half loses no action and does not leak.
+"""A short soak: the full graph at 10x speed for two minutes loses no action and does not leak.
 
 The long run is `scripts/ros2run robocap_captioner soak` (1 hour; `--minutes N`).
 """
@@ -18,7 +18,7 @@ MODEL = os.environ.get("ROBOCAP_TEST_MODEL", "")
 
 def test_short_soak_loses_nothing_and_memory_stays_bounded(ros_domain: int, tmp_path: Path) -> None:
     out = tmp_path / "soak.json"
-    args = ["--minutes", "1.5", "--out", str(out), "--domain", str(ros_domain), "--log-dir", str(tmp_path)]
+    args = ["--minutes", "2", "--out", str(out), "--domain", str(ros_domain), "--log-dir", str(tmp_path)]
     result = subprocess.run([str(find_executable("robocap_captioner", "soak")), *args,
                              *(["--model", MODEL] if MODEL else [])],
                             env=loopback_environment(ros_domain), capture_output=True, text=True, timeout=400)
@@ -29,5 +29,7 @@ def test_short_soak_loses_nothing_and_memory_stays_bounded(ros_domain: int, tmp_
     assert summary["actions_performed"] >= 5
     assert summary["lost"] == 0 and summary["unmatched_captions"] == 0, summary
     assert sum(summary["warnings"]["lost_actions"].values()) == 0
+    # Generous bound (the 5 % target is for the long run, from its warm state); also catches a node that is gone.
     for name, growth in summary["rss_growth_pct"].items():
-        assert growth is not None and growth < 25.0, (name, summary["rss_kib_start"], summary["rss_kib_end"])
+        assert growth is not None and growth < 25.0, (name, summary["rss_kib_warm"], summary["rss_kib_end"])
+    assert summary["series"] and (tmp_path / "soak.png").stat().st_size > 1000

@@ -22,7 +22,7 @@ setup(
     entry_points={
         "console_scripts": [
             "node = robocap_sim.node:main",
-            "generate_dataset = robocap_sim.generate_dataset:main",
+            "generate_dataset = robocap_sim.console_entries:generate_dataset",
             "bench_generator = robocap_sim.bench_generator:main",
             "record = robocap_sim.record:main",
             "replay = robocap_sim.replay:main",

@@ -4,8 +4,13 @@
     ros2 run robocap_captioner soak --minutes 2     # CI size
 
 Prints captions produced against actions performed (target: none lost), caption accuracy per window of 10
-actions, the resident memory of every node after its first action and at the end (target: growth < 5 %),
-the warnings reported on /diagnostics, and writes it all as JSON.
+actions, the resident memory of every node after its first action, after a warm-up and at the end (target: growth
+from warm to end < 5 %), the warnings reported on /diagnostics, and writes it all as JSON, with a PNG of memory and
+accuracy over time.
+
+Why a warm-up: the captioner's memory rises by some 20 MB over its first few hundred captions while oneDNN (torch's
+CPU kernels) caches an LSTM primitive per input length it meets; that cache is bounded (ONEDNN_PRIMITIVE_CACHE_CAPACITY,
+default 1024) and then flat, so growth after the warm-up is what shows a leak. Both figures are reported.
 """
 
 import argparse
@@ -50,17 +55,21 @@ def windows(record: GraphRecord, size: int) -> list[dict[str, Any]]:
     return out
 
 
-def summarise(record: GraphRecord, rss_start: dict[str, int | None], rss_end: dict[str, int | None],
-              minutes: float, wall_s: float, window: int) -> dict[str, Any]:
+def growth_pct(before: dict[str, int | None], after: dict[str, int | None]) -> dict[str, float | None]:
+    """Per node, RSS growth from `before` to `after` in percent (None if a process was gone)."""
+    out: dict[str, float | None] = {}
+    for name in NODES:
+        b, a = before.get(name), after.get(name)
+        out[name] = round(100.0 * (a - b) / b, 2) if a and b else None
+    return out
+
+
+def summarise(record: GraphRecord, rss_start: dict[str, int | None], rss_warm: dict[str, int | None],
+              rss_end: dict[str, int | None], minutes: float, wall_s: float, window: int) -> dict[str, Any]:
     """Everything the soak reports, as a JSON-able dict."""
     performed = len(record.outcomes)
     captioned = sum(o.caption is not None for o in record.outcomes)
     latencies = sorted(o.latency_s for o in record.outcomes if o.latency_s is not None)
-    growth = {
-        name: (round(100.0 * (rss_end[name] - rss_start[name]) / rss_start[name], 2)  # type: ignore[operator]
-               if rss_start.get(name) and rss_end.get(name) else None)
-        for name in NODES
-    }
     seg = record.diagnostics.get("robocap_segmenter", {})
     cap = record.diagnostics.get("robocap_captioner", {})
     warnings = {
@@ -85,8 +94,10 @@ def summarise(record: GraphRecord, rss_start: dict[str, int | None], rss_end: di
         "latency_s": {"p50": round(statistics.median(latencies), 3) if latencies else None,
                       "p95": round(latencies[int(0.95 * (len(latencies) - 1))], 3) if latencies else None},
         "rss_kib_start": rss_start,
+        "rss_kib_warm": rss_warm,
         "rss_kib_end": rss_end,
-        "rss_growth_pct": growth,
+        "rss_growth_pct": growth_pct(rss_warm, rss_end),
+        "rss_growth_from_first_action_pct": growth_pct(rss_start, rss_end),
         "diagnostics_received": record.diagnostics_received,
         "warnings": warnings,
         "segmenter_frames": int(seg.get("frames", "0")),
@@ -100,6 +111,42 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def warmup_minutes(args: argparse.Namespace) -> float:
+    """Minutes after the start at which the 'warm' RSS is taken: --warmup-minutes, else a quarter of the run
+    (at most 10)."""
+    return float(args.warmup_minutes) if args.warmup_minutes is not None else min(10.0, args.minutes / 4)
+
+
+def plot(summary: dict[str, Any], path: Path) -> None:
+    """RSS of each node and the running fully-correct rate over the run, as a PNG (written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = summary["series"]
+    fig, (ax_rss, ax_acc) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    minutes = [p["minute"] for p in series]
+    for name in NODES:
+        ax_rss.plot(minutes, [(p["rss_kib"][name] or 0) / 1024 for p in series], label=name)
+    ax_rss.axvline(summary["warmup_minutes"], color="grey", linestyle=":", label="warm-up")
+    ax_rss.set_ylabel("RSS (MiB)")
+    ax_rss.legend(loc="center right")
+    ax_acc.plot(minutes, [100.0 * p["fully_correct"] / max(p["actions"], 1) for p in series], label="fully correct")
+    ax_acc.plot(minutes, [100.0 * p["captions"] / max(p["actions"], 1) for p in series], label="captioned")
+    ax_acc.set_ylabel("% of actions so far")
+    ax_acc.set_xlabel("minutes")
+    ax_acc.legend(loc="lower right")
+    fig.suptitle(f"soak: {summary['actions_performed']} actions at x{summary['speed']}, "
+                 f"{summary['lost']} lost")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     config = GraphConfig(actions=100_000, speed_factor=args.speed, seed=args.seed, model=args.model,
                          domain_id=args.domain, log_dir=args.log_dir, drain_timeout_s=20.0)
@@ -107,6 +154,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         args.log_dir.mkdir(parents=True, exist_ok=True)
     graph = LiveGraph(config)
     died: str | None = None
+    series: list[dict[str, Any]] = []
     started = time.monotonic()
     try:
         graph.start_nodes()
@@ -116,6 +164,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         while not any(o.caption is not None for o in graph.record.outcomes) and time.monotonic() < deadline:
             graph.spin_for(0.5)
         rss_start = _rss(graph)
+        warm_at = started + 60.0 * warmup_minutes(args)
+        rss_warm: dict[str, int | None] | None = None
         end = started + 60.0 * args.minutes
         next_report = time.monotonic() + 60.0
         while time.monotonic() < end:
@@ -125,13 +175,20 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     died = name
             if died:
                 break
+            if rss_warm is None and time.monotonic() >= warm_at:
+                rss_warm = _rss(graph)
             if time.monotonic() >= next_report:
                 next_report += 60.0
                 r = graph.record
+                now = _rss(graph)
+                series.append({"minute": round((time.monotonic() - started) / 60, 2), "actions": len(r.outcomes),
+                               "captions": sum(o.caption is not None for o in r.outcomes),
+                               "fully_correct": sum(o.correct for o in r.outcomes), "rss_kib": now})
                 print(f"[{(time.monotonic() - started) / 60:.0f} min] {len(r.outcomes)} actions, "
-                      f"{sum(o.caption is not None for o in r.outcomes)} captions, "
-                      f"{sum(o.correct for o in r.outcomes)} fully right; rss {_rss(graph)}", flush=True)
+                      f"{series[-1]['captions']} captions, {series[-1]['fully_correct']} fully right; rss {now}",
+                      flush=True)
         rss_end = _rss(graph)
+        rss_warm = rss_warm or rss_start
         # Stop the simulator; the action it was in the middle of never finished, so it is not counted.
         graph.processes["sim"].stop()
         drain = time.monotonic() + config.drain_timeout_s
@@ -140,7 +197,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         graph.spin_for(1.5)
     finally:
         codes = graph.stop()
-    summary = summarise(graph.record, rss_start, rss_end, args.minutes, time.monotonic() - started, args.window)
+    summary = summarise(graph.record, rss_start, rss_warm, rss_end, args.minutes, time.monotonic() - started,
+                        args.window)
+    summary["warmup_minutes"] = warmup_minutes(args)
+    summary["series"] = series
     summary["exit_codes"] = codes
     summary["node_died"] = died
     return summary
@@ -154,10 +214,12 @@ def _print(summary: dict[str, Any]) -> None:
     print("window          captioned  fully correct %")
     for w in summary["windows"]:
         print(f"{w['actions']:<15} {w['captioned']:>9}  {w['fully_correct_pct']:>15}")
-    print("node        rss start KiB  rss end KiB  growth %  (target < 5 %)")
+    print(f"node        first action KiB  warm ({summary['warmup_minutes']:g} min) KiB  end KiB  "
+          "growth warm->end %  (target < 5 %)  growth from first action %")
     for name in NODES:
-        print(f"{name:<11} {summary['rss_kib_start'][name]!s:>13}  {summary['rss_kib_end'][name]!s:>11}  "
-              f"{summary['rss_growth_pct'][name]!s:>8}")
+        print(f"{name:<11} {summary['rss_kib_start'][name]!s:>16}  {summary['rss_kib_warm'][name]!s:>18}  "
+              f"{summary['rss_kib_end'][name]!s:>7}  {summary['rss_growth_pct'][name]!s:>18}  "
+              f"{summary['rss_growth_from_first_action_pct'][name]!s:>42}")
     print(f"warnings: {json.dumps(summary['warnings'], sort_keys=True)}")
 
 
@@ -172,9 +234,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--window", type=int, default=10, help="actions per accuracy window (default 10)")
     parser.add_argument("--out", type=Path, default=Path("soak.json"), help="JSON report (default soak.json)")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs go here")
+    parser.add_argument("--warmup-minutes", type=float, default=None,
+                        help="when the 'warm' RSS is taken (default: a quarter of --minutes, at most 10)")
+    parser.add_argument("--plot", type=Path, default=None, help="PNG of memory and accuracy (default: next to --out)")
     args = parser.parse_args(argv)
     if not args.minutes > 0:
         print("error: --minutes: must be > 0; e.g. --minutes 2", file=sys.stderr)
+        return 2
+    if args.warmup_minutes is not None and not 0 <= args.warmup_minutes < args.minutes:
+        print("error: --warmup-minutes: must be in [0, --minutes); e.g. --warmup-minutes 10", file=sys.stderr)
         return 2
     if args.window < 1:
         print("error: --window: must be >= 1", file=sys.stderr)
@@ -188,9 +256,13 @@ def main(argv: list[str] | None = None) -> int:
     except (RuntimeError, TimeoutError) as exc:
         print(f"error: the graph failed: {exc}", file=sys.stderr)
         return 1
+    summary["speed"] = args.speed
     _write_json(args.out, summary)
+    png = args.plot or args.out.with_suffix(".png")
+    if summary["series"]:
+        plot(summary, png)
     _print(summary)
-    print(f"wrote {args.out}")
+    print(f"wrote {args.out}" + (f" and {png}" if summary["series"] else ""))
     return 1 if summary["node_died"] else 0
 
 

@@ -300,8 +300,10 @@ def _check_args(args: argparse.Namespace) -> None:
         raise CliError("--out", f"{out} exists and is not a directory; choose another path")
 
 
-def train_bundles(args: argparse.Namespace, dataset: Any, fresh: Any | None) -> list[tuple[Path, str]]:
-    """Fit, train, score and save; returns (bundle path, summary) per variant."""
+def train_bundles(args: argparse.Namespace, dataset: Any, fresh: Any | None,
+                  written: list[Path] | None = None) -> list[tuple[Path, str]]:
+    """Fit, train, score and save; returns (bundle path, summary) per variant. Each saved bundle's path is
+    appended to `written` at once (so that an interrupted run can say what it did write)."""
     from robocap_captioner.bundle import save_bundle
 
     variants = list(VARIANTS) if args.variant == "all" else [args.variant]
@@ -354,6 +356,8 @@ def train_bundles(args: argparse.Namespace, dataset: Any, fresh: Any | None) -> 
                                    "dataset_manifest_sha256": manifest_sha256(fresh), **fresh_set.to_dict()}
         path = Path(args.out) / variant if args.variant == "all" else Path(args.out)
         save_bundle(path, trained.model, trained.vocab, seg.encoder, provenance, metrics)
+        if written is not None:
+            written.append(path)
         out.append((path, "\n".join(lines)))
     return out
 
@@ -365,6 +369,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = arg_list
     torch.set_num_threads(1)
     start = time.perf_counter()
+    written: list[Path] = []
     try:
         with sigterm_as_interrupt(), tempfile.TemporaryDirectory(prefix="robocap-train-") as tmp:
             _check_args(args)
@@ -377,11 +382,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             fresh = None
             if args.fresh:
                 fresh = generate_dataset(Path(tmp) / "fresh", args.fresh, args.fresh_seed, not args.quiet, "--fresh")
-            results = train_bundles(args, dataset, fresh)
+            results = train_bundles(args, dataset, fresh, written)
     except CliError as e:
         fail(f"{e.option}: {e.message}")
     except KeyboardInterrupt:
-        fail("interrupted; no bundle was written", 130)
+        fail(f"interrupted; wrote only {', '.join(map(str, written))}" if written
+             else "interrupted; no bundle was written", 130)
     for path, text in results:
         size = sum(f.stat().st_size for f in path.iterdir() if f.is_file())
         print(text)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from captioner_testutils import TINY_OPTIONS, write_synthetic_dataset
 from robocap_captioner.bundle import check_bundle, load_bundle
 from robocap_captioner.experiment import (
     ExperimentConfig,
@@ -22,50 +23,12 @@ from robocap_captioner.experiment import (
 )
 from robocap_captioner.seq2seq import VARIANTS
 from robocap_captioner.training import CaptionExample, TrainConfig, _epoch_batches
-from robocap_segmenter.synthetic import OBJECT_COLOURS
-from robocap_sim.captions import CaptionConfig, generate_captions
-from robocap_sim.catalog import OBJECTS, PLACES
-from robocap_sim.dataset import EpisodeToWrite, load_dataset, write_dataset
-from robocap_sim.episode import ACTION_KINDS, ActionKind, EpisodeRecording, GroundTruth
+from robocap_sim.dataset import load_dataset
 
 from robocap_captioner import evaluate, train
 
-TINY_OPTIONS = ["--k", "8", "--bpe-merges", "10", "--cae-epochs", "1", "--cae-images", "64", "--hidden-size", "16",
-                "--max-epochs", "2", "--patience", "1", "--beam-size", "2"]
 TINY_CONFIG = ExperimentConfig(n_folds=3, k=8, bpe_merges=10, cae_epochs=1, cae_max_train_images=64, hidden_size=16,
                                embedding_dim=16, max_epochs=2, patience=1, beam_size=2, max_caption_length=20)
-
-
-def _synthetic_episode(index: int, kind: ActionKind, seed: int) -> EpisodeToWrite:
-    rng = np.random.default_rng(seed)
-    t = int(rng.integers(14, 22))
-    obj = None if kind is ActionKind.GO_TO_SEE else OBJECTS[int(rng.integers(len(OBJECTS)))]
-    place = PLACES[int(rng.integers(len(PLACES)))]
-    k = ACTION_KINDS.index(kind)
-    phase = np.linspace(0.0, 1.0, t)[:, None]
-    joints = (0.5 * np.sin(np.pi * phase * (k + 1) * np.arange(1, 10) / 5) + rng.normal(0, 0.01, (t, 9)))
-    twist = np.zeros((t, 3))
-    twist[: t // 3, 2] = 0.3 * (PLACES.index(place) - 1.5)
-    twist[t // 3 : 2 * t // 3, 0] = 0.4
-    images = np.empty((t, 120, 160, 3), np.uint8)
-    images[:] = (np.asarray(place.color_rgba[:3]) * 255).astype(np.uint8)
-    if obj is not None:
-        colour = (np.asarray(OBJECT_COLOURS[OBJECTS.index(obj)]) * 255).astype(np.uint8)
-        images[t // 2 :, 40:100, 50:110] = colour
-    times = 0.3 * np.arange(1, t + 1)
-    gt = GroundTruth(kind, None if obj is None else obj.name, place.name, float(times[0]), float(times[-1]))
-    rec = EpisodeRecording(joints.astype(np.float32), twist.astype(np.float32), images, times, gt, seed)
-    captions = generate_captions(gt, CaptionConfig(captions_per_episode=6), np.random.default_rng(seed + 1))
-    return EpisodeToWrite(rec, captions, caption_seed=seed + 1)
-
-
-def write_synthetic_dataset(out: Path, per_kind: int, seed: int) -> Path:
-    """`per_kind` synthetic episodes of each action kind, in a seeded order."""
-    rng = np.random.default_rng(seed)
-    kinds = [k for k in ACTION_KINDS for _ in range(per_kind)]
-    order = rng.permutation(len(kinds))
-    episodes = [_synthetic_episode(i, kinds[int(j)], seed * 1000 + i) for i, j in enumerate(order)]
-    return write_dataset(out, episodes, seed=seed)
 
 
 @pytest.fixture(scope="module")

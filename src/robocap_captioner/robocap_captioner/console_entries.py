@@ -1,0 +1,15 @@
+"""Entry points of the offline console scripts (see robocap_msgs_py.console_entry)."""
+
+from typing import NoReturn
+
+from robocap_msgs_py.console_entry import run_console_main
+
+
+def train() -> NoReturn:
+    """`ros2 run robocap_captioner train`."""
+    run_console_main("robocap_captioner.train", "train")
+
+
+def evaluate() -> NoReturn:
+    """`ros2 run robocap_captioner evaluate`."""
+    run_console_main("robocap_captioner.evaluate", "evaluate")

@@ -1,0 +1,10 @@
+"""Entry points of the offline console scripts (see robocap_msgs_py.console_entry)."""
+
+from typing import NoReturn
+
+from robocap_msgs_py.console_entry import run_console_main
+
+
+def generate_dataset() -> NoReturn:
+    """`ros2 run robocap_sim generate_dataset`."""
+    run_console_main("robocap_sim.generate_dataset", "generate_dataset")
