@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import re
 import signal
 import subprocess
 import sys
@@ -31,6 +30,8 @@ from pathlib import Path
 from typing import Any, Final, NoReturn
 
 import torch
+from robocap_msgs_py.cli_args import OneLineParser as Parser
+from robocap_msgs_py.cli_args import fail, int_option
 
 from robocap_captioner.experiment import (
     CaptionedSet,
@@ -56,43 +57,6 @@ class CliError(Exception):
         self.option = option
         self.message = message
         super().__init__(f"{option}: {message}")
-
-
-def fail(line: str, code: int = 2) -> NoReturn:
-    """Print `error: line` on stderr and exit."""
-    print(f"error: {line}", file=sys.stderr)
-    raise SystemExit(code)
-
-
-class Parser(argparse.ArgumentParser):
-    """argparse that reports errors as one line `error: --opt: problem; fix` and exits 2."""
-
-    def error(self, message: str) -> NoReturn:
-        m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)", message)
-        required = re.match(r"the following arguments are required: (.*)", message)
-        if m:
-            text = f"{m.group(1)}: {m.group(2)}"
-        elif required:
-            text = f"{required.group(1)}: required"
-        else:
-            text = message
-        fail(f"{text}; run with --help for usage")
-
-
-def int_option(minimum: int) -> Any:
-    """argparse type: an integer >= minimum."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
-        return value
-
-    parse.__name__ = "integer"
-    return parse
 
 
 def k_option(text: str) -> int | None:

@@ -26,9 +26,10 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Final, NoReturn
+from typing import Any, Final
 
 import numpy as np
+from robocap_msgs_py.cli_args import OneLineParser, fail
 from robocap_msgs_py.conversions import (
     MessageRejected,
     image_to_array,
@@ -510,22 +511,9 @@ def describe_bag(bag: BagFrames) -> list[str]:
 # ---------------------------------------------------------------------------------------------------- CLI
 
 
-def _fail(line: str, code: int = 2) -> NoReturn:
-    print(f"error: {line}", file=sys.stderr)
-    raise SystemExit(code)
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)", message)
-        required = re.match(r"the following arguments are required: (.*)", message)
-        text = f"{m.group(1)}: {m.group(2)}" if m else (f"{required.group(1)}: required" if required else message)
-        _fail(f"{text}; run with --help for usage")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="bag_to_dataset", description=__doc__.split("\n\n")[0],
-                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = OneLineParser(prog="bag_to_dataset", description=__doc__.split("\n\n")[0],
+                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--bag", nargs="+", action="extend", required=True, metavar="BAG", help="rosbag2 directories")
     p.add_argument("--captions", metavar="CSV", help="captions CSV: bag,start,end,caption (see BAGS.md)")
     p.add_argument("--out", metavar="DIR", help="dataset directory to create")
@@ -549,9 +537,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print("\n".join(describe_bag(load_bag_frames(b, tmap, jmap))))
             return 0
         if not args.captions:
-            _fail("--captions: required (or pass --list); run with --help for usage")
+            fail("--captions: required (or pass --list); run with --help for usage")
         if not args.out:
-            _fail("--out: required; run with --help for usage")
+            fail("--out: required; run with --help for usage")
         report = bags_to_dataset(args.bag, args.captions, args.out, topic_map=args.topic_map,
                                  joint_map=args.joint_map, overwrite=args.overwrite)
     except BagDatasetError as exc:
@@ -559,15 +547,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"error: --captions: {problem}", file=sys.stderr)
         return 2
     except BagError as exc:
-        _fail(f"--bag: {exc}")
+        fail(f"--bag: {exc}")
     except DatasetError as exc:
         if exc.field == "out":
-            _fail(f"--out: {exc.file} {exc.problem}" + (f"; {exc.fix}" if exc.fix else ""))
-        _fail(str(exc))
+            fail(f"--out: {exc.file} {exc.problem}" + (f"; {exc.fix}" if exc.fix else ""))
+        fail(str(exc))
     except ValueError as exc:  # --topic-map / --joint-map entries
-        _fail(str(exc))
+        fail(str(exc))
     except KeyboardInterrupt:
-        _fail("interrupted; nothing was written", 130)
+        fail("interrupted; nothing was written", 130)
     if abs(report.observation_period_s - OBSERVATION_PERIOD_S) > 0.1 * OBSERVATION_PERIOD_S:
         print(f"warning: frames are {report.observation_period_s:.3f} s apart; the model expects "
               f"{OBSERVATION_PERIOD_S} s (publish joint states and images together every {OBSERVATION_PERIOD_S} s)",

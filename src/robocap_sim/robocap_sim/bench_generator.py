@@ -9,7 +9,6 @@ The real-time factor is simulated seconds (frames x observation period) per wall
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -17,28 +16,14 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
+
+from robocap_msgs_py.cli_args import OneLineParser, int_option
 
 from robocap_sim.generate_dataset import GenerationReport, GeneratorConfig, generate, option_error
 
 TARGET_REAL_TIME_FACTOR = 20.0
 """Sim seconds per wall second the generator should reach on a 2-core machine with 2 workers."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        print(f"error: {message}; run with --help for usage", file=sys.stderr)
-        raise SystemExit(2)
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
 
 
 def report_rows(report: GenerationReport) -> dict[str, Any]:
@@ -58,10 +43,10 @@ def report_rows(report: GenerationReport) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark; returns 0 (the target is reported, not enforced)."""
-    p = _Parser(prog="bench_generator", description=__doc__.split("\n\n")[0])
-    p.add_argument("--episodes", type=_positive, default=50, help="episodes, a multiple of 5 (default 50)")
-    p.add_argument("--workers", type=_positive, default=0, help="processes (default 0 = all cores)")
-    p.add_argument("--seed", type=_positive, default=0)
+    p = OneLineParser(prog="bench_generator", description=__doc__.split("\n\n")[0])
+    p.add_argument("--episodes", type=int_option(0), default=50, help="episodes, a multiple of 5 (default 50)")
+    p.add_argument("--workers", type=int_option(0), default=0, help="processes (default 0 = all cores)")
+    p.add_argument("--seed", type=int_option(0), default=0)
     p.add_argument("--video", action="store_true", help="also encode the third-person videos")
     p.add_argument("--json", default="out/bench/generator.json", help="where to write the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -13,7 +13,6 @@ import argparse
 import hashlib
 import multiprocessing
 import os
-import re
 import signal
 import sys
 import time
@@ -25,6 +24,7 @@ from typing import Any, Final, NoReturn
 
 import numpy as np
 import numpy.typing as npt
+from robocap_msgs_py.cli_args import OneLineParser, fail, int_option
 from robocap_msgs_py.joints import IMAGE_HEIGHT, IMAGE_WIDTH, OBSERVATION_PERIOD_S
 from tqdm import tqdm
 
@@ -263,50 +263,16 @@ def _write_episodes(writer: DatasetWriter, tasks: list[_Task], plan: list[Planne
 # ------------------------------------------------------------------------------------------ CLI
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports errors as one line 'error: --opt: problem; fix' and exits 2."""
-
-    def error(self, message: str) -> NoReturn:
-        m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)", message)
-        required = re.match(r"the following arguments are required: (.*)", message)
-        if m:
-            text = f"{m.group(1)}: {m.group(2)}"
-        elif required:
-            text = f"{required.group(1)}: required"
-        else:
-            text = message
-        _fail(f"{text}; run with --help for usage")
-
-
-def _fail(line: str, code: int = 2) -> NoReturn:
-    print(f"error: {line}", file=sys.stderr)
-    raise SystemExit(code)
-
-
-def _int_option(minimum: int) -> Any:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
-        return value
-
-    parse.__name__ = "integer"
-    return parse
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="generate_dataset", description=__doc__.split("\n\n")[0],
-                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--episodes", type=_int_option(1), default=50,
+    p = OneLineParser(prog="generate_dataset", description=__doc__.split("\n\n")[0],
+                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--episodes", type=int_option(1), default=50,
                    help="number of episodes, a multiple of 5 (equal per action)")
-    p.add_argument("--captions-per-episode", type=_int_option(1), default=20,
+    p.add_argument("--captions-per-episode", type=int_option(1), default=20,
                    help="distinct grammar captions per episode")
-    p.add_argument("--seed", type=_int_option(0), default=0, help="master seed")
+    p.add_argument("--seed", type=int_option(0), default=0, help="master seed")
     p.add_argument("--out", required=True, help="dataset directory to create")
-    p.add_argument("--workers", type=_int_option(0), default=0, help="simulation processes (0 = all cores)")
+    p.add_argument("--workers", type=int_option(0), default=0, help="simulation processes (0 = all cores)")
     p.add_argument("--video", action="store_true", help="also write a third-person mp4 per episode")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
     p.add_argument("--captions-csv", metavar="FILE", default=None,
@@ -327,9 +293,9 @@ def option_error(e: ValueError) -> NoReturn:
     field, _, rest = text.partition(": ")
     option = _OPTION_OF_FIELD.get(field)
     if option is None:
-        _fail(text)
+        fail(text)
     fix = {"--episodes": "pass e.g. --episodes 50", "--captions-per-episode": "pass e.g. 20"}.get(option, "")
-    _fail(f"{option}: {rest}" + (f"; {fix}" if fix else ""))
+    fail(f"{option}: {rest}" + (f"; {fix}" if fix else ""))
 
 
 def _interrupt(signum: int, frame: Any) -> None:
@@ -350,14 +316,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                           captions_csv=args.captions_csv, progress=not args.quiet)
     except DatasetError as e:
         if e.field == "out":
-            _fail(f"--out: {e.file} {e.problem}" + (f"; {e.fix}" if e.fix else ""))
-        _fail(str(e), 1)
+            fail(f"--out: {e.file} {e.problem}" + (f"; {e.fix}" if e.fix else ""))
+        fail(str(e), 1)
     except CaptionCsvError as e:
-        _fail(f"--captions-csv: {e}")
+        fail(f"--captions-csv: {e}")
     except CaptionError as e:
         option_error(e)
     except KeyboardInterrupt:
-        _fail("interrupted; nothing was written", 130)
+        fail("interrupted; nothing was written", 130)
     finally:
         signal.signal(signal.SIGTERM, previous)
     print(f"wrote {report.episodes} episodes ({report.frames} frames, {report.simulated_seconds:.1f} s simulated) "

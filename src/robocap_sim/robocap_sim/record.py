@@ -14,20 +14,20 @@ a half bag at BAG); delete it by hand.
 """
 
 import argparse
-import re
 import signal
 import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import partial
-from typing import Any, NoReturn
+from typing import Any
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
+from robocap_msgs_py.cli_args import OneLineParser, fail
 from robocap_msgs_py.qos import EVENT_QOS
 
 from robocap_msgs_py import topics
@@ -162,24 +162,9 @@ class RecordNode(Node):
 # -------------------------------------------------------------------------------------------------- CLI
 
 
-def _fail(line: str, code: int = 2) -> NoReturn:
-    print(f"error: {line}", file=sys.stderr)
-    raise SystemExit(code)
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse reporting errors as one line 'error: --opt: problem; fix', exit 2."""
-
-    def error(self, message: str) -> NoReturn:
-        m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)", message)
-        required = re.match(r"the following arguments are required: (.*)", message)
-        text = f"{m.group(1)}: {m.group(2)}" if m else (f"{required.group(1)}: required" if required else message)
-        _fail(f"{text}; run with --help for usage")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="record", description=__doc__.split("\n\n")[0],
-                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = OneLineParser(prog="record", description=__doc__.split("\n\n")[0],
+                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--out", required=True, help="bag directory to create (must not exist)")
     stop = p.add_mutually_exclusive_group()
     stop.add_argument("--duration", type=float, default=0.0, metavar="S",
@@ -210,11 +195,11 @@ def main(args: Sequence[str] | None = None) -> int:
                               storage=cli.storage, best_effort=cli.best_effort)
     except ValueError as exc:
         name, _, problem = str(exc).partition(": ")
-        _fail(f"{_OPTION.get(name, name)}: {problem}")
+        fail(f"{_OPTION.get(name, name)}: {problem}")
     try:
         writer = AtomicBagWriter(config.out, config.storage)
     except BagError as exc:
-        _fail(f"--out: {exc}")
+        fail(f"--out: {exc}")
     previous = signal.signal(signal.SIGTERM, _interrupt)
     rclpy.init(args=argv)
     node: RecordNode | None = None
@@ -236,12 +221,12 @@ def main(args: Sequence[str] | None = None) -> int:
     counts = dict(writer.counts)
     if writer.message_count == 0:
         writer.abort()
-        _fail(f"--out: no message arrived on {', '.join(config.topics)}; nothing written (is the robot "
+        fail(f"--out: no message arrived on {', '.join(config.topics)}; nothing written (is the robot "
               "publishing, in this ROS_DOMAIN_ID?)", 1)
     try:
         path = writer.commit()
     except (BagError, OSError) as exc:
-        _fail(f"--out: cannot finalise the bag: {exc}", 1)
+        fail(f"--out: cannot finalise the bag: {exc}", 1)
     how = "interrupted; finalised" if interrupted else "wrote"
     summary = ", ".join(f"{t} {n}" for t, n in counts.items())
     print(f"{how} {path}: {sum(counts.values())} messages ({summary})")

@@ -16,7 +16,7 @@ from robocap_msgs_py import topics
 
 T0 = 1_700_000_000_000_000_000
 PERIOD_NS = 300_000_000
-STILL, MOVING, TAIL = 3, 8, 14
+STILL, MOVING, TAIL = 11, 8, 14  # still for the 3 s hold first: the segmenter syncs on that
 """Frames: still, then moving (one action), then still for longer than the 3 s hold time."""
 
 
