@@ -43,12 +43,12 @@ typecheck: build
 
 unit: build
 	$(ENV)
-	pytest -q -p no:cacheprovider src/robocap_msgs_py/test src/robocap_sim/test \
+	pytest -q -p no:cacheprovider --durations=8 src/robocap_msgs_py/test src/robocap_sim/test \
 	       src/robocap_segmenter/test src/robocap_captioner/test
 
 integration: build
 	$(ENV)
-	pytest -q -p no:cacheprovider tests
+	pytest -q -p no:cacheprovider --durations=12 tests
 
 test: lint typecheck unit integration
 

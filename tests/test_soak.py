@@ -33,3 +33,4 @@ def test_short_soak_loses_nothing_and_memory_stays_bounded(ros_domain: int, tmp_
     for name, growth in summary["rss_growth_pct"].items():
         assert growth is not None and growth < 25.0, (name, summary["rss_kib_warm"], summary["rss_kib_end"])
     assert summary["series"] and (tmp_path / "soak.png").stat().st_size > 1000
+    assert "| captioner |" in (tmp_path / "soak.md").read_text()

@@ -206,6 +206,37 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return summary
 
 
+def markdown(summary: dict[str, Any], png_name: str | None) -> str:
+    """The soak's report as markdown (the figures of the JSON that people look at)."""
+    w = summary["warnings"]
+    lines = [
+        f"# Soak: {summary['wall_s'] / 60:.1f} min at x{summary['speed']}",
+        "",
+        f"- actions performed **{summary['actions_performed']}**, captions **{summary['captions']}**, "
+        f"lost **{summary['lost']}** (target 0), captions matching no action {summary['unmatched_captions']}",
+        f"- fully correct (action, object, place) **{summary['fully_correct_pct']} %**; caption latency after the "
+        f"closing frame p50 {summary['latency_s']['p50']} s, p95 {summary['latency_s']['p95']} s",
+        f"- node exit codes {summary['exit_codes']}; a node died: {summary['node_died'] or 'no'}",
+        f"- /diagnostics: rejected messages {w['rejected_messages']}, lost actions {w['lost_actions']}, "
+        f"uncaptioned {w['uncaptioned_actions']}, dropped frames {w['dropped_frames']}, clock resets "
+        f"{w['clock_resets']}, stalls {w['stream_stalls']}, non-OK reports {w['non_ok_reports']}",
+        "",
+        f"| node | RSS after first action (KiB) | warm, {summary['warmup_minutes']:g} min (KiB) | end (KiB) | "
+        "growth warm -> end (target < 5 %) | growth from first action |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in NODES:
+        lines.append(f"| {name} | {summary['rss_kib_start'][name]} | {summary['rss_kib_warm'][name]} | "
+                     f"{summary['rss_kib_end'][name]} | {summary['rss_growth_pct'][name]} % | "
+                     f"{summary['rss_growth_from_first_action_pct'][name]} % |")
+    lines += ["", f"Accuracy per window of {summary['window']} actions:", "",
+              "| actions | captioned | fully correct % |", "|---|---|---|"]
+    lines += [f"| {w['actions']} | {w['captioned']} | {w['fully_correct_pct']} |" for w in summary["windows"]]
+    if png_name:
+        lines += ["", f"![memory and accuracy over the run]({png_name})"]
+    return "\n".join(lines) + "\n"
+
+
 def _print(summary: dict[str, Any]) -> None:
     print(f"actions performed {summary['actions_performed']}, captions {summary['captions']}, "
           f"lost {summary['lost']} (target 0), unmatched captions {summary['unmatched_captions']}")
@@ -257,12 +288,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: the graph failed: {exc}", file=sys.stderr)
         return 1
     summary["speed"] = args.speed
+    summary["window"] = args.window
     _write_json(args.out, summary)
     png = args.plot or args.out.with_suffix(".png")
     if summary["series"]:
         plot(summary, png)
+    report = args.out.with_suffix(".md")
+    tmp = report.with_name(f".{report.name}.tmp")
+    tmp.write_text(markdown(summary, png.name if summary["series"] else None))
+    os.replace(tmp, report)
     _print(summary)
-    print(f"wrote {args.out}" + (f" and {png}" if summary["series"] else ""))
+    print(f"wrote {args.out}, {report}" + (f" and {png}" if summary["series"] else ""))
     return 1 if summary["node_died"] else 0
 
 
