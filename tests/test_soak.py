@@ -30,7 +30,7 @@ def test_short_soak_loses_nothing_and_memory_stays_bounded(ros_domain: int, tmp_
     assert summary["lost"] == 0 and summary["unmatched_captions"] == 0, summary
     assert sum(summary["warnings"]["lost_actions"].values()) == 0
     # Generous bound (the 5 % target is for the long run, from its warm state); also catches a node that is gone.
-    for name, growth in summary["rss_growth_pct"].items():
+    for name, growth in summary["rss_growth_warm_to_end_pct"].items():
         assert growth is not None and growth < 25.0, (name, summary["rss_kib_warm"], summary["rss_kib_end"])
     assert summary["series"] and (tmp_path / "soak.png").stat().st_size > 1000
     assert "| captioner |" in (tmp_path / "soak.md").read_text()

@@ -25,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from robocap_msgs_py.cli_args import OneLineParser as Parser
+from robocap_msgs_py.cli_args import fail, int_option
 from tqdm import tqdm
 
 from robocap_captioner.cross_validation import Fold
@@ -44,13 +46,10 @@ from robocap_captioner.seq2seq import VARIANTS
 from robocap_captioner.train import (
     DEFAULT_FRESH_SEED,
     CliError,
-    Parser,
     add_dataset_options,
     add_experiment_options,
     experiment_config,
-    fail,
     generate_dataset,
-    int_option,
     load_dataset_dir,
     manifest_sha256,
     sigterm_as_interrupt,

@@ -96,7 +96,7 @@ def summarise(record: GraphRecord, rss_start: dict[str, int | None], rss_warm: d
         "rss_kib_start": rss_start,
         "rss_kib_warm": rss_warm,
         "rss_kib_end": rss_end,
-        "rss_growth_pct": growth_pct(rss_warm, rss_end),
+        "rss_growth_warm_to_end_pct": growth_pct(rss_warm, rss_end),
         "rss_growth_from_first_action_pct": growth_pct(rss_start, rss_end),
         "diagnostics_received": record.diagnostics_received,
         "warnings": warnings,
@@ -109,6 +109,11 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
     os.replace(tmp, path)
+
+
+def sample_period_s(minutes: float) -> float:
+    """Seconds between two samples of the series: a minute, or less for short runs (at least 12 points)."""
+    return min(60.0, max(5.0, 60.0 * minutes / 12))
 
 
 def warmup_minutes(args: argparse.Namespace) -> float:
@@ -128,7 +133,7 @@ def plot(summary: dict[str, Any], path: Path) -> None:
     fig, (ax_rss, ax_acc) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     minutes = [p["minute"] for p in series]
     for name in NODES:
-        ax_rss.plot(minutes, [(p["rss_kib"][name] or 0) / 1024 for p in series], label=name)
+        ax_rss.plot(minutes, [(p["rss_kib"][name] or 0) / 1024 for p in series], marker=".", label=name)
     ax_rss.axvline(summary["warmup_minutes"], color="grey", linestyle=":", label="warm-up")
     ax_rss.set_ylabel("RSS (MiB)")
     ax_rss.legend(loc="center right")
@@ -167,7 +172,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         warm_at = started + 60.0 * warmup_minutes(args)
         rss_warm: dict[str, int | None] | None = None
         end = started + 60.0 * args.minutes
-        next_report = time.monotonic() + 60.0
+        period = sample_period_s(args.minutes)
+        next_report = time.monotonic() + period
+
+        def sample() -> None:
+            r = graph.record
+            now = _rss(graph)
+            series.append({"minute": round((time.monotonic() - started) / 60, 2), "actions": len(r.outcomes),
+                           "captions": sum(o.caption is not None for o in r.outcomes),
+                           "fully_correct": sum(o.correct for o in r.outcomes), "rss_kib": now})
+            print(f"[{series[-1]['minute']:.1f} min] {len(r.outcomes)} actions, {series[-1]['captions']} captions, "
+                  f"{series[-1]['fully_correct']} fully right; rss {now}", flush=True)
+
         while time.monotonic() < end:
             graph.spin_for(min(1.0, max(end - time.monotonic(), 0.0)))
             for name in NODES:
@@ -178,15 +194,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             if rss_warm is None and time.monotonic() >= warm_at:
                 rss_warm = _rss(graph)
             if time.monotonic() >= next_report:
-                next_report += 60.0
-                r = graph.record
-                now = _rss(graph)
-                series.append({"minute": round((time.monotonic() - started) / 60, 2), "actions": len(r.outcomes),
-                               "captions": sum(o.caption is not None for o in r.outcomes),
-                               "fully_correct": sum(o.correct for o in r.outcomes), "rss_kib": now})
-                print(f"[{(time.monotonic() - started) / 60:.0f} min] {len(r.outcomes)} actions, "
-                      f"{series[-1]['captions']} captions, {series[-1]['fully_correct']} fully right; rss {now}",
-                      flush=True)
+                next_report += period
+                sample()
+        if not died:
+            sample()
         rss_end = _rss(graph)
         rss_warm = rss_warm or rss_start
         # Stop the simulator; the action it was in the middle of never finished, so it is not counted.
@@ -227,7 +238,7 @@ def markdown(summary: dict[str, Any], png_name: str | None) -> str:
     ]
     for name in NODES:
         lines.append(f"| {name} | {summary['rss_kib_start'][name]} | {summary['rss_kib_warm'][name]} | "
-                     f"{summary['rss_kib_end'][name]} | {summary['rss_growth_pct'][name]} % | "
+                     f"{summary['rss_kib_end'][name]} | {summary['rss_growth_warm_to_end_pct'][name]} % | "
                      f"{summary['rss_growth_from_first_action_pct'][name]} % |")
     lines += ["", f"Accuracy per window of {summary['window']} actions:", "",
               "| actions | captioned | fully correct % |", "|---|---|---|"]
@@ -249,7 +260,7 @@ def _print(summary: dict[str, Any]) -> None:
           "growth warm->end %  (target < 5 %)  growth from first action %")
     for name in NODES:
         print(f"{name:<11} {summary['rss_kib_start'][name]!s:>16}  {summary['rss_kib_warm'][name]!s:>18}  "
-              f"{summary['rss_kib_end'][name]!s:>7}  {summary['rss_growth_pct'][name]!s:>18}  "
+              f"{summary['rss_kib_end'][name]!s:>7}  {summary['rss_growth_warm_to_end_pct'][name]!s:>18}  "
               f"{summary['rss_growth_from_first_action_pct'][name]!s:>42}")
     print(f"warnings: {json.dumps(summary['warnings'], sort_keys=True)}")
 
@@ -275,6 +286,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.warmup_minutes is not None and not 0 <= args.warmup_minutes < args.minutes:
         print("error: --warmup-minutes: must be in [0, --minutes); e.g. --warmup-minutes 10", file=sys.stderr)
         return 2
+    if args.out.suffix != ".json":
+        print(f"error: --out: must end in .json (the .md and .png go beside it), got {args.out}", file=sys.stderr)
+        return 2
     if args.window < 1:
         print("error: --window: must be >= 1", file=sys.stderr)
         return 2
@@ -295,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         plot(summary, png)
     report = args.out.with_suffix(".md")
     tmp = report.with_name(f".{report.name}.tmp")
-    tmp.write_text(markdown(summary, png.name if summary["series"] else None))
+    tmp.write_text(markdown(summary, os.path.relpath(png, report.parent) if summary["series"] else None))
     os.replace(tmp, report)
     _print(summary)
     print(f"wrote {args.out}, {report}" + (f" and {png}" if summary["series"] else ""))

@@ -265,9 +265,9 @@ def _check_args(args: argparse.Namespace) -> None:
 
 
 def train_bundles(args: argparse.Namespace, dataset: Any, fresh: Any | None,
-                  written: list[Path] | None = None) -> list[tuple[Path, str]]:
-    """Fit, train, score and save; returns (bundle path, summary) per variant. Each saved bundle's path is
-    appended to `written` at once (so that an interrupted run can say what it did write)."""
+                  saving: list[tuple[Path, bytes | None]] | None = None) -> list[tuple[Path, str]]:
+    """Fit, train, score and save; returns (bundle path, summary) per variant. Before each save, the path and
+    the manifest bytes there (None if none) are appended to `saving`, so an interrupted run can tell what it wrote."""
     from robocap_captioner.bundle import save_bundle
 
     variants = list(VARIANTS) if args.variant == "all" else [args.variant]
@@ -319,9 +319,10 @@ def train_bundles(args: argparse.Namespace, dataset: Any, fresh: Any | None,
             provenance["fresh"] = {"dataset_seed": fresh.manifest.seed, "num_episodes": len(fresh.episodes),
                                    "dataset_manifest_sha256": manifest_sha256(fresh), **fresh_set.to_dict()}
         path = Path(args.out) / variant if args.variant == "all" else Path(args.out)
+        if saving is not None:
+            manifest = path / "manifest.json"
+            saving.append((path, manifest.read_bytes() if manifest.is_file() else None))
         save_bundle(path, trained.model, trained.vocab, seg.encoder, provenance, metrics)
-        if written is not None:
-            written.append(path)
         out.append((path, "\n".join(lines)))
     return out
 
@@ -333,7 +334,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = arg_list
     torch.set_num_threads(1)
     start = time.perf_counter()
-    written: list[Path] = []
+    saving: list[tuple[Path, bytes | None]] = []
     try:
         with sigterm_as_interrupt(), tempfile.TemporaryDirectory(prefix="robocap-train-") as tmp:
             _check_args(args)
@@ -346,18 +347,28 @@ def main(argv: Sequence[str] | None = None) -> int:
             fresh = None
             if args.fresh:
                 fresh = generate_dataset(Path(tmp) / "fresh", args.fresh, args.fresh_seed, not args.quiet, "--fresh")
-            results = train_bundles(args, dataset, fresh, written)
+            results = train_bundles(args, dataset, fresh, saving)
+            for path, text in results:
+                size = sum(f.stat().st_size for f in path.iterdir() if f.is_file())
+                print(text)
+                print(f"wrote {path} ({size / 1e6:.2f} MB)")
+            print(f"total {time.perf_counter() - start:.1f} s")
     except CliError as e:
         fail(f"{e.option}: {e.message}")
     except KeyboardInterrupt:
-        fail(f"interrupted; wrote only {', '.join(map(str, written))}" if written
-             else "interrupted; no bundle was written", 130)
-    for path, text in results:
-        size = sum(f.stat().st_size for f in path.iterdir() if f.is_file())
-        print(text)
-        print(f"wrote {path} ({size / 1e6:.2f} MB)")
-    print(f"total {time.perf_counter() - start:.1f} s")
+        written = [str(path) for path, before in saving if _manifest_changed(path, before)]
+        fail(f"interrupted; wrote only {', '.join(written)}" if written else "interrupted; no bundle was written",
+             130)
     return 0
+
+
+def _manifest_changed(path: Path, before: bytes | None) -> bool:
+    """Whether a (complete: the manifest goes in last) new bundle is at `path` instead of what was there."""
+    manifest = path / "manifest.json"
+    try:
+        return manifest.read_bytes() != before
+    except OSError:
+        return False
 
 
 if __name__ == "__main__":

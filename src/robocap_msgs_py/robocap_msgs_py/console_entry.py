@@ -8,6 +8,8 @@ import importlib
 import sys
 from typing import NoReturn
 
+from robocap_msgs_py.cli_args import fail
+
 
 def run_console_main(module: str, program: str) -> NoReturn:
     """Import `module` and exit with the status of its `main()`; an interrupt while importing exits 130 with one
@@ -15,6 +17,5 @@ def run_console_main(module: str, program: str) -> NoReturn:
     try:
         main = importlib.import_module(module).main
     except KeyboardInterrupt:
-        print(f"{program}: interrupted while starting; nothing was done", file=sys.stderr)
-        sys.exit(130)
+        fail(f"{program}: interrupted while starting; nothing was done", 130)
     sys.exit(main())

@@ -37,7 +37,8 @@ class BoundaryConfig:
     """With executive boundary hints present, stillness closes an action only after hold_time_s times this."""
     max_frame_gap_s: float = 2.0
     """Consecutive frames further apart than this (stamp time) mean the stream was interrupted (a restarted
-    publisher, lost frames): the open action is dropped as lost and the segmenter re-synchronises."""
+    publisher, lost frames): an open action is dropped as lost and the segmenter re-synchronises. A gap between
+    actions with the robot in the same pose on both sides (a paused publisher) loses nothing."""
 
     def __post_init__(self) -> None:
         if not 0.1 <= self.hold_time_s <= 60.0:
@@ -106,18 +107,29 @@ class ActionSegmenter:
         self._sync_first_ns: int | None = None
         self._partial_first_ns: int | None = None
         self._partial_last_moving_ns: int | None = None
+        self._partial_counted = False  # the partial action in flight was counted already (by abandon())
+        self._dropped_may_continue = False
+
+    def _count_partial(self) -> None:
+        if not self._partial_counted:
+            self.lost["partial_start"] += 1
 
     def abandon(self, reason: str) -> bool:
         """The stream broke (e.g. the publisher's clock was reset): drop the open action, if any, as lost under
         `reason`, forget pending boundaries and re-synchronise. Returns whether an action was dropped."""
-        dropped = bool(self._open) or self._partial_first_ns is not None
+        dropped = bool(self._open) or (self._partial_first_ns is not None and not self._partial_counted)
         if dropped:
             self.lost[reason] += 1
         self._open = []
         self._last_moving_ns = None
         self._previous = None
         self._pending_boundary_ns.clear()
+        # The stream may now come from another publisher: trust stillness again until a hint arrives.
+        self.hints_seen = False
         self._unsynced()
+        # If the robot is moving in the first frames after the break, that is (probably) the action just
+        # dropped going on: it is not counted a second time.
+        self._dropped_may_continue = dropped
         return dropped
 
     @property
@@ -150,8 +162,9 @@ class ActionSegmenter:
         return out
 
     def _sync_step(self, previous: Frame | None, frame: Frame, moving: bool) -> None:
-        """Out of sync: find out whether the stream was joined while the robot was still (then in sync at once)
-        or inside an action (then in sync once it ends: hold_time_s still, or its boundary hint)."""
+        """Out of sync: in sync once no action can be open, i.e. the robot was still for a hold time (which by
+        definition outlasts pauses inside an action) since the stream was joined or since its last motion. Motion
+        seen before that belongs to an action joined midway (or whose start was not kept): `partial_start`."""
         if self._sync_first_ns is None:
             self._sync_first_ns = frame.stamp_ns
         if previous is None:
@@ -159,20 +172,21 @@ class ActionSegmenter:
         if moving:
             if self._partial_first_ns is None:
                 self._partial_first_ns = previous.stamp_ns
+                self._partial_counted = self._dropped_may_continue and previous.stamp_ns == self._sync_first_ns
             self._partial_last_moving_ns = frame.stamp_ns
+            self._dropped_may_continue = False
             return
+        self._dropped_may_continue = False
         if self._partial_first_ns is None:
-            # Joined while the robot was still. That may be a pause inside an action, so only stillness for a
-            # hold time (which by definition outlasts such pauses) or a boundary hint proves no action is open.
-            if frame.stamp_ns - self._sync_first_ns >= self.config.hold_time_s * 1e9:
+            if frame.stamp_ns - self._sync_first_ns >= self._hold_ns():
                 self.synced = True
             return
         assert self._partial_last_moving_ns is not None
         still_ns = frame.stamp_ns - self._partial_last_moving_ns
-        if still_ns >= self.config.hold_time_s * 1e9 or (
+        if still_ns >= self._hold_ns() or (
             frame.stamp_ns - self._partial_first_ns > self.config.max_action_s * 1e9
         ):
-            self.lost["partial_start"] += 1
+            self._count_partial()
             self._unsynced()
             self.synced = True
 
@@ -215,14 +229,23 @@ class ActionSegmenter:
 
     def _apply_boundary(self, end_stamp_ns: int) -> list[ActionSegment]:
         if not self.synced:
-            if self._sync_first_ns is not None and end_stamp_ns >= self._sync_first_ns:
-                # The action in flight when the stream was joined has ended.
-                if self._partial_first_ns is not None:
-                    self.lost["partial_start"] += 1
-                self._unsynced()
-                self.synced = True
-            else:
-                self.ignored_boundaries += 1
+            if self._sync_first_ns is None or end_stamp_ns < self._sync_first_ns:
+                self.ignored_boundaries += 1  # (e.g. an old hint replayed to a late joiner)
+                return []
+            # The action in flight when the stream was joined has ended.
+            if self._partial_first_ns is not None and self._partial_first_ns <= end_stamp_ns:
+                self._count_partial()
+            if self._partial_last_moving_ns is not None and self._partial_last_moving_ns > end_stamp_ns:
+                # A late hint: the next action is already under way and its first frames were not kept, so it
+                # is partial too; stay out of sync until it ends.
+                counted = self._partial_counted and self._partial_first_ns is not None \
+                    and self._partial_first_ns > end_stamp_ns
+                self._partial_first_ns = max(self._partial_first_ns or end_stamp_ns, end_stamp_ns)
+                self._partial_counted = counted
+                self._sync_first_ns = end_stamp_ns
+                return []
+            self._unsynced()
+            self.synced = True
             return []
         if not self._open or self._open[0].stamp_ns > end_stamp_ns:
             self.ignored_boundaries += 1
@@ -233,7 +256,7 @@ class ActionSegmenter:
         """End of stream: close the open action, if any."""
         self._pending_boundary_ns.clear()
         if not self.synced and self._partial_first_ns is not None:
-            self.lost["partial_start"] += 1
+            self._count_partial()
             self._unsynced()
         if not self._open:
             return []

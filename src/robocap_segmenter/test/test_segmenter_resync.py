@@ -135,3 +135,35 @@ def test_config_validation() -> None:
         BoundaryConfig(max_frame_gap_s=0)
     with pytest.raises(ValueError, match="clock_reset_frames"):
         AssemblyConfig(clock_reset_frames=1)
+
+
+def test_a_late_hint_does_not_let_the_next_action_be_captioned_from_its_middle() -> None:
+    """Joined mid-action A; B starts at once; A's hint comes only after B's first frames: B is partial too."""
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
+    frames = _stream("mmm" + "mmmmmmmm" + "." * 8)  # A: frames 1-3, B: 4-11
+    out = _push(seg, frames[:6])
+    out += _spans(seg.boundary(3 * PERIOD))  # late: frame 6 is already in
+    out += _push(seg, frames[6:]) + _spans(seg.boundary(11 * PERIOD))
+    out += _push(seg, _stream("mmmm" + "." * 6, start=20, value=2.0)) + _spans(seg.flush())
+    assert out == [(20, 23, "flush")]  # the next action is whole (hints in use: closed by flush, not a 1.5 s hold)
+    assert seg.lost == {"partial_start": 2}
+
+
+def test_with_hints_seen_syncing_needs_the_fallback_hold() -> None:
+    """Hints allow pauses longer than hold_time_s inside an action, so a joiner waits for the longer hold."""
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
+    seg.boundary(0)  # an old hint, replayed to this late joiner: hints are in use
+    # Joined in a 2.1 s pause inside an action (longer than the 1.5 s hold, shorter than the 6 s fallback).
+    got = _push(seg, _stream("." * 8 + "mmmm" + "." * 3))
+    assert got == [] and not seg.synced
+    got += _spans(seg.boundary(12 * PERIOD))
+    assert got == [] and seg.synced and seg.lost == {"partial_start": 1}
+
+
+def test_an_action_going_on_across_a_break_is_counted_lost_once() -> None:
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5, max_frame_gap_s=1.0))
+    _push(seg, _stream("." * 6 + "mmm"))
+    # The stream breaks off mid-action and comes back with the robot still moving, then still.
+    _push(seg, _stream("mmm" + "." * 6, start=20, value=5.0))
+    assert seg.lost == {"stream_gap": 1}
+    assert seg.synced

@@ -108,9 +108,10 @@ def test_boundary_hints_close_immediately_even_before_the_frame_arrives() -> Non
 def test_with_hints_a_long_pause_does_not_split_an_action() -> None:
     segmenter = ActionSegmenter(BoundaryConfig(hold_time_s=0.9))
     segmenter.hints_seen = True
-    # (Still for a hold time first, else the stream may have been joined mid-action; see test_resync.)
-    got = _segment(_stream("...." + "mmm" + "." * 6 + "mmm..."), segmenter)
-    assert got == [(5, 16, "flush")]
+    # (Still for the hold first, here the fallback hold of 3.6 s, else the stream may have been joined
+    # mid-action; see test_resync.)
+    got = _segment(_stream("." * 13 + "mmm" + "." * 6 + "mmm..."), segmenter)
+    assert got == [(14, 25, "flush")]
 
 
 def test_moving_span() -> None:

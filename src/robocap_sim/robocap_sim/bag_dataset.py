@@ -210,6 +210,8 @@ class BagFrames:
     actions: list[ActionSegment] = field(default_factory=list)
     """Actions the ActionSegmenter found (with the bag's boundary hints, as the live segmenter would)."""
     truths: list[dict[str, Any]] = field(default_factory=list)
+    partial_actions: dict[str, int] = field(default_factory=dict)
+    """Actions the segmenter saw only in part and did not list, by reason (e.g. the bag starts mid-action)."""
     problems: list[FrameProblem] = field(default_factory=list)
     missing_topics: list[str] = field(default_factory=list)
     bag_topics: dict[str, str] = field(default_factory=dict)
@@ -288,6 +290,7 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
             continue  # ground truth is optional; an unreadable one is as good as none
     take(assembler.flush())
     out.actions.extend(segmenter.flush())
+    out.partial_actions = dict(segmenter.lost)
     out.t0_ns = first_joint if first_joint is not None else 0
     used = {f.stamp_ns for f in out.frames}
     # Halves whose other half was rejected are already reported through that one.
@@ -499,6 +502,9 @@ def describe_bag(bag: BagFrames) -> list[str]:
     for i, a in enumerate(bag.actions):
         lines.append(f"  auto:{i}  {bag.seconds(a.start_stamp_ns):8.2f} {bag.seconds(a.end_stamp_ns):8.2f} s  "
                      f"{len(a.frames)} frames, closed by {a.closed_by}")
+    if bag.partial_actions:
+        lines.append(f"  not listed, seen only in part: {bag.partial_actions} (the segmenter is in sync once the "
+                     "robot was still for hold_time_s, or at a boundary hint; before that it may be mid-action)")
     for t in bag.truths:
         lines.append(f"  truth  {bag.seconds(int(t['start_stamp_ns'])):8.2f} {bag.seconds(int(t['end_stamp_ns'])):8.2f}"
                      f" s  {t['kind']} {t.get('object_name')} {t['place']}")

@@ -153,13 +153,16 @@ class DatasetManifest:
 
 def episodes_sha256(manifest: DatasetManifest) -> str:
     """sha256 identifying a dataset's data: its episodes (ids, kinds, file hashes), the caption grammar config and
-    the generator's seed/config. Unlike the manifest's own bytes, it ignores the library versions recorded and
-    simulator settings that episodes do not use, so the same episodes give the same digest wherever they were made."""
+    the generator's seed/config. Unlike the manifest's own bytes, it ignores the library versions recorded, the
+    optional videos and simulator settings that episodes do not use, so the same episodes give the same digest
+    wherever they were made."""
+    generator_config = {k: v for k, v in dict(manifest.generator.get("config", {})).items()
+                        if not k.startswith("video")}
     data = {
         "episodes": [[e.episode_id, e.kind.value, e.frames, e.npz_sha256, e.json_sha256] for e in manifest.episodes],
         "caption_config": manifest.caption_config,
         "seed": manifest.seed,
-        "generator_config": manifest.generator.get("config", {}),
+        "generator_config": generator_config,
     }
     return _sha256(_json_bytes(data))
 
