@@ -159,6 +159,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         args.log_dir.mkdir(parents=True, exist_ok=True)
     graph = LiveGraph(config)
     died: str | None = None
+    interrupted = False
     series: list[dict[str, Any]] = []
     started = time.monotonic()
     try:
@@ -184,28 +185,32 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             print(f"[{series[-1]['minute']:.1f} min] {len(r.outcomes)} actions, {series[-1]['captions']} captions, "
                   f"{series[-1]['fully_correct']} fully right; rss {now}", flush=True)
 
-        while time.monotonic() < end:
-            graph.spin_for(min(1.0, max(end - time.monotonic(), 0.0)))
-            for name in NODES:
-                if graph.processes[name].poll() is not None:
-                    died = name
-            if died:
-                break
-            if rss_warm is None and time.monotonic() >= warm_at:
-                rss_warm = _rss(graph)
-            if time.monotonic() >= next_report:
-                next_report += period
-                sample()
-        if not died:
+        try:
+            while time.monotonic() < end:
+                graph.spin_for(min(1.0, max(end - time.monotonic(), 0.0)))
+                for name in NODES:
+                    if graph.processes[name].poll() is not None:
+                        died = name
+                if died:
+                    break
+                if rss_warm is None and time.monotonic() >= warm_at:
+                    rss_warm = _rss(graph)
+                if time.monotonic() >= next_report:
+                    next_report += period
+                    sample()
+        except KeyboardInterrupt:  # Ctrl-C: stop early, but still report what ran
+            interrupted = True
+            print("interrupted: stopping the graph and writing the report of what ran", flush=True)
+        if not died and not interrupted:
             sample()
         rss_end = _rss(graph)
         rss_warm = rss_warm or rss_start
         # Stop the simulator; the action it was in the middle of never finished, so it is not counted.
         graph.processes["sim"].stop()
-        drain = time.monotonic() + config.drain_timeout_s
+        drain = time.monotonic() + (2.0 if interrupted else config.drain_timeout_s)
         while time.monotonic() < drain and any(o.caption is None for o in graph.record.outcomes):
             graph.spin_for(0.2)
-        graph.spin_for(1.5)
+        graph.spin_for(0.5 if interrupted else 1.5)
     finally:
         codes = graph.stop()
     summary = summarise(graph.record, rss_start, rss_warm, rss_end, args.minutes, time.monotonic() - started,
@@ -214,6 +219,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     summary["series"] = series
     summary["exit_codes"] = codes
     summary["node_died"] = died
+    summary["interrupted"] = interrupted
     return summary
 
 
@@ -221,7 +227,8 @@ def markdown(summary: dict[str, Any], png_name: str | None) -> str:
     """The soak's report as markdown (the figures of the JSON that people look at)."""
     w = summary["warnings"]
     lines = [
-        f"# Soak: {summary['wall_s'] / 60:.1f} min at x{summary['speed']}",
+        f"# Soak: {summary['wall_s'] / 60:.1f} min at x{summary['speed']}"
+        + (" (interrupted)" if summary["interrupted"] else ""),
         "",
         f"- actions performed **{summary['actions_performed']}**, captions **{summary['captions']}**, "
         f"lost **{summary['lost']}** (target 0), captions matching no action {summary['unmatched_captions']}",
@@ -313,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
     os.replace(tmp, report)
     _print(summary)
     print(f"wrote {args.out}, {report}" + (f" and {png}" if summary["series"] else ""))
-    return 1 if summary["node_died"] else 0
+    return 1 if summary["node_died"] else 130 if summary["interrupted"] else 0
 
 
 if __name__ == "__main__":
