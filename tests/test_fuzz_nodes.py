@@ -319,3 +319,7 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
     logs = "\n".join(f"--- {p.name}\n{p.read_text(errors='replace')[-3000:]}" for p in sorted(tmp_path.glob("*.log")))
     assert codes == {"sim": 0, "captioner": 0, "segmenter": 0}, logs
     assert len(record.outcomes) == 1 and record.outcomes[0].caption is not None, logs
+    outcome = record.outcomes[0]
+    print(f"afterwards: {outcome.truth['kind']} {outcome.truth['object_name']} {outcome.truth['place']} -> "
+          f"{outcome.caption['caption']!r} (grade {outcome.grade})")
+    assert outcome.correct, (outcome.truth, outcome.caption)  # the simulated action and the model are seeded

@@ -121,6 +121,7 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
     logs = "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(tmp_path.glob("*.log")))
     assert codes == {"sim": 0, "captioner": 0, "segmenter": 0}, logs
     assert len(record.outcomes) == 1 and record.outcomes[0].caption is not None, logs
+    assert record.outcomes[0].correct, (record.outcomes[0].truth, record.outcomes[0].caption)  # seeded: stable
     # Warnings were throttled: far fewer lines than rejected messages.
     assert (tmp_path / "segmenter.log").read_text().count("rejected a message") < 12
 

@@ -291,12 +291,18 @@ class Decoded:
 
 @contextlib.contextmanager
 def _eval_mode(model: nn.Module) -> Iterator[None]:
+    """Inference of one caption. oneDNN (mkldnn) is off: it caches a compiled LSTM primitive per input length, so
+    a captioner's memory grew for hours with the variety of action lengths (soak), and for one short sequence
+    torch's own kernels are faster anyway (6.2 vs 7.8 ms per caption, beam 5)."""
     was_training = model.training
+    mkldnn = torch.backends.mkldnn.enabled
     model.eval()
+    torch.backends.mkldnn.enabled = False
     try:
         with torch.inference_mode():
             yield
     finally:
+        torch.backends.mkldnn.enabled = mkldnn
         model.train(was_training)
 
 

@@ -8,9 +8,9 @@ actions, the resident memory of every node after its first action, after a warm-
 from warm to end < 5 %), the warnings reported on /diagnostics, and writes it all as JSON, with a PNG of memory and
 accuracy over time.
 
-Why a warm-up: the captioner's memory rises by some 20 MB over its first few hundred captions while oneDNN (torch's
-CPU kernels) caches an LSTM primitive per input length it meets; that cache is bounded (ONEDNN_PRIMITIVE_CACHE_CAPACITY,
-default 1024) and then flat, so growth after the warm-up is what shows a leak. Both figures are reported.
+Why a warm-up: a node's memory may rise early while lazy allocations and caches fill (with oneDNN on, the captioner
+grew by some 25 MB over its first thousand captions, one cached LSTM primitive per input length; decoding now runs
+without oneDNN), so growth after the warm-up is what shows a leak. Both figures are reported.
 """
 
 import argparse
