@@ -270,6 +270,11 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
                 out[topic] = sent[topic] + extra - (acc + rej)
             return out
 
+        def report_counts() -> tuple[int, int]:
+            """Reports received so far from the segmenter and from the captioner."""
+            reports = graph.record.reports
+            return reports.get("robocap_segmenter", 0), reports.get("robocap_captioner", 0)
+
         diagnostics_seen = []
         lost: Counter[str] = Counter()  # lost in transport (best effort)
         for start in range(0, MESSAGES, BATCH):
@@ -281,21 +286,24 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
                     pub.publish(msg)
             before = graph.record.diagnostics_received
             # Flow control: every message counted before the next batch. The sensor subscriptions are best effort,
-            # so a message may be lost in transport: a count that stays short for 3 s while diagnostics keep
-            # coming is taken as such a loss (allowed on best-effort topics only, and bounded below).
-            last, stuck_since = missing(), time.monotonic()
+            # so a message may be lost in transport: a count that stays short for 3 s while both nodes keep
+            # reporting (each sent 3 reports with unchanged counts, so it is idle, its queues empty) is taken as
+            # such a loss (allowed on best-effort topics only, and bounded below). `missing()` is cumulative.
+            last, stuck_since, reports_then = missing(), time.monotonic(), report_counts()
             while any(n != lost[t] for t, n in last.items()) or graph.record.diagnostics_received <= before:
                 for name in ("segmenter", "captioner"):
                     assert graph.processes[name].poll() is None, f"the {name} died"
                 graph.spin_for(0.05)
                 now = missing()
                 if now != last:
-                    last, stuck_since = now, time.monotonic()
-                elif time.monotonic() - stuck_since > 3.0 and graph.record.diagnostics_received > before + 3:
+                    last, stuck_since, reports_then = now, time.monotonic(), report_counts()
+                elif time.monotonic() - stuck_since > 3.0 and all(
+                    n - m >= 3 for n, m in zip(report_counts(), reports_then, strict=True)
+                ):
                     assert all(n == lost[t] or t in BEST_EFFORT for t, n in now.items()), (
                         f"messages on reliable topics not counted: {now}; diagnostics {graph.record.diagnostics}")
                     assert all(n >= lost[t] for t, n in now.items()), (now, dict(lost), "counted twice?")
-                    lost.update(now)
+                    lost = Counter(now)
             diagnostics_seen.append(graph.record.diagnostics_received)
         fuzz_s = time.monotonic() - started
         seg = graph.record.diagnostics["robocap_segmenter"]
@@ -320,6 +328,7 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
     assert codes == {"sim": 0, "captioner": 0, "segmenter": 0}, logs
     assert len(record.outcomes) == 1 and record.outcomes[0].caption is not None, logs
     outcome = record.outcomes[0]
+    assert outcome.caption is not None
     print(f"afterwards: {outcome.truth['kind']} {outcome.truth['object_name']} {outcome.truth['place']} -> "
           f"{outcome.caption['caption']!r} (grade {outcome.grade})")
     assert outcome.correct, (outcome.truth, outcome.caption)  # the simulated action and the model are seeded

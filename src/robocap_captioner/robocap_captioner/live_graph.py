@@ -111,6 +111,8 @@ class GraphRecord:
     """/diagnostics messages received (a node that stops responding stops sending them)."""
     diagnostic_levels: dict[str, int] = field(default_factory=dict)
     """Per node, how many of its reports were not OK (WARN or worse)."""
+    reports: dict[str, int] = field(default_factory=dict)
+    """Per node, how many reports it sent (a node that is busy or hung sends none)."""
     in_action_frames: int = 0
     """Frames the segmenter reported on its tokens topic while an action was open."""
 
@@ -188,6 +190,7 @@ class LiveGraph:
         self.record.diagnostics_received += 1
         for status in msg.status:
             self.record.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            self.record.reports[status.name] = self.record.reports.get(status.name, 0) + 1
             level = status.level if isinstance(status.level, int) else int.from_bytes(status.level, "little")
             if level:
                 self.record.diagnostic_levels[status.name] = self.record.diagnostic_levels.get(status.name, 0) + 1

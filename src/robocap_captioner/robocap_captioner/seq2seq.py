@@ -297,7 +297,7 @@ def _eval_mode(model: nn.Module) -> Iterator[None]:
     was_training = model.training
     mkldnn = torch.backends.mkldnn.enabled
     model.eval()
-    torch.backends.mkldnn.enabled = False
+    torch.backends.mkldnn.enabled = False  # type: ignore[assignment]  # (a ContextProp: assigning sets it)
     try:
         with torch.inference_mode():
             yield
