@@ -168,8 +168,9 @@ class Fuzzer:
             record[rng.choice(sorted(record))] = self._json_value()
         if rng.random() < 0.05:
             record.pop(rng.choice(sorted(record)))
-        if rng.random() < 0.05 and record["features"]:
-            record["features"][0] = record["features"][0][:21]
+        features = record.get("features")
+        if rng.random() < 0.05 and isinstance(features, list) and features and isinstance(features[0], list):
+            features[0] = features[0][:21]
         return String(data=json.dumps(record))
 
     def detail(self) -> String:
