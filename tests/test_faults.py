@@ -330,7 +330,10 @@ def test_training_interrupted_at_any_point_never_leaves_a_broken_bundle(sig: int
         if proc.returncode == 0:  # finished before the signal
             assert seed == attempt
         else:
-            assert proc.returncode == (130 if sig == signal.SIGINT else -signal.SIGKILL), stderr
+            # SIGINT: 130 from our handlers; -SIGINT if it came while the interpreter itself was still starting
+            # (the venv's rclpy .pth hook re-executes Python first), before any of our code ran.
+            expected = (130, -signal.SIGINT) if sig == signal.SIGINT else (-signal.SIGKILL,)
+            assert proc.returncode in expected, (proc.returncode, stderr)
             assert seed in (seeds[-1], attempt), (seed, seeds)
         if sig == signal.SIGINT:
             assert "Traceback" not in stderr, stderr
