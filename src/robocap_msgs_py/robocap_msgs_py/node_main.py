@@ -35,16 +35,9 @@ def run_node(
     try:
         try:
             node = make_node()
-        except Exception as exc:
-            label = _label(exc, startup_errors)
-            if label is None:
-                raise
-            print(f"{program}: {label}: {exc}", file=sys.stderr)
-            return 2
-        try:
             run(node)
         except Exception as exc:
-            label = _label(exc, run_errors)
+            label = _label(exc, startup_errors if node is None else run_errors)
             if label is None:
                 raise
             print(f"{program}: {label}: {exc}", file=sys.stderr)
