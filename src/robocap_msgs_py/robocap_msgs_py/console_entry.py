@@ -1,10 +1,12 @@
-"""Console-script entry that keeps Ctrl-C quiet while a heavy CLI module (torch, pybullet) is still importing.
+"""Console-script entry that keeps Ctrl-C reliable and quiet in the long offline CLIs (train, evaluate, generate).
 
-A console script imports its module before `main()` can catch anything, so an interrupt in those first seconds
-would print a traceback (or, raised inside some library's `__del__`, be printed and swallowed); entry points of
-long offline jobs go through `run_console_main` instead.
+Two ways a Ctrl-C goes wrong in plain Python: while a heavy module (torch, nltk) is still importing, the console
+script cannot catch it yet and prints a traceback; and a KeyboardInterrupt that happens to be raised while the
+garbage collector runs some library's `__del__` is printed as "Exception ignored in ..." and then swallowed, so
+the program goes on as if nothing was pressed. `run_console_main` handles both.
 """
 
+import _thread
 import importlib
 import signal
 import sys
@@ -14,9 +16,28 @@ from typing import NoReturn
 from robocap_msgs_py.cli_args import fail
 
 
+def redeliver_swallowed_interrupts() -> None:
+    """Install a `sys.unraisablehook` that, instead of printing a KeyboardInterrupt raised inside a `__del__` (or any
+    other place Python cannot propagate it from), raises SIGINT again in the main thread, so it reaches the program.
+    Other unraisable exceptions go to the previous hook."""
+    previous = sys.unraisablehook
+
+    def hook(unraisable: "sys.UnraisableHookArgs") -> None:
+        if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
+            # From the main thread interrupt_main() would raise right here, inside the hook, and be swallowed again;
+            # from another thread it only marks SIGINT pending, handled once the finaliser has returned. (The raw
+            # _thread call because threading.Thread.start() waits for the thread, and that wait would take the signal.)
+            _thread.start_new_thread(_thread.interrupt_main, (signal.SIGINT,))
+            return
+        previous(unraisable)
+
+    sys.unraisablehook = hook
+
+
 def run_console_main(module: str, program: str) -> NoReturn:
     """Import `module` and exit with the status of its `main()`. A SIGINT while importing is only noted (so no
-    library sees a KeyboardInterrupt mid-import); once the import is done the program exits 130 with one line."""
+    library sees a KeyboardInterrupt mid-import); once the import is done the program exits 130 with one line.
+    While `main()` runs, an interrupt swallowed by a `__del__` is delivered again (`redeliver_swallowed_interrupts`)."""
     interrupted = False
 
     def note(signum: int, frame: FrameType | None) -> None:
@@ -30,4 +51,5 @@ def run_console_main(module: str, program: str) -> NoReturn:
         signal.signal(signal.SIGINT, previous)
     if interrupted:
         fail(f"{program}: interrupted while starting; nothing was done", 130)
+    redeliver_swallowed_interrupts()
     sys.exit(main())
