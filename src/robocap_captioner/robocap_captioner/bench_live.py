@@ -42,11 +42,14 @@ def _run(config: GraphConfig) -> tuple[GraphRecord, dict[str, dict[str, float]]]
             graph.spin_for(1.0)
             for name, proc in procs.items():
                 try:
-                    entry = usage.setdefault(name, {"cpu": [], "rss": []})
-                    entry["cpu"].append(proc.cpu_percent(None))
-                    entry["rss"].append(proc.memory_info().rss / 2**20)
+                    if proc.status() == psutil.STATUS_ZOMBIE:  # exited, not yet reaped: it reads as 0 MB
+                        continue
+                    cpu, rss = proc.cpu_percent(None), proc.memory_info().rss / 2**20
                 except psutil.NoSuchProcess:
-                    pass
+                    continue
+                entry = usage.setdefault(name, {"cpu": [], "rss": []})
+                entry["cpu"].append(cpu)
+                entry["rss"].append(rss)
         record = graph.wait()
     finally:
         codes = graph.stop()
