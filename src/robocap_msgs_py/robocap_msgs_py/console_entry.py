@@ -7,6 +7,7 @@ the program goes on as if nothing was pressed. `run_console_main` handles both.
 """
 
 import _thread
+import contextlib
 import importlib
 import signal
 import sys
@@ -27,7 +28,8 @@ def redeliver_swallowed_interrupts() -> None:
             # From the main thread interrupt_main() would raise right here, inside the hook, and be swallowed again;
             # from another thread it only marks SIGINT pending, handled once the finaliser has returned. (The raw
             # _thread call because threading.Thread.start() waits for the thread, and that wait would take the signal.)
-            _thread.start_new_thread(_thread.interrupt_main, (signal.SIGINT,))
+            with contextlib.suppress(RuntimeError):  # raised at interpreter shutdown, when the program ends anyway
+                _thread.start_new_thread(_thread.interrupt_main, (signal.SIGINT,))
             return
         previous(unraisable)
 
@@ -52,4 +54,9 @@ def run_console_main(module: str, program: str) -> NoReturn:
     if interrupted:
         fail(f"{program}: interrupted while starting; nothing was done", 130)
     redeliver_swallowed_interrupts()
-    sys.exit(main())
+    try:
+        status = main()
+    except KeyboardInterrupt:  # one that came before main() had its own handler in place
+        fail(f"{program}: interrupted", 130)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the work is done: a Ctrl-C now must not print from finalisers
+    sys.exit(status)

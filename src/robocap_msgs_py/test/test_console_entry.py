@@ -50,3 +50,11 @@ def test_without_the_hook_python_swallows_it(tmp_path: Path) -> None:
     done = _run(tmp_path, "import finaliser_cli, sys; sys.exit(finaliser_cli.main())")
     assert done.returncode == 0
     assert "Exception ignored" in done.stderr and "KeyboardInterrupt" in done.stderr
+
+
+def test_interrupt_outside_mains_own_handler_is_one_line(tmp_path: Path) -> None:
+    (tmp_path / "bare_cli.py").write_text("import signal\n\ndef main():\n    signal.raise_signal(signal.SIGINT)\n")
+    code = (f"import sys; sys.path.insert(0, {str(tmp_path)!r}); from robocap_msgs_py.console_entry import "
+            "run_console_main; run_console_main('bare_cli', 'bare')")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stderr) == (130, "error: bare: interrupted\n")
