@@ -2,6 +2,7 @@
 
 import itertools
 import os
+import signal
 from collections.abc import Iterator
 
 import pytest
@@ -22,3 +23,10 @@ def ros_domain() -> Iterator[int]:
             os.environ.pop(key, None)
         else:
             os.environ[key] = value
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Run as a background job (`make test &`, nohup), pytest starts with SIGINT ignored, and every child would
+    inherit that, so the tests that Ctrl-C a node or `train` would test nothing; give SIGINT back its usual meaning."""
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
