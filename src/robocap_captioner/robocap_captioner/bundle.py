@@ -31,6 +31,7 @@ import platform
 import shutil
 import sys
 import tempfile
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -106,6 +107,16 @@ class ModelBundle:
         if beam_size == 1:
             return greedy_decode(self.model, inputs, self.vocab)
         return beam_search(self.model, inputs, self.vocab, beam_size=beam_size, length_penalty=length_penalty)
+
+    def warm_up(self, beam_size: int = 5, length_penalty: float = 1.0, length: int = 16) -> float:
+        """Caption one all-zero input of `length` steps and return its wall time (ms): torch's lazy first-call set-up
+        then happens at start-up instead of delaying the first real caption."""
+        config = self.config
+        dummy = (np.zeros(length, dtype=np.int64) if config.uses_tokens
+                 else np.zeros((length, config.input_dim), dtype=np.float32))
+        started = time.perf_counter()
+        self.caption(dummy, beam_size=beam_size, length_penalty=length_penalty)
+        return 1000 * (time.perf_counter() - started)
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -85,7 +85,10 @@ class CaptionerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_subscription(String, topics.CLOSED_ACTION, self._on_action, ACTION_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
-        self.get_logger().info(f"captioner ready: {self.bundle.config.variant} bundle {path}")
+        warm_up_ms = self.bundle.warm_up(self.config.beam_size, self.config.length_penalty)
+        self.get_logger().info(
+            f"captioner ready: {self.bundle.config.variant} bundle {path} (warm-up caption {warm_up_ms:.0f} ms)"
+        )
 
     def _inputs(self, action: ClosedAction) -> npt.NDArray[np.generic]:
         if action.encoder_sha256 != self._encoder_sha256:

@@ -75,6 +75,18 @@ def test_round_trip_decodes_identically(tmp_path: Path, variant: str) -> None:
     assert manifest["files"][SEQ2SEQ_FILE]["sha256"] == hashlib.sha256((path / SEQ2SEQ_FILE).read_bytes()).hexdigest()
 
 
+@pytest.mark.parametrize("variant", ["implicit", "hybrid"])
+def test_warm_up_changes_no_caption(tmp_path: Path, variant: str) -> None:
+    """The node's start-up warm-up caption (frames or tokens, by variant) leaves the model as it was."""
+    path = tmp_path / "model"
+    _save(path, variant)
+    loaded = _load(path)
+    inputs = tiny_inputs(loaded.config.uses_tokens, n=3)
+    before = [loaded.caption(x).ids for x in inputs]
+    assert 0.0 < loaded.warm_up() < 60_000.0
+    assert [loaded.caption(x).ids for x in inputs] == before
+
+
 def test_saving_twice_gives_identical_bytes(tmp_path: Path) -> None:
     _save(tmp_path / "a")
     _save(tmp_path / "b")
