@@ -49,6 +49,7 @@ def test_shipped_bundle_reproduces_its_golden_caption() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # ~5 min here; a CPU several times slower must not turn it into a failure
 def test_retraining_the_shipped_recipe_reproduces_its_metrics(tmp_path: Path) -> None:
     """Regenerates the bundle's dataset (250 episodes, seed 2000) unless ROBOCAP_DATASET points at it, retrains
     with the recorded config and compares the validation metrics. Skips only when the simulator now makes other
