@@ -90,7 +90,11 @@ def test_replayed_bag_gives_the_live_captions_and_a_training_set(ros_domain: int
         codes = replay_graph.stop()
     assert codes == {"sim": 0, "captioner": 0, "segmenter": 0}, _logs(replay_logs)
     assert [o.truth for o in replayed.outcomes] == [o.truth for o in live.outcomes]
-    assert _captions(replayed) == live_captions, _logs(replay_logs)
+    # Same text; same tokens from the same frames, unless one graph paired a twist with the next frame (see below).
+    for (text, tokens, frames), (live_text, live_tokens, live_frames) in zip(_captions(replayed), live_captions,
+                                                                            strict=True):
+        assert text == live_text and abs(frames - live_frames) <= 1, _logs(replay_logs)  # type: ignore[operator]
+        assert tokens == live_tokens or frames != live_frames, _logs(replay_logs)
     assert replayed.unmatched_captions == []
 
     # 3. The bag as training data: one episode per action found, slots from the bag's ground truth.
@@ -103,7 +107,10 @@ def test_replayed_bag_gives_the_live_captions_and_a_training_set(ros_domain: int
     for episode, outcome, caption in zip(dataset.episodes, live.outcomes, live_captions, strict=True):
         assert (episode.ground_truth.kind.value, episode.ground_truth.object_name, episode.ground_truth.place) == \
             (outcome.truth["kind"], outcome.truth["object_name"], outcome.truth["place"])
-        assert episode.frames == caption[2]
+        # geometry_msgs/Twist has no stamp: a twist that reaches the live segmenter after the next JointState (the
+        # node busy, e.g. on a slow CPU) goes to the next frame, and an action can start one frame later than the
+        # bag, read in recorded order, says. The captions above come from those frames; the episode is the bag's.
+        assert abs(episode.frames - caption[2]) <= 1, (episode.frames, caption[2])
         assert episode.captions == (caption[0],)
 
 

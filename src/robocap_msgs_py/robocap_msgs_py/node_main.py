@@ -1,7 +1,8 @@
 """The `main()` of every robocap node: init, construct, spin, clean shutdown (as in ros2/demos).
 
 User mistakes (bad parameters, a missing model, a bad bag) end the process with one line on stderr and exit code
-2; Ctrl-C and external shutdown end it with 0; anything else is a bug and shows its traceback.
+2; Ctrl-C, SIGTERM and external shutdown end it with 0 (also when they land while a callback is publishing);
+anything else is a bug and shows its traceback.
 """
 
 import sys
@@ -37,6 +38,10 @@ def run_node(
             node = make_node()
             run(node)
         except Exception as exc:
+            if node is not None and not node.context.ok():
+                # Shut down (SIGTERM, SIGINT) while a callback was still publishing: rclpy raises "publisher's
+                # context is invalid" from it. That is the shutdown, not an error.
+                return 0
             label = _label(exc, startup_errors if node is None else run_errors)
             if label is None:
                 raise
