@@ -35,11 +35,14 @@ def _wait_for_subscribers(graph: LiveGraph, wanted: dict[str, int], timeout_s: f
         graph.spin_for(0.1)
 
 
-def _captions(record: GraphRecord) -> list[tuple[object, object, object]]:
+def _captions(record: GraphRecord) -> list[tuple[object, object, int]]:
+    """(caption, tokens, number of frames) of each action."""
     out = []
     for o in record.outcomes:
         assert o.caption is not None, f"no caption for {o.truth}"
-        out.append((o.caption["caption"], o.caption["tokens"], o.caption["num_frames"]))
+        frames = o.caption["num_frames"]
+        assert isinstance(frames, int)
+        out.append((o.caption["caption"], o.caption["tokens"], frames))
     return out
 
 
@@ -93,7 +96,7 @@ def test_replayed_bag_gives_the_live_captions_and_a_training_set(ros_domain: int
     # Same text; same tokens from the same frames, unless one graph paired a twist with the next frame (see below).
     for (text, tokens, frames), (live_text, live_tokens, live_frames) in zip(_captions(replayed), live_captions,
                                                                             strict=True):
-        assert text == live_text and abs(frames - live_frames) <= 1, _logs(replay_logs)  # type: ignore[operator]
+        assert text == live_text and abs(frames - live_frames) <= 1, _logs(replay_logs)
         assert tokens == live_tokens or frames != live_frames, _logs(replay_logs)
     assert replayed.unmatched_captions == []
 
