@@ -125,7 +125,8 @@ def test_a_node_killed_mid_action_and_restarted_the_graph_recovers(
 
 
 def test_late_captioner_and_late_caption_subscriber(ros_domain: int, tmp_path: Path) -> None:
-    graph = LiveGraph(GraphConfig(actions=3, speed_factor=5.0, seed=8, model=MODEL, domain_id=ros_domain,
+    # 5 actions: a slow machine can take 8 s to start the captioner, and actions must still end after it listens.
+    graph = LiveGraph(GraphConfig(actions=5, speed_factor=5.0, seed=8, model=MODEL, domain_id=ros_domain,
                                   log_dir=tmp_path, parameters=FAULT_PARAMETERS))
     try:
         graph.start_node("segmenter")
@@ -153,9 +154,10 @@ def test_late_captioner_and_late_caption_subscriber(ros_domain: int, tmp_path: P
     print(_summary(record))
     assert codes == {"sim": 0, "segmenter": 0, "captioner": 0}, logs
     _check_no_glued_captions(record, logs)
-    # Every action that ended after the captioner was ready is captioned; earlier ones are reported lost.
+    # Every action that ended after the captioner was ready (and discovered: allow 2 s) is captioned; earlier ones
+    # are reported lost.
     for outcome in record.outcomes:
-        if outcome.truth_received_s > ready + 1.0:
+        if outcome.truth_received_s > ready + 2.0:
             assert outcome.caption is not None, logs
     uncaptioned = sum(o.caption is None for o in record.outcomes)
     assert int(record.diagnostics["robocap_segmenter"]["uncaptioned_actions"]) >= uncaptioned, logs

@@ -44,7 +44,9 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
     listener.create_subscription(Header, topics.ACTION_BOUNDARY, boundaries.append, EVENT_QOS)
     log = tmp_path / "sim.log"
     sim = RunningNode(
-        "robocap_sim", "node", ros_args({"seed": 3, "num_actions": 2, "speed_factor": SPEED}),
+        "robocap_sim", "node", ros_args({"seed": 3, "num_actions": 2, "speed_factor": SPEED,
+                                       # best-effort frames sent before this listener matched would be missed
+                                       "wait_for_subscribers": 1, "settle_s": 2.0}),
         loopback_environment(ros_domain), log_path=log,
     )
     try:
