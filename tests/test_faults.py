@@ -82,7 +82,9 @@ def _summary(record: GraphRecord) -> str:
 def test_a_node_killed_mid_action_and_restarted_the_graph_recovers(
     victim: str, sig: int, ros_domain: int, tmp_path: Path
 ) -> None:
-    actions = 4
+    # A restart takes 3 s here and 8 s on a slow machine, and the segmenter must then see a whole action from its
+    # start: enough actions must remain after the restart.
+    actions = 4 if victim == "sim" else 6
     graph = LiveGraph(GraphConfig(actions=actions, speed_factor=5.0, seed=5, model=MODEL, domain_id=ros_domain,
                                   log_dir=tmp_path, parameters=FAULT_PARAMETERS, drain_timeout_s=10.0))
     try:
