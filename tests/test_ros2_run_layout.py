@@ -44,13 +44,11 @@ def test_command_line_tools_start(package: str, script: str) -> None:
 def test_nodes_start_and_stop_on_ctrl_c(package: str, script: str, ros_domain: int, tmp_path: Path) -> None:
     log = tmp_path / "node.log"
     node = RunningNode(package, script, [], loopback_environment(ros_domain), log_path=log)
-    marker = "simulating seed=" if package == "robocap_sim" else " ready: "
     try:
-        deadline = time.monotonic() + 120.0  # importing torch alone can take 10 s on a slow machine
-        while marker not in (log.read_text(errors="replace") if log.exists() else ""):
-            assert node.poll() is None, f"{package}/{script} exited early:\n{log.read_text()}"
-            assert time.monotonic() < deadline, f"{package}/{script} did not log {marker!r}:\n{log.read_text()}"
-            time.sleep(0.2)
+        try:
+            node.wait_ready(120.0)  # importing torch alone can take 10 s on a slow machine
+        except (RuntimeError, TimeoutError) as exc:
+            pytest.fail(f"{exc}:\n{log.read_text()}")
         time.sleep(2.0)  # running, not just constructed
         assert node.poll() is None, f"{package}/{script} exited early:\n{log.read_text()}"
     finally:

@@ -235,19 +235,10 @@ class LiveGraph:
     def wait_ready(self, name: str, timeout_s: float | None = None) -> float:
         """Wait until the (re)started node logged that it is ready (needs `log_dir`); returns the seconds waited.
         Unlike publisher/subscriber counts this is not fooled by a killed process DDS has not yet noticed."""
-        log = self.log_paths.get(name)
-        if log is None:
+        if self.log_paths.get(name) is None:
             raise ValueError("wait_ready needs GraphConfig.log_dir")
-        marker = {"sim": "simulating seed="}.get(name, " ready: ")
-        started = time.monotonic()
-        deadline = started + (self.config.startup_timeout_s if timeout_s is None else timeout_s)
-        while marker not in (log.read_text(errors="replace") if log.exists() else ""):
-            if self.processes[name].poll() is not None:
-                raise RuntimeError(f"the {name} exited during start-up with code {self.processes[name].poll()}")
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"the {name} did not come up in time")
-            self.spin_for(0.1)
-        return time.monotonic() - started
+        return self.processes[name].wait_ready(self.config.startup_timeout_s if timeout_s is None else timeout_s,
+                                               idle=lambda: self.spin_for(0.1))
 
     def kill(self, name: str, sig: int = signal.SIGKILL, timeout_s: float = 20.0) -> int | None:
         """Send `sig` to a node's process group; for SIGKILL/SIGTERM/SIGINT wait for it to exit (its code)."""

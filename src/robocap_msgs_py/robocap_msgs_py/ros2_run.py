@@ -7,7 +7,8 @@ does the same without the ros2 CLI (not available from PyPI), so a colcon instal
 import os
 import signal
 import subprocess
-from collections.abc import Mapping, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 
@@ -55,6 +56,10 @@ def ros_args(parameters: Mapping[str, object]) -> list[str]:
     return args
 
 
+READY_LINES = {"robocap_sim": "simulating seed="}
+"""What a package's node logs once it is up, where that is not the usual " ready: "."""
+
+
 class RunningNode:
     """A node executable in its own process (and process group); stopped with SIGINT like Ctrl-C."""
 
@@ -67,6 +72,8 @@ class RunningNode:
         log_path: Path | None = None,
     ) -> None:
         self.name = f"{package}/{executable}"
+        self.package = package
+        self.log_path = log_path
         self.command = [str(find_executable(package, executable)), *arguments]
         self._log = open(log_path, "wb") if log_path is not None else None  # noqa: SIM115
         self.process = subprocess.Popen(
@@ -79,6 +86,21 @@ class RunningNode:
 
     def poll(self) -> int | None:
         return self.process.poll()
+
+    def wait_ready(self, timeout_s: float, idle: Callable[[], None] = lambda: time.sleep(0.1)) -> float:
+        """Wait until the node logged that it is up (needs `log_path`), calling `idle` between looks; returns the
+        seconds waited. RuntimeError if it exits first, TimeoutError after `timeout_s`."""
+        if self.log_path is None:
+            raise ValueError(f"{self.name}: wait_ready needs a log_path")
+        marker = READY_LINES.get(self.package, " ready: ")
+        started = time.monotonic()
+        while marker not in (self.log_path.read_text(errors="replace") if self.log_path.exists() else ""):
+            if self.process.poll() is not None:
+                raise RuntimeError(f"{self.name} exited during start-up with code {self.process.poll()}")
+            if time.monotonic() > started + timeout_s:
+                raise TimeoutError(f"{self.name} did not log {marker!r} within {timeout_s} s")
+            idle()
+        return time.monotonic() - started
 
     def stop(self, timeout_s: float = 10.0) -> int:
         """SIGINT, then SIGKILL after `timeout_s`; returns the exit code."""
