@@ -209,8 +209,10 @@ def check_images(images: npt.ArrayLike, name: str = "images") -> npt.NDArray[np.
 
 
 def images_to_tensor(images: npt.NDArray[np.uint8]) -> torch.Tensor:
-    """uint8 [N, H, W, 3] -> float32 [N, 3, H, W] in [0, 1]."""
-    return torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float().div_(255.0)
+    """uint8 [N, H, W, 3] -> float32 [N, 3, H, W] in [0, 1]. Always a private copy: the input may be a read-only
+    message buffer (torch warns about those) or a view with negative strides (which torch refuses)."""
+    return torch.from_numpy(np.array(images, dtype=np.uint8, order="C", copy=True)).permute(0, 3, 1, 2).float().div_(
+        255.0)
 
 
 def reconstruction_loss(model: ConvAutoencoder, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -296,25 +298,25 @@ def _project_exact(model: ConvAutoencoder, feats: npt.NDArray[np.float32]) -> np
     return (np.add.reduce(prod, axis=2) + b).astype(np.float32)
 
 
-def embed_images(model: ConvAutoencoder, images: npt.ArrayLike, batch_size: int = 32) -> npt.NDArray[np.float32]:
+def embed_images(model: ConvAutoencoder, images: npt.ArrayLike) -> npt.NDArray[np.float32]:
     """Embeddings float32 [N, embedding_dim] of uint8 images [N,120,160,3] (eval mode, no grad).
 
-    Batch-invariant, so the live node (one frame at a time) and offline code (batches) get bitwise the same numbers:
-    the convolutions run in torch (batch-invariant on CPU, checked by the tests) and the final linear layer, whose
-    BLAS path differs between one row and many, is evaluated in float64 numpy with a fixed summation order.
-    ``batch_size`` 32 is the fastest on a CPU core (cache); bigger batches are slower per image.
+    Each image is embedded on its own, so the live node (one frame at a time) and offline code (whole episodes) get
+    bitwise the same numbers on any CPU: oneDNN and torch's own convolutions pick kernels by batch size, and a batch of
+    several images gave results 1e-8 apart from one image at a time on an AMD EPYC (Zen 3). One at a time costs nothing
+    (0.6 ms per image, as fast as batches of 32 there), and gave the same bits with 1 or 2 threads, oneDNN on or off.
+    The final linear layer, whose BLAS path differs between one row and many, is evaluated in float64 numpy with a fixed
+    summation order.
     """
     data = check_images(images)
-    if batch_size < 1:
-        raise SegmenterInputError(f"batch_size must be >= 1, got {batch_size}")
     out = np.empty((data.shape[0], model.config.embedding_dim), dtype=np.float32)
     was_training = model.training
     model.eval()
     try:
         with torch.inference_mode():
-            for s in range(0, data.shape[0], batch_size):
-                feats = model.trunk(images_to_tensor(data[s:s + batch_size])).numpy()
-                out[s:s + batch_size] = _project_exact(model, feats)
+            for i in range(data.shape[0]):
+                feats = model.trunk(images_to_tensor(data[i:i + 1])).numpy()
+                out[i:i + 1] = _project_exact(model, feats)
     finally:
         model.train(was_training)
     return out

@@ -60,13 +60,14 @@ def test_subsampling_caps_the_training_set() -> None:
     assert len(losses) == 1
 
 
-def test_embeddings_are_batch_invariant() -> None:
+def test_an_image_embeds_the_same_whatever_else_is_in_the_call() -> None:
     model = ConvAutoencoder(CAEConfig())
     images, _ = coloured_shapes(20, seed=3)
-    full = embed_images(model, images, batch_size=32)
+    full = embed_images(model, images)
     assert full.shape == (20, 10) and full.dtype == np.float32
-    for bs in (1, 3, 7):
-        np.testing.assert_array_equal(embed_images(model, images, batch_size=bs), full)
+    for i in (0, 7, 19):
+        np.testing.assert_array_equal(embed_images(model, images[i:i + 1]), full[i:i + 1])
+    np.testing.assert_array_equal(embed_images(model, images[::-1]), full[::-1])
     with torch.inference_mode():
         np.testing.assert_allclose(model.encode(images_to_tensor(images)).numpy(), full, rtol=1e-4, atol=1e-5)
 
