@@ -13,14 +13,15 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval bench bench-generator bench-live clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live clean
 
 setup: $(VENV)/.installed
 
 $(VENV)/.installed: requirements.txt
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -r requirements.txt
+	# (pip names every local index folder this machine lacks; those lines are noise)
+	$(BIN)/pip install --quiet --upgrade pip 2> >(grep -v "^WARNING: Location" >&2)
+	$(BIN)/pip install --quiet -r requirements.txt 2> >(grep -v "^WARNING: Location" >&2)
 	touch $@
 
 build: setup
@@ -41,14 +42,16 @@ typecheck: build
 	# Each package's test folder has its own conftest.py: check them one by one.
 	for dir in src/*/test; do mypy "$$dir"; done
 
+# Tests run in parallel (pytest-xdist). The cross-package tests mostly wait for simulated actions, so three workers
+# share the two cores well; each worker has its own block of ROS domains (tests/conftest.py).
 unit: build
 	$(ENV)
-	pytest -q -p no:cacheprovider --durations=8 src/robocap_msgs_py/test src/robocap_sim/test \
+	pytest -q -p no:cacheprovider -n 2 --durations=8 src/robocap_msgs_py/test src/robocap_sim/test \
 	       src/robocap_segmenter/test src/robocap_captioner/test
 
 integration: build
 	$(ENV)
-	pytest -q -p no:cacheprovider --durations=12 tests
+	pytest -q -p no:cacheprovider -n 3 --dist loadgroup --durations=12 tests
 
 test: lint typecheck unit integration
 
@@ -69,6 +72,12 @@ eval: build
 	test -f data/dataset/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 50 \
 	    --captions-per-episode 20 --seed 0 --out data/dataset
 	scripts/ros2run robocap_captioner evaluate --dataset data/dataset --out out/eval
+
+# Before changing the shipped bundle or the training code: retrain the shipped recipe, compare its recorded metrics.
+# It regenerates the bundle's dataset; `make verify-bundle DATASET=data/dataset_250` reuses one with the same episodes.
+verify-bundle: build
+	$(ENV)
+	scripts/ros2run robocap_captioner verify_bundle --json out/verify_bundle.json $(if $(DATASET),--dataset $(DATASET))
 
 bench-generator: build
 	$(ENV)

@@ -28,7 +28,7 @@ def _logs(directory: Path) -> str:
     return "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(directory.glob("*.log")))
 
 
-def _wait_for_subscribers(graph: LiveGraph, wanted: dict[str, int], timeout_s: float = 60.0) -> None:
+def _wait_for_subscribers(graph: LiveGraph, wanted: dict[str, int], timeout_s: float = 300.0) -> None:
     deadline = time.monotonic() + timeout_s
     while any(graph.node.count_subscribers(t) < n for t, n in wanted.items()):
         assert time.monotonic() < deadline, f"subscribers did not appear: {wanted}"

@@ -33,14 +33,6 @@ PERIOD_NS = 300_000_000
 FAULT_PARAMETERS = {"segmenter": {"caption_timeout_s": 6.0, "stall_timeout_s": 1.5}}
 
 
-def _wait(graph: LiveGraph, condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"timed out waiting for {what}")
-        graph.spin_for(0.1)
-
-
 def _logs(tmp_path: Path) -> str:
     return "\n".join(f"--- {p.name}\n{p.read_text(errors='replace')[-2500:]}" for p in sorted(tmp_path.glob("*.log")))
 
@@ -77,31 +69,51 @@ def _summary(record: GraphRecord) -> str:
     ) + f" | diag {record.diagnostics.get('robocap_segmenter', {})}"
 
 
+# Every wait below is for an event, with a deadline far beyond what a slow machine needs (a node starts in 3 s on a
+# normal day and 10 s on a slow one; an action takes 3-5 s of wall time at x5): a deadline only turns a hang into a
+# failure that says what it waited for.
+EVENT_TIMEOUT_S = 300.0
+
+
+def _captions_after_restart(graph: LiveGraph, ready_s: float) -> int:
+    """Actions that ended after the restarted node was ready (plus 2 s for discovery) and were captioned."""
+    return graph.captioned_after(ready_s + 2.0)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
 @pytest.mark.parametrize("victim", ["segmenter", "captioner", "sim"])
 def test_a_node_killed_mid_action_and_restarted_the_graph_recovers(
     victim: str, sig: int, ros_domain: int, tmp_path: Path
 ) -> None:
-    # A restart takes 3 s here and 8 s on a slow machine, and the segmenter must then see a whole action from its
-    # start: enough actions must remain after the restart.
-    actions = 4 if victim == "sim" else 6
-    graph = LiveGraph(GraphConfig(actions=actions, speed_factor=5.0, seed=5, model=MODEL, domain_id=ros_domain,
-                                  log_dir=tmp_path, parameters=FAULT_PARAMETERS, drain_timeout_s=10.0))
+    # The simulator runs until the graph has shown that it recovered (a restart takes 3 s here, 10 s on a slow
+    # machine, and the segmenter must then see a whole action from its start), then it is stopped.
+    graph = LiveGraph(GraphConfig(actions=0, speed_factor=5.0, seed=5, model=MODEL, domain_id=ros_domain,
+                                  log_dir=tmp_path, parameters=FAULT_PARAMETERS, drain_timeout_s=30.0))
     try:
         graph.start_nodes()
         graph.start_sim()
-        _wait(graph, lambda: len(graph.record.outcomes) >= 1, 120, "the first action")
+        graph.wait_until(lambda: len(graph.record.outcomes) >= 1, EVENT_TIMEOUT_S, "the first action")
         frames = graph.record.in_action_frames
-        _wait(graph, lambda: graph.record.in_action_frames >= frames + 4, 60, "the second action to be under way")
+        graph.wait_until(lambda: graph.record.in_action_frames >= frames + 4, EVENT_TIMEOUT_S,
+                         "the second action to be under way")
         exit_code = graph.kill(victim, sig)
         truths_before = len(graph.record.outcomes)
-        # A restarted simulator restarts its clock and its world; fewer actions keep the test short.
-        graph.start_node(victim, {"seed": 6, "num_actions": 2} if victim == "sim" else None)
-        graph.wait_ready(victim)
-        record = graph.wait()
-        # The segmenter reports a caption that never came only after caption_timeout_s.
-        if any(o.caption is None for o in record.outcomes):
-            graph.spin_for(7.0)
+        if victim == "sim":
+            # A restarted simulator restarts its clock and its world, and performs two actions.
+            graph.start_node(victim, {"seed": 6, "num_actions": 2})
+            graph.wait_ready(victim)
+            record = graph.wait()
+        else:
+            graph.start_node(victim)
+            graph.wait_ready(victim)
+            ready = time.monotonic()
+            graph.wait_until(lambda: _captions_after_restart(graph, ready) >= 1, EVENT_TIMEOUT_S,
+                             f"a caption of an action that ended after the restarted {victim} was ready")
+            record = graph.stop_sim()
+        # An action closed but never captioned is reported by the segmenter after caption_timeout_s.
+        uncaptioned = [o for o in record.outcomes if o.caption is None]
+        graph.wait_until(lambda: _lost_reported(graph.record) >= len(uncaptioned) or victim == "segmenter",
+                         EVENT_TIMEOUT_S, f"the segmenter to report {len(uncaptioned)} uncaptioned actions")
     finally:
         codes = graph.stop()
     logs = _logs(tmp_path)
@@ -111,7 +123,6 @@ def test_a_node_killed_mid_action_and_restarted_the_graph_recovers(
     _check_no_glued_captions(record, logs)
     # The graph recovered: the last complete action is captioned.
     assert record.outcomes and record.outcomes[-1].caption is not None, logs
-    uncaptioned = [o for o in record.outcomes if o.caption is None]
     if victim == "sim":
         # The action in flight never finished: no truth, no caption, and the segmenter says it lost it.
         assert _lost_reported(record) >= 1, logs
@@ -127,19 +138,25 @@ def test_a_node_killed_mid_action_and_restarted_the_graph_recovers(
 
 
 def test_late_captioner_and_late_caption_subscriber(ros_domain: int, tmp_path: Path) -> None:
-    # 5 actions: a slow machine can take 8 s to start the captioner, and actions must still end after it listens.
-    graph = LiveGraph(GraphConfig(actions=5, speed_factor=5.0, seed=8, model=MODEL, domain_id=ros_domain,
-                                  log_dir=tmp_path, parameters=FAULT_PARAMETERS))
+    graph = LiveGraph(GraphConfig(actions=0, speed_factor=5.0, seed=8, model=MODEL, domain_id=ros_domain,
+                                  log_dir=tmp_path, parameters=FAULT_PARAMETERS, drain_timeout_s=30.0))
     try:
         graph.start_node("segmenter")
         graph.wait_ready("segmenter")
         graph.start_sim()
-        _wait(graph, lambda: len(graph.record.outcomes) >= 1, 120, "the first action")
+        graph.wait_until(lambda: len(graph.record.outcomes) >= 1, EVENT_TIMEOUT_S, "the first action")
         graph.start_node("captioner")  # joins after simulator and segmenter
         graph.wait_ready("captioner")
         ready = time.monotonic()
-        record = graph.wait()
-        graph.spin_for(7.0)  # caption_timeout_s: the actions closed before the captioner came are reported
+        # Discovery of the new captioner takes a moment: allow 2 s, then two whole actions must be captioned.
+        graph.wait_until(lambda: graph.captioned_after(ready + 2.0) >= 2, EVENT_TIMEOUT_S,
+                         "two captions of actions that ended after the captioner was ready")
+        record = graph.stop_sim()
+        # The actions closed before the captioner came are reported after caption_timeout_s.
+        uncaptioned = sum(o.caption is None for o in record.outcomes)
+        graph.wait_until(
+            lambda: int(graph.record.diagnostics["robocap_segmenter"]["uncaptioned_actions"]) >= uncaptioned,
+            EVENT_TIMEOUT_S, f"the segmenter to report {uncaptioned} uncaptioned actions")
         # A subscriber to /robot/caption that joins now still gets the captions (transient local) ...
         late: list[str] = []
         graph.node.create_subscription(String, topics.CAPTION, lambda m: late.append(_text(m)), EVENT_QOS)
@@ -149,37 +166,40 @@ def test_late_captioner_and_late_caption_subscriber(ros_domain: int, tmp_path: P
             String, topics.CAPTION, lambda m: volatile.append(_text(m)),
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
         captions = [str(o.caption["caption"]) for o in record.outcomes if o.caption]
-        _wait(graph, lambda: len(late) >= len(captions), 20, "the late subscriber's captions")
+        graph.wait_until(lambda: len(late) >= len(captions), EVENT_TIMEOUT_S, "the late subscriber's captions")
     finally:
         codes = graph.stop()
     logs = _logs(tmp_path)
     print(_summary(record))
     assert codes == {"sim": 0, "segmenter": 0, "captioner": 0}, logs
     _check_no_glued_captions(record, logs)
-    # Every action that ended after the captioner was ready (and discovered: allow 2 s) is captioned; earlier ones
-    # are reported lost.
+    # Every action that ended after the captioner was ready and discovered is captioned; earlier ones are reported.
     for outcome in record.outcomes:
         if outcome.truth_received_s > ready + 2.0:
             assert outcome.caption is not None, logs
-    uncaptioned = sum(o.caption is None for o in record.outcomes)
-    assert int(record.diagnostics["robocap_segmenter"]["uncaptioned_actions"]) >= uncaptioned, logs
     assert captions and late == captions and volatile == []
 
 
 def test_paused_simulator_resumes_and_the_stall_is_reported(ros_domain: int, tmp_path: Path) -> None:
     graph = LiveGraph(GraphConfig(actions=2, speed_factor=5.0, seed=9, model=MODEL, domain_id=ros_domain,
-                                  log_dir=tmp_path, parameters=FAULT_PARAMETERS))
+                                  log_dir=tmp_path, parameters=FAULT_PARAMETERS, drain_timeout_s=30.0))
+
+    def segmenter(key: str) -> str:
+        return graph.record.diagnostics.get("robocap_segmenter", {}).get(key, "")
+
     try:
         graph.start_nodes()
         graph.start_sim()
         frames = graph.record.in_action_frames
-        _wait(graph, lambda: graph.record.in_action_frames >= frames + 4, 120, "the first action to be under way")
+        graph.wait_until(lambda: graph.record.in_action_frames >= frames + 4, EVENT_TIMEOUT_S,
+                         "the first action to be under way")
         graph.kill("sim", signal.SIGSTOP)
-        graph.spin_for(4.0)
-        stalled = graph.record.diagnostics["robocap_segmenter"]["stream_stalled"]
+        graph.wait_until(lambda: segmenter("stream_stalled") == "true", EVENT_TIMEOUT_S,
+                         "the segmenter to report the stalled stream")
         graph.kill("sim", signal.SIGCONT)
-        graph.spin_for(2.5)
-        # Snapshot while the simulator still runs: once it exits, the stream stalls again by design.
+        # Checked while the simulator still runs: once it exits, the stream stalls again by design.
+        graph.wait_until(lambda: segmenter("stream_stalled") == "false", EVENT_TIMEOUT_S,
+                         "the segmenter to report the stream resumed")
         resumed = dict(graph.record.diagnostics["robocap_segmenter"])
         record = graph.wait()
     finally:
@@ -187,8 +207,7 @@ def test_paused_simulator_resumes_and_the_stall_is_reported(ros_domain: int, tmp
     logs = _logs(tmp_path)
     print(_summary(record))
     assert codes == {"sim": 0, "segmenter": 0, "captioner": 0}, logs
-    assert stalled == "true", logs
-    assert resumed["stream_stalled"] == "false" and int(resumed["stream_stalls"]) >= 1, logs
+    assert int(resumed["stream_stalls"]) >= 1, logs
     # Stamps are simulated time: the paused action is whole, and captioned.
     assert len(record.outcomes) == 2 and all(o.caption is not None for o in record.outcomes), logs
     _check_no_glued_captions(record, logs)
@@ -218,8 +237,15 @@ def _other_variant(data: dict[str, object]) -> None:
     data["variant"] = "vanilla" if data["variant"] != "vanilla" else "explicit"
 
 
+def _flip_a_byte(path: Path, name: str) -> None:
+    data = bytearray((path / name).read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    (path / name).write_bytes(bytes(data))
+
+
 FAULTS: dict[str, tuple[Callable[[Path], None], list[str]]] = {
     "missing": (lambda p: shutil.rmtree(p), ["bundle"]),
+    "flipped_byte": (lambda p: _flip_a_byte(p, "frame_encoder.safetensors"), ["frame_encoder.safetensors", "sha256"]),
     "missing_file": (lambda p: (p / "frame_encoder.safetensors").unlink(), ["frame_encoder.safetensors"]),
     "truncated": (lambda p: _truncate(p, "frame_encoder.safetensors"), ["frame_encoder.safetensors"]),
     "hash_mismatch": (lambda p: _manifest_edit(

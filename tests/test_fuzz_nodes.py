@@ -247,7 +247,7 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
             topics.CLOSED_ACTION: (node.create_publisher(String, topics.CLOSED_ACTION, ACTION_QOS),
                                    lambda: fuzzer.closed_action(sha, vocab)),
         }
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + 300
         while any(p.get_subscription_count() < 1 for p, _ in pubs.values()):
             assert time.monotonic() < deadline, "the nodes did not subscribe to every topic"
             graph.spin_for(0.1)

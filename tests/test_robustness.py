@@ -1,12 +1,10 @@
 """Hostile input never crashes a node: it is rejected, counted on /diagnostics, and the next action is captioned.
 
-Also: a missing or corrupt model bundle stops a node at start-up with one clear line and exit code 2.
+(A missing or corrupt model bundle stopping a node at start-up with one line: tests/test_faults.py.)
 """
 
 import math
 import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +14,6 @@ from robocap_captioner.live_graph import GraphConfig, LiveGraph
 from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, dict_to_json_string, ns_to_stamp
 from robocap_msgs_py.joints import JOINT_NAMES
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_PUBLISHER_QOS
-from robocap_msgs_py.ros2_run import find_executable, loopback_environment, ros_args
-from robocap_segmenter.default_bundle import default_bundle_path
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Header, String
 
@@ -49,6 +45,16 @@ def _joints(stamp_ns: int, values: list[float] | None = None, names: list[str] |
 def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros_domain: int, tmp_path: Path) -> None:
     graph = LiveGraph(GraphConfig(actions=1, speed_factor=5.0, seed=3, model=MODEL, domain_id=ros_domain,
                                   log_dir=tmp_path))
+
+    def _segmenter(key: str) -> int:
+        return int(graph.record.diagnostics.get("robocap_segmenter", {}).get(key, "0"))
+
+    def _counted(node: str, topic: str) -> int:
+        """Messages on `topic` the node counted, accepted or rejected."""
+        diag = graph.record.diagnostics.get(node, {})
+        return sum(int(v) for k, v in diag.items()
+                   if k == f"accepted/{topic}" or k.startswith(f"rejected/{topic}/"))
+
     try:
         graph.start_nodes()
         node = graph.node
@@ -57,7 +63,20 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
         images = node.create_publisher(Image, topics.HAND_CAMERA_IMAGE, SENSOR_PUBLISHER_QOS)
         actions = node.create_publisher(String, topics.CLOSED_ACTION, ACTION_QOS)
         boundary = node.create_publisher(Header, topics.ACTION_BOUNDARY, EVENT_QOS)
-        graph.spin_for(2.0)  # discovery
+        publishers = (joints, twist, images, actions, boundary)
+        graph.wait_until(lambda: all(p.get_subscription_count() >= 1 for p in publishers), 300,
+                         "the segmenter and captioner to subscribe to every topic")
+        # The sensor topics are best effort: probes (rejected, so they change nothing) until one is seen to arrive.
+        far = Twist()
+        far.linear.x = 1e9
+        for pub, probe, reason in ((images, lambda: _image(0), "hand_camera/image_raw/zero_stamp"),
+                                   (joints, lambda: _joints(0), "joint_states/zero_stamp"),
+                                   (twist, lambda: far, "base_velocity/twist_out_of_range")):
+            graph.confirm_delivery(pub, probe, lambda r=reason: _segmenter(f"rejected//robot/{r}") >= 1,  # type: ignore[misc]
+                                   "the segmenter")
+        graph.wait_reports("robocap_segmenter")  # probes still in flight are counted too
+        before = {t: _counted("robocap_segmenter", t) for t in (topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE,
+                                                                 topics.BASE_VELOCITY)}
 
         bad_images = [
             _image(BASE + 1 * S, encoding="mono8"),
@@ -84,7 +103,8 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
         joints.publish(_joints(BASE + 20 * S))
         twist.publish(Twist())
         images.publish(_image(BASE + 20 * S))
-        graph.spin_for(0.5)
+        graph.wait_until(lambda: _segmenter("accepted//robot/hand_camera/image_raw") == 1, 300,
+                         "the segmenter to accept the one good image")  # before the next joint states
         joints.publish(_joints(BASE + 21 * S))
         joints.publish(_joints(BASE + 21 * S))
         joints.publish(_joints(BASE + 19 * S))
@@ -99,7 +119,14 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
             "cluster_ids": [1], "tokens": [1], "features": [[0.0] * 22], "encoder_sha256": "0" * 64,
         }))
         boundary.publish(Header(stamp=ns_to_stamp(BASE + 50 * S)))
-        graph.spin_for(3.0)
+        # Every message sent is counted (accepted or rejected) before the counts are checked.
+        graph.wait_until(lambda: _counted("robocap_segmenter", topics.JOINT_STATES) >= before[topics.JOINT_STATES] + 19
+                         and _counted("robocap_segmenter", topics.HAND_CAMERA_IMAGE)
+                         >= before[topics.HAND_CAMERA_IMAGE] + 6
+                         and _counted("robocap_segmenter", topics.BASE_VELOCITY) >= before[topics.BASE_VELOCITY] + 2
+                         and _counted("robocap_segmenter", topics.ACTION_BOUNDARY) >= 1
+                         and _counted("robocap_captioner", "/robot/segmenter/action") >= 4, 300,
+                         "the nodes to count every message sent")
 
         segmenter = graph.record.diagnostics["robocap_segmenter"]
         captioner = graph.record.diagnostics["robocap_captioner"]
@@ -124,29 +151,3 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
     assert record.outcomes[0].correct, (record.outcomes[0].truth, record.outcomes[0].caption)  # seeded: stable
     # Warnings were throttled: far fewer lines than rejected messages.
     assert (tmp_path / "segmenter.log").read_text().count("rejected a message") < 12
-
-
-def _start_failure(package: str, model: Path, domain: int) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(find_executable(package, "node")), *ros_args({"model": str(model)})],
-                          env=loopback_environment(domain), capture_output=True, text=True, timeout=120)
-
-
-@pytest.mark.parametrize("package", ["robocap_segmenter", "robocap_captioner"])
-def test_missing_or_corrupt_bundle_stops_the_node_with_one_clear_line(
-    package: str, ros_domain: int, tmp_path: Path
-) -> None:
-    missing = _start_failure(package, tmp_path / "nowhere", ros_domain)
-    assert missing.returncode == 2
-    assert "nowhere" in missing.stderr and "Traceback" not in missing.stderr + missing.stdout
-
-    corrupt = tmp_path / "corrupt"
-    shutil.copytree(Path(MODEL) if MODEL else default_bundle_path(), corrupt)
-    target = corrupt / "frame_encoder.safetensors"
-    data = bytearray(target.read_bytes())
-    data[len(data) // 2] ^= 0xFF
-    target.write_bytes(bytes(data))
-    result = _start_failure(package, corrupt, ros_domain)
-    assert result.returncode == 2
-    assert "frame_encoder.safetensors" in result.stderr and "sha256" in result.stderr
-    assert "Traceback" not in result.stderr + result.stdout
-    assert len(result.stderr.strip().splitlines()) == 1, result.stderr

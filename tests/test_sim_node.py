@@ -72,8 +72,10 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
     stamps = np.array([s for _, s, _ in joints])
     # Stamps are simulated time: exactly one period apart whatever the speed factor (1 us rounding).
     assert np.all(np.abs(np.diff(stamps) - PERIOD_NS) <= 1000), np.diff(stamps)[:20]
+    # speed_factor paces publishing by wall time: never faster than asked. (Only a lower bound: a loaded machine
+    # publishes later, never earlier. How close to the speed factor it keeps up is bench_live's to measure.)
     arrivals = np.array([t for t, _, _ in joints])
-    assert abs(np.median(np.diff(arrivals)) - 0.3 / SPEED) < 0.3 / SPEED * 0.3
+    assert np.median(np.diff(arrivals)) > 0.7 * 0.3 / SPEED
     for _, _, msg in joints:
         assert list(msg.name) == list(JOINT_NAMES)
         assert joint_state_to_array(msg).shape == (9,)

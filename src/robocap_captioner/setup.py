@@ -35,6 +35,7 @@ setup(
             "train = robocap_captioner.console_entries:train",
             "evaluate = robocap_captioner.console_entries:evaluate",
             "check_bundle = robocap_captioner.bundle:main",
+            "verify_bundle = robocap_captioner.console_entries:verify_bundle",
             "bench_live = robocap_captioner.bench_live:main",
         ],
     },

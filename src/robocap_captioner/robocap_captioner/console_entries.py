@@ -13,3 +13,8 @@ def train() -> NoReturn:
 def evaluate() -> NoReturn:
     """`ros2 run robocap_captioner evaluate`."""
     run_console_main("robocap_captioner.evaluate", "evaluate")
+
+
+def verify_bundle() -> NoReturn:
+    """`ros2 run robocap_captioner verify_bundle` (`make verify-bundle`)."""
+    run_console_main("robocap_captioner.verify_bundle", "verify_bundle")

@@ -21,6 +21,7 @@ from geometry_msgs.msg import Twist
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from robocap_msgs_py.conversions import (
     MessageRejected,
@@ -44,6 +45,7 @@ class GraphConfig:
     """One run of the live graph."""
 
     actions: int = 10
+    """Actions the simulator performs, then exits; 0 = endless (stop it with `stop_sim`)."""
     speed_factor: float = 5.0
     seed: int = 0
     model: str = ""
@@ -54,15 +56,16 @@ class GraphConfig:
     log_dir: Path | None = None
     record_frames: bool = False
     """Also keep every frame the simulator published (reliable subscription), to check live against offline."""
-    startup_timeout_s: float = 90.0
-    drain_timeout_s: float = 15.0
+    startup_timeout_s: float = 300.0
+    """How long a node may take to start (about 3 s on a normal day, 10 s on a slow one): a deadline, not a wait."""
+    drain_timeout_s: float = 60.0
     """After the simulator exits, how long to wait for the last captions."""
     parameters: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     """Extra ROS parameters per node ("sim", "segmenter", "captioner"), e.g. for fault tests and soak runs."""
 
     def __post_init__(self) -> None:
-        if self.actions < 1:
-            raise ValueError(f"actions must be >= 1, got {self.actions}")
+        if self.actions < 0:
+            raise ValueError(f"actions must be >= 0 (0 = endless), got {self.actions}")
         if not 0 <= self.domain_id <= 232:
             raise ValueError(f"domain_id must be in [0, 232], got {self.domain_id}")
 
@@ -200,6 +203,53 @@ class LiveGraph:
         while time.monotonic() < deadline:
             self._executor.spin_once(timeout_sec=min(0.05, max(deadline - time.monotonic(), 0.0)))
 
+    def wait_until(self, condition: Callable[[], bool], timeout_s: float, what: str) -> float:
+        """Spin until `condition()` holds and return the seconds it took. TimeoutError naming `what` after
+        `timeout_s`; RuntimeError as soon as the segmenter or captioner has died (they never exit by themselves)."""
+        started = time.monotonic()
+        while not condition():
+            for name in ("segmenter", "captioner"):
+                proc = self.processes.get(name)
+                if proc is not None and proc.poll() is not None:
+                    raise RuntimeError(f"the {name} exited (code {proc.poll()}) while waiting for {what}")
+            if time.monotonic() - started > timeout_s:
+                raise TimeoutError(f"waited {timeout_s:.0f} s for {what}")
+            self.spin_for(0.1)
+        return time.monotonic() - started
+
+    def confirm_delivery(self, publisher: Publisher, probe: Callable[[], object], delivered: Callable[[], bool],
+                         what: str, timeout_s: float = 300.0) -> int:
+        """Publish `probe()` every 0.25 s until `delivered()`; returns how many probes were sent.
+
+        A best-effort subscriber drops what a publisher sends before the subscriber's own side of discovery has
+        matched it, although the publisher already counts the subscription; only a message seen to arrive shows that
+        the path is open. Use a probe the node rejects (and counts), so that it changes no state."""
+        sent = 0
+        started = time.monotonic()
+        while not delivered():
+            if time.monotonic() - started > timeout_s:
+                raise TimeoutError(f"no probe on {publisher.topic_name} reached {what} within {timeout_s:.0f} s")
+            publisher.publish(probe())
+            sent += 1
+            self.spin_for(0.25)
+        return sent
+
+    def wait_reports(self, node: str, count: int = 2, timeout_s: float = 300.0) -> None:
+        """Wait for `count` more /diagnostics reports from `node` (e.g. "robocap_segmenter"): its counts then include
+        every message it had received when the first of them was sent."""
+        target = self.record.reports.get(node, 0) + count
+        self.wait_until(lambda: self.record.reports.get(node, 0) >= target, timeout_s, f"{count} reports from {node}")
+
+    def captioned_after(self, wall_s: float) -> int:
+        """How many actions whose ground truth arrived after `wall_s` (time.monotonic) have their caption."""
+        return sum(o.caption is not None and o.truth_received_s > wall_s for o in self.record.outcomes)
+
+    def stop_sim(self) -> GraphRecord:
+        """Stop the simulator (SIGINT; the action it was in never finished, so it has no ground truth) and wait for
+        the captions of the actions it finished, as `wait` does."""
+        self.processes["sim"].stop()
+        return self.wait()
+
     @property
     def node(self) -> Node:
         """The observer node (e.g. to publish test traffic into the graph)."""
@@ -240,7 +290,7 @@ class LiveGraph:
         return self.processes[name].wait_ready(self.config.startup_timeout_s if timeout_s is None else timeout_s,
                                                idle=lambda: self.spin_for(0.1))
 
-    def kill(self, name: str, sig: int = signal.SIGKILL, timeout_s: float = 20.0) -> int | None:
+    def kill(self, name: str, sig: int = signal.SIGKILL, timeout_s: float = 60.0) -> int | None:
         """Send `sig` to a node's process group; for SIGKILL/SIGTERM/SIGINT wait for it to exit (its code)."""
         proc = self.processes[name].process
         if proc.poll() is None:
@@ -292,8 +342,15 @@ class LiveGraph:
             for name in ("segmenter", "captioner"):
                 if self.processes[name].poll() is not None:
                     raise RuntimeError(f"the {name} died (exit code {self.processes[name].poll()})")
+        # Drained: every action captioned, or the segmenter (two reports later, so it has handled the last frames)
+        # awaits no caption: what is still uncaptioned was lost, and it has said so.
+        reports = self.record.reports.get("robocap_segmenter", 0)
         deadline = time.monotonic() + self.config.drain_timeout_s
         while time.monotonic() < deadline and any(o.caption is None for o in self.record.outcomes):
+            segmenter = self.record.diagnostics.get("robocap_segmenter", {})
+            if (self.record.reports.get("robocap_segmenter", 0) >= reports + 2
+                    and segmenter.get("awaiting_caption") == "0"):
+                break
             self.spin_for(0.1)
         self.spin_for(1.5)  # one more diagnostics period
         if self.config.record_frames:

@@ -1,6 +1,5 @@
 """Seq2seq model: config validation, packing/masking, attention, greedy vs beam search, input checks."""
 
-import time
 
 import numpy as np
 import pytest
@@ -140,16 +139,14 @@ def test_inputs_are_checked_against_the_variant() -> None:
         beam_search(raw, np.zeros((5, 22), np.float32), vocab, beam_size=0)
 
 
-def test_paper_sized_model_captions_one_action_quickly() -> None:
-    """Generous bound only (the target is < 20 ms on an idle core; see the report of the benchmark)."""
+def test_paper_sized_model_captions_a_long_action() -> None:
+    """A 130-token action through a paper-sized model (its speed is measured by decode_benchmark and bench_live)."""
     vocab = WordVocabulary.build([[f"w{i}" for i in range(80)]])
     torch.manual_seed(0)
     model = CaptionModel(Seq2SeqConfig(variant="hybrid", word_vocab_size=len(vocab), token_vocab_size=350)).eval()
     x = np.random.default_rng(0).integers(0, 350, size=130)
-    greedy_decode(model, x, vocab)
-    best = float("inf")
-    for _ in range(3):
-        start = time.perf_counter()
-        beam_search(model, x, vocab, beam_size=5)
-        best = min(best, time.perf_counter() - start)
-    assert best < 0.25
+    greedy = greedy_decode(model, x, vocab)
+    beam = beam_search(model, x, vocab, beam_size=5)
+    for decoded in (greedy, beam):
+        assert np.isfinite(decoded.score) and decoded.attention is not None
+    assert beam_search(model, x, vocab, beam_size=5).words == beam.words  # deterministic

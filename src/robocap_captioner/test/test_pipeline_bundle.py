@@ -1,17 +1,20 @@
-"""The shipped default bundle: it loads, is small, still captions its golden input the same way, and
-(slow) retraining it with its recorded recipe reproduces its validation metrics."""
+"""The shipped default bundle: it loads, is small and still captions its golden input the same way; and
+`verify_bundle` (the retrain-and-compare check behind `make verify-bundle`) on a tiny recipe.
 
-import os
+Retraining the shipped recipe itself takes minutes, so it is not a test: `make verify-bundle` runs it."""
+
+import hashlib
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from captioner_testutils import TINY_OPTIONS, write_synthetic_dataset
 from robocap_captioner.bundle import check_bundle, load_bundle, main
 from robocap_captioner.experiment import golden_caption
 from robocap_segmenter.default_bundle import default_bundle_path
-from robocap_sim.dataset import episodes_sha256
 
-from robocap_captioner import train
+from robocap_captioner import train, verify_bundle
 
 SHIPPED = default_bundle_path()
 """The installed share/robocap_captioner/models/default, or the source tree's models/default."""
@@ -48,33 +51,49 @@ def test_shipped_bundle_reproduces_its_golden_caption() -> None:
     assert again["feature_sum"] == pytest.approx(stored["feature_sum"], rel=1e-4)
 
 
-@pytest.mark.slow
-@pytest.mark.timeout(1800)  # ~5 min here; a CPU several times slower must not turn it into a failure
-def test_retraining_the_shipped_recipe_reproduces_its_metrics(tmp_path: Path) -> None:
-    """Regenerates the bundle's dataset (250 episodes, seed 2000) unless ROBOCAP_DATASET points at it, retrains
-    with the recorded config and compares the validation metrics. Skips only when the simulator now makes other
-    episodes (their file hashes differ), not for metadata such as library versions."""
-    b = load_bundle(SHIPPED)
-    prov = b.provenance
-    cfg = prov["experiment_config"]
-    dataset = os.environ.get("ROBOCAP_DATASET")
-    data_args = ["--dataset", dataset] if dataset else ["--generate", str(prov["dataset_episodes"]),
-                                                        "--dataset-seed", str(prov["dataset_seed"])]
-    if dataset and episodes_sha256(train.load_dataset_dir(dataset).manifest) != prov["dataset_episodes_sha256"]:
-        pytest.skip("ROBOCAP_DATASET is not the dataset the bundle was trained on (simulator changed?)")
-    out = tmp_path / "retrained"
-    args = [*data_args, "--out", str(out), "--variant", prov["experiment_config"]["variants"][0], "--quiet",
-            "--seed", str(prov["train_seed"]), "--split-seed", str(prov["split"]["split_seed"]),
-            "--val-group", str(prov["split"]["val_group"]), "--k", str(cfg["k"]),
-            "--bpe-merges", str(cfg["bpe_merges"]),
-            "--cae-epochs", str(cfg["cae_epochs"]), "--cae-images", str(cfg["cae_max_train_images"]),
-            "--hidden-size", str(cfg["hidden_size"]), "--max-epochs", str(cfg["max_epochs"]),
-            "--patience", str(cfg["patience"]), "--beam-size", str(cfg["beam_size"])]
-    assert train.main(args) == 0
-    again = load_bundle(out)
-    if again.provenance["dataset_episodes_sha256"] != prov["dataset_episodes_sha256"]:
-        pytest.skip("the simulator now generates different data than when the bundle was trained; retrain it")
-    for key in ("val_paper_bleu4", "val_corpus_bleu4", "val_fully_correct", "val_action_accuracy"):
-        assert again.metrics[key] == pytest.approx(b.metrics[key], abs=2.0), key
-    assert again.provenance["train_history"]["best_epoch"] == pytest.approx(prov["train_history"]["best_epoch"],
-                                                                            abs=2)
+def _digest(path: Path) -> dict[str, str]:
+    return {f.name: hashlib.sha256(f.read_bytes()).hexdigest() for f in sorted(path.glob("*.safetensors"))}
+
+
+def test_the_same_seed_trains_bit_identical_weights_on_a_tiny_recipe(tmp_path: Path) -> None:
+    dataset = write_synthetic_dataset(tmp_path / "data", per_kind=2, seed=3)
+    bundles = {}
+    for name, seed in (("a", "0"), ("b", "0"), ("c", "1")):
+        bundles[name] = tmp_path / name
+        assert train.main(["--dataset", str(dataset), "--out", str(bundles[name]), "--variant", "hybrid", "--quiet",
+                           *TINY_OPTIONS, "--seed", seed]) == 0
+    assert _digest(bundles["a"]) == _digest(bundles["b"])
+    assert _digest(bundles["a"])["seq2seq.safetensors"] != _digest(bundles["c"])["seq2seq.safetensors"]
+
+
+def test_verify_bundle_reproduces_a_tiny_bundle_and_flags_a_changed_metric(tmp_path: Path,
+                                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    dataset = write_synthetic_dataset(tmp_path / "data", per_kind=2, seed=3)
+    bundle = tmp_path / "bundle"
+    assert train.main(["--dataset", str(dataset), "--out", str(bundle), "--variant", "explicit", "--quiet",
+                       *TINY_OPTIONS]) == 0
+    report = tmp_path / "verify.json"
+    args = ["--bundle", str(bundle), "--dataset", str(dataset), "--quiet", "--json", str(report)]
+    assert verify_bundle.main(args) == 0
+    out = capsys.readouterr().out
+    assert "val_fully_correct" in out and "the recorded metrics are reproduced" in out
+    assert '"same_weights": true' in report.read_text()
+
+    # A bundle whose recorded metric no longer matches what its recipe gives is a mismatch (exit 1).
+    manifest = bundle / "manifest.json"
+    data = json.loads(manifest.read_text())
+    data["metrics"]["val_fully_correct"] = 100.0 - data["metrics"]["val_fully_correct"] + 1.0
+    manifest.write_text(json.dumps(data))
+    assert verify_bundle.main(args) == 1
+    assert "MISMATCH" in capsys.readouterr().out
+    assert '"ok": false' in report.read_text()
+
+
+def test_verify_bundle_refuses_a_dataset_with_other_episodes(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    other = write_synthetic_dataset(tmp_path / "other", per_kind=2, seed=4)
+    with pytest.raises(SystemExit) as e:
+        verify_bundle.main(["--dataset", str(other), "--quiet"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --dataset: ") and "other episodes" in err[0]

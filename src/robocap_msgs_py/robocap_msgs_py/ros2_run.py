@@ -102,7 +102,7 @@ class RunningNode:
             idle()
         return time.monotonic() - started
 
-    def stop(self, timeout_s: float = 10.0) -> int:
+    def stop(self, timeout_s: float = 30.0) -> int:
         """SIGINT, then SIGKILL after `timeout_s`; returns the exit code."""
         if self.process.poll() is None:
             os.killpg(self.process.pid, signal.SIGINT)
