@@ -33,21 +33,19 @@ demo: build
 	scripts/ros2run robocap_captioner demo
 
 lint: setup
-	$(BIN)/ruff check src tests
+	$(BIN)/ruff check conftest.py src tests
 
 typecheck: build
 	$(ENV)
-	mypy src/robocap_msgs_py/robocap_msgs_py src/robocap_sim/robocap_sim \
-	     src/robocap_segmenter/robocap_segmenter src/robocap_captioner/robocap_captioner tests
-	# Each package's test folder has its own conftest.py: check them one by one.
-	for dir in src/*/test; do mypy "$$dir"; done
+	mypy conftest.py src/robocap_msgs_py/robocap_msgs_py src/robocap_data/robocap_data src/robocap_sim/robocap_sim \
+	     src/robocap_segmenter/robocap_segmenter src/robocap_captioner/robocap_captioner src/*/test tests
 
 # Tests run in parallel (pytest-xdist). The cross-package tests mostly wait for simulated actions, so three workers
 # share the two cores well; each worker has its own block of ROS domains (tests/conftest.py).
 unit: build
 	$(ENV)
-	pytest -q -p no:cacheprovider -n 2 --durations=8 src/robocap_msgs_py/test src/robocap_sim/test \
-	       src/robocap_segmenter/test src/robocap_captioner/test
+	pytest -q -p no:cacheprovider -n 2 --durations=8 src/robocap_msgs_py/test src/robocap_data/test \
+	       src/robocap_sim/test src/robocap_segmenter/test src/robocap_captioner/test
 
 integration: build
 	$(ENV)

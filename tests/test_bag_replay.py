@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
+from robocap_data.bags.ingest import bags_to_dataset
+from robocap_data.bags.io import open_bag, write_bag
+from robocap_data.dataset import load_dataset
+from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 from robocap_msgs_py.ros2_run import RunningNode, find_executable, loopback_environment, ros_args
-from robocap_sim.bag_dataset import bags_to_dataset
-from robocap_sim.bag_io import open_bag, write_bag
-from robocap_sim.dataset import load_dataset
-
-from robocap_msgs_py import topics
 
 pytestmark = pytest.mark.ros
 

@@ -4,7 +4,6 @@ The graph must recover by itself: the next complete action is captioned from its
 flight is either captioned or reported lost on /diagnostics, never glued to another action, and nothing hangs.
 """
 
-import importlib
 import json
 import os
 import shutil
@@ -17,13 +16,16 @@ from pathlib import Path
 
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from robocap_captioner.live_graph import ActionOutcome, GraphConfig, GraphRecord, LiveGraph
-from robocap_msgs_py.qos import EVENT_QOS
-from robocap_msgs_py.ros2_run import find_executable, loopback_environment, ros_args
-from robocap_segmenter.default_bundle import default_bundle_path
 from std_msgs.msg import String
 
+from robocap_captioner.live_graph import ActionOutcome, GraphConfig, GraphRecord, LiveGraph
+from robocap_data.bundle import default_bundle_path
 from robocap_msgs_py import topics
+from robocap_msgs_py.qos import EVENT_QOS
+from robocap_msgs_py.ros2_run import find_executable, loopback_environment, ros_args
+from robocap_testing import python_env
+from robocap_testing.captioner import TINY_OPTIONS, FakeFrameEncoder
+from robocap_testing.episodes import write_synthetic_dataset
 
 pytestmark = pytest.mark.ros
 
@@ -281,9 +283,8 @@ def test_broken_bundle_one_clear_line_and_exit_2(package: str, fault: str, ros_d
 
 _SAVER = """
 import sys, torch
-sys.path.insert(0, sys.argv[2])
-from captioner_testutils import fake_frame_encoder, tiny_config, tiny_vocab
-from robocap_captioner.bundle import save_bundle
+from robocap_testing.captioner import fake_frame_encoder, tiny_config, tiny_vocab
+from robocap_captioner.model_bundle import save_bundle
 from robocap_captioner.seq2seq import CaptionModel
 vocab = tiny_vocab()
 i = 0
@@ -298,14 +299,11 @@ while True:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_interrupted_saving_never_leaves_a_bundle_that_does_not_load(sig: int, tmp_path: Path) -> None:
-    from robocap_captioner.bundle import BundleError, load_bundle
+    from robocap_captioner.model_bundle import BundleError, load_bundle
 
-    testutils = Path(__file__).resolve().parents[1] / "src" / "robocap_captioner" / "test"
-    sys.path.insert(0, str(testutils))
-    fake_encoder = importlib.import_module("captioner_testutils").FakeFrameEncoder
     target = tmp_path / "model"
     for attempt in range(6):
-        proc = subprocess.Popen([sys.executable, "-c", _SAVER, str(target), str(testutils)],
+        proc = subprocess.Popen([sys.executable, "-c", _SAVER, str(target)], env=python_env(),
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert proc.stdout is not None
         proc.stdout.readline()  # at least one bundle saved
@@ -315,7 +313,7 @@ def test_interrupted_saving_never_leaves_a_bundle_that_does_not_load(sig: int, t
         assert "Traceback" not in (proc.stderr.read() if proc.stderr else "") or sig == signal.SIGINT
         # What is at the path is always a complete bundle (the last one saved), never a half-written one.
         try:
-            bundle = load_bundle(target, frame_encoder_factory=fake_encoder.from_state)
+            bundle = load_bundle(target, frame_encoder_loader=FakeFrameEncoder.from_bundle)
         except BundleError as exc:  # pragma: no cover - the failure this test exists for
             pytest.fail(f"interrupted save left a broken bundle: {exc}")
         assert bundle.provenance["dataset_seed"] == 1
@@ -324,27 +322,19 @@ def test_interrupted_saving_never_leaves_a_bundle_that_does_not_load(sig: int, t
         assert all(name.startswith(".") or "tmp" in name for name in leftovers), leftovers
 
 
-def _captioner_testutils() -> object:
-    path = Path(__file__).resolve().parents[1] / "src" / "robocap_captioner" / "test"
-    if str(path) not in sys.path:
-        sys.path.insert(0, str(path))
-    return importlib.import_module("captioner_testutils")
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_training_interrupted_at_any_point_never_leaves_a_broken_bundle(sig: int, tmp_path: Path) -> None:
     """`ros2 run robocap_captioner train` killed while loading, fitting the segmenter, training or saving: what is
     at --out afterwards is the previous complete bundle or the new complete one, never a half-written one."""
-    from robocap_captioner.bundle import load_bundle
+    from robocap_captioner.model_bundle import load_bundle
 
-    utils = _captioner_testutils()
-    dataset = utils.write_synthetic_dataset(tmp_path / "data", per_kind=2, seed=3)  # type: ignore[attr-defined]
+    dataset = write_synthetic_dataset(tmp_path / "data", per_kind=2, seed=3)
     out = tmp_path / "bundles" / "model"
     scratch = tmp_path / "scratch"  # the trainer's TMPDIR: what it leaves behind is visible here
     scratch.mkdir()
     env = {**os.environ, "TMPDIR": str(scratch)}
     train = [str(find_executable("robocap_captioner", "train")), "--dataset", str(dataset), "--out", str(out),
-             "--variant", "hybrid", "--quiet", *utils.TINY_OPTIONS]  # type: ignore[attr-defined]
+             "--variant", "hybrid", "--quiet", *TINY_OPTIONS]
     started = time.monotonic()
     subprocess.run([*train, "--seed", "0"], env=env, check=True, capture_output=True, timeout=300)
     full_s = time.monotonic() - started

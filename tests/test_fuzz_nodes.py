@@ -22,25 +22,24 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Twist
-from robocap_captioner.bundle import load_bundle
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Header, String
+
 from robocap_captioner.live_graph import GraphConfig, LiveGraph
+from robocap_captioner.model_bundle import load_bundle
 from robocap_captioner.seq2seq import check_input_sequence
-from robocap_msgs_py.closed_action import msg_to_closed_action
+from robocap_data.bundle import default_bundle_path
+from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import (
     MessageRejected,
     image_to_array,
     joint_state_to_array,
-    json_string_to_dict,
     twist_to_array,
 )
-from robocap_msgs_py.joints import JOINT_NAMES
+from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_PUBLISHER_QOS
-from robocap_segmenter.default_bundle import default_bundle_path
+from robocap_msgs_py.wire import CaptionDetail, ClosedAction
 from robocap_segmenter.node import MAX_ABS_VALUE
-from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Header, String
-
-from robocap_msgs_py import topics
 
 pytestmark = pytest.mark.ros
 
@@ -148,7 +147,7 @@ class Fuzzer:
         rng = self.rng
         r = rng.random()
         if r < 0.1:
-            return String(data=rng.choice(["", "not json", "[1,2]", "{", "null", '{"a": NaN}']))
+            return String(data=rng.choice(["", "not json", "[1,2]", "{", "null", '{"a": NaN}', *HOSTILE_JSON]))
         if r < 0.2:
             return String(data=json.dumps(self._json_value()))
         frames = rng.randint(0, 6)
@@ -171,10 +170,23 @@ class Fuzzer:
         features = record.get("features")
         if rng.random() < 0.05 and isinstance(features, list) and features and isinstance(features[0], list):
             features[0] = features[0][:21]
-        return String(data=json.dumps(record))
+        text = json.dumps(record)
+        if rng.random() < 0.03 and isinstance(features, list) and features and isinstance(features[0], list) \
+                and features[0] and isinstance(features[0][0], float):
+            text = text.replace(json.dumps(features[0][0]), "1" + "0" * 400, 1)  # a number beyond float range
+        return String(data=text)
 
     def detail(self) -> String:
-        if self.rng.random() < 0.5:
+        rng = self.rng
+        r = rng.random()
+        if r < 0.05:
+            return String(data=rng.choice(HOSTILE_JSON))
+        if r < 0.4:  # a well-formed record, of another session or action
+            return CaptionDetail(session=rng.randint(0, 10), action_id=rng.randint(0, 100), start_stamp_ns=1,
+                                 end_stamp_ns=2, closed_by="hold", caption="bring the cup", variant="implicit",
+                                 beam_size=5, score=-0.1, finished=True, num_frames=3, tokens=(1, 2), attention=None,
+                                 caption_ms=1.0).to_msg()
+        if r < 0.7:
             return String(data=json.dumps({"session": self._json_value(), "action_id": self._json_value()}))
         return String(data=json.dumps(self._json_value()))
 
@@ -189,9 +201,9 @@ def _invalid_in_itself(topic: str, msg: Any, config: Any, sha: str) -> bool:
         elif topic == topics.HAND_CAMERA_IMAGE:
             image_to_array(msg)
         elif topic == topics.CAPTION_DETAIL:
-            json_string_to_dict(msg, required=("session", "action_id"))
+            CaptionDetail.from_msg(msg)
         elif topic == topics.CLOSED_ACTION:
-            action = msg_to_closed_action(msg)
+            action = ClosedAction.from_msg(msg)
             if action.encoder_sha256 != sha:
                 return True
             try:
@@ -204,6 +216,8 @@ def _invalid_in_itself(topic: str, msg: Any, config: Any, sha: str) -> bool:
     return False
 
 
+HOSTILE_JSON = ("[" * 100000, '{"session":' + "9" * 5000 + "}", '{"a":' * 40 + "1" + "}" * 40, '{"x": 1e400}')
+"""Texts that ended a node with a traceback before the JSON guard (RecursionError, int digits, overflow)."""
 BEST_EFFORT = (topics.JOINT_STATES, topics.BASE_VELOCITY, topics.HAND_CAMERA_IMAGE)
 CONTENT_REASONS = ("image_", "joint_", "twist_", "zero_stamp", "json_", "action_", "encoder_mismatch")
 

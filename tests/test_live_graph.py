@@ -10,9 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from robocap_captioner.bundle import ModelBundle, load_bundle
+
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
-from robocap_segmenter.default_bundle import default_bundle_path
+from robocap_captioner.model_bundle import ModelBundle, load_bundle
+from robocap_data.bundle import default_bundle_path
 
 pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("live_graph")]
 

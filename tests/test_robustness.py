@@ -10,14 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 from geometry_msgs.msg import Twist
-from robocap_captioner.live_graph import GraphConfig, LiveGraph
-from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, dict_to_json_string, ns_to_stamp
-from robocap_msgs_py.joints import JOINT_NAMES
-from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_PUBLISHER_QOS
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Header, String
 
+from robocap_captioner.live_graph import GraphConfig, LiveGraph
 from robocap_msgs_py import topics
+from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, ns_to_stamp
+from robocap_msgs_py.frame_layout import JOINT_NAMES
+from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_PUBLISHER_QOS
+from robocap_msgs_py.wire import json_msg
 
 pytestmark = pytest.mark.ros
 
@@ -114,7 +115,7 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
         # Garbage closed actions for the captioner.
         for text in ("not json", "[1, 2]", '{"action_id": 1}'):
             actions.publish(String(data=text))
-        actions.publish(dict_to_json_string({
+        actions.publish(json_msg({
             "session": 1, "action_id": 0, "start_stamp_ns": 1, "end_stamp_ns": 2, "closed_by": "hold",
             "cluster_ids": [1], "tokens": [1], "features": [[0.0] * 22], "encoder_sha256": "0" * 64,
         }))

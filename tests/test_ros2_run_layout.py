@@ -6,6 +6,7 @@ from importlib import metadata
 from pathlib import Path
 
 import pytest
+
 from robocap_msgs_py.ros2_run import RunningNode, find_executable, loopback_environment
 
 PACKAGES = ("robocap_msgs_py", "robocap_sim", "robocap_segmenter", "robocap_captioner")

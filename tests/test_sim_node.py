@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.node import Node
-from robocap_msgs_py.conversions import image_to_array, joint_state_to_array, stamp_to_ns
-from robocap_msgs_py.joints import JOINT_NAMES
-from robocap_msgs_py.qos import EVENT_QOS, SENSOR_QOS
-from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
-from robocap_sim.episode import ActionKind
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Header, String
 
+from robocap_data.domain import ActionKind
 from robocap_msgs_py import topics
+from robocap_msgs_py.conversions import image_to_array, joint_state_to_array, stamp_to_ns
+from robocap_msgs_py.frame_layout import JOINT_NAMES
+from robocap_msgs_py.qos import EVENT_QOS, SENSOR_QOS
+from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
 
 pytestmark = pytest.mark.ros
 

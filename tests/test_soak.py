@@ -9,6 +9,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+
 from robocap_msgs_py.ros2_run import find_executable, loopback_environment
 
 pytestmark = pytest.mark.ros

@@ -4,7 +4,7 @@ from setuptools import find_packages, setup
 
 package_name = "robocap_captioner"
 here = Path(__file__).resolve().parent
-# The shipped default model bundle (robocap_segmenter.default_bundle.default_bundle_path finds it).
+# The shipped default model bundle, registered in the ament index (robocap_data.bundle.default_bundle_path finds it).
 default_bundle = sorted(
     str(p.relative_to(here)) for p in (here / "models" / "default").glob("*") if p.is_file()
 )
@@ -15,6 +15,7 @@ setup(
     packages=find_packages(exclude=["test"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/ament_index/resource_index/robocap_bundles", ["resource/robocap_bundles/default"]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", ["config/robocap_params.yaml"]),
         ("share/" + package_name + "/launch", ["launch/robocap.launch.py"]),
@@ -34,7 +35,7 @@ setup(
             "soak = robocap_captioner.soak:main",
             "train = robocap_captioner.console_entries:train",
             "evaluate = robocap_captioner.console_entries:evaluate",
-            "check_bundle = robocap_captioner.bundle:main",
+            "check_bundle = robocap_captioner.model_bundle:main",
             "verify_bundle = robocap_captioner.console_entries:verify_bundle",
             "bench_live = robocap_captioner.bench_live:main",
         ],

@@ -8,8 +8,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>robocap_msgs_py</exec_depend>
-  <!-- bag_to_dataset pairs frames and finds actions with the segmenter's pure modules -->
-  <exec_depend>robocap_segmenter</exec_depend>
+  <!-- the dataset format and the caption vocabulary the generator writes with -->
+  <exec_depend>robocap_data</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -17,7 +17,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
-  <!-- rosbags (pip, pinned in requirements.txt): rosbag2 MCAP/sqlite3 reading and writing -->
+  <!-- pybullet (pip, pinned in requirements.txt): physics and rendering -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

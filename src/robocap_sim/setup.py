@@ -24,9 +24,10 @@ setup(
             "node = robocap_sim.node:main",
             "generate_dataset = robocap_sim.console_entries:generate_dataset",
             "bench_generator = robocap_sim.bench_generator:main",
-            "record = robocap_sim.record:main",
-            "replay = robocap_sim.replay:main",
-            "bag_to_dataset = robocap_sim.bag_dataset:main",
+            # The bag tools belong to robocap_data (no simulator needed); kept here too under their old names.
+            "record = robocap_data.bags.record:main",
+            "replay = robocap_data.bags.replay:main",
+            "bag_to_dataset = robocap_data.bags.ingest:main",
         ],
     },
 )

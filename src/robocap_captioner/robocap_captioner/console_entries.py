@@ -1,8 +1,8 @@
-"""Entry points of the offline console scripts (see robocap_msgs_py.console_entry)."""
+"""Entry points of the offline console scripts (see robocap_msgs_py.cli)."""
 
 from typing import NoReturn
 
-from robocap_msgs_py.console_entry import run_console_main
+from robocap_msgs_py.cli import run_console_main
 
 
 def train() -> NoReturn:

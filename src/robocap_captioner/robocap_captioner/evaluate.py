@@ -25,8 +25,6 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from robocap_msgs_py.cli_args import OneLineParser as Parser
-from robocap_msgs_py.cli_args import fail, int_option
 from tqdm import tqdm
 
 from robocap_captioner.cross_validation import Fold
@@ -55,6 +53,8 @@ from robocap_captioner.train import (
     sigterm_as_interrupt,
     summary_line,
 )
+from robocap_msgs_py.cli import OneLineParser as Parser
+from robocap_msgs_py.cli import fail, int_option
 
 # ----------------------------------------------------------------------------------------------------------
 # Worker processes (spawn): each loads the dataset once and runs folds with one torch thread.
@@ -66,7 +66,7 @@ def _init_worker(dataset_path: str, threads: int) -> None:
     global _WORKER_DATASET
     torch.set_num_threads(threads)
     os.environ.setdefault("OMP_NUM_THREADS", str(threads))
-    from robocap_sim.dataset import load_dataset
+    from robocap_data.dataset import load_dataset
 
     _WORKER_DATASET = load_dataset(dataset_path)
 
@@ -143,7 +143,7 @@ def run_cross_validation(dataset: Any, config: ExperimentConfig, workers: int, f
 
 def score_bundle_on(bundle_path: Path, dataset: Any, beam_size: int) -> tuple[CaptionedSet, dict[str, Any]]:
     """Caption every episode of `dataset` with the bundle (offline, whole actions) and score them."""
-    from robocap_captioner.bundle import load_bundle
+    from robocap_captioner.model_bundle import load_bundle
 
     b = load_bundle(bundle_path)
     scored = caption_and_score(b.model, b.vocab, b.frame_encoder, list(dataset.episodes), beam_size)
@@ -193,9 +193,8 @@ def _only_folds(text: str | None, n_folds: int) -> list[int] | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point: 0 ok, 2 bad arguments or input, 130 interrupted."""
-    from robocap_segmenter.default_bundle import default_bundle_path
-
     from robocap_captioner.report import write_report
+    from robocap_data.bundle import default_bundle_path
 
     args = build_parser().parse_args(argv)
     torch.set_num_threads(1)

@@ -30,26 +30,20 @@ from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
+from sklearn.exceptions import ConvergenceWarning
+
+from robocap_captioner.cross_validation import Fold, stratified_folds
+from robocap_captioner.metrics import bleu_scores, distinct_captions_ratio, distinct_n
+from robocap_captioner.seq2seq import VARIANTS, CaptionModel, Decoded, Seq2SeqConfig, beam_search, greedy_decode
+from robocap_captioner.training import CaptionExample, TrainConfig, TrainHistory, expand_examples, train_caption_model
+from robocap_captioner.vocabulary import WordVocabulary
+from robocap_data.dataset import Dataset, DatasetEpisode
+from robocap_data.language.grading import grade_caption, grade_distribution, semantic_scores
+from robocap_data.language.tokens import normalize_caption
 from robocap_segmenter.bpe import BPEConfig
 from robocap_segmenter.cae import CAEConfig
 from robocap_segmenter.frame_encoder import FitReport, FrameEncoder, fit_frame_encoder
 from robocap_segmenter.quantizer import DEFAULT_K_RANGE, KMeansConfig, choose_k_by_elbow, elbow_curve
-from robocap_sim.captions import normalize_caption
-from robocap_sim.dataset import Dataset, DatasetEpisode
-from sklearn.exceptions import ConvergenceWarning
-
-from robocap_captioner.cross_validation import Fold, stratified_folds
-from robocap_captioner.metrics import (
-    bleu_scores,
-    distinct_captions_ratio,
-    distinct_n,
-    grade_caption,
-    grade_distribution,
-    semantic_scores,
-)
-from robocap_captioner.seq2seq import VARIANTS, CaptionModel, Decoded, Seq2SeqConfig, beam_search, greedy_decode
-from robocap_captioner.training import CaptionExample, TrainConfig, TrainHistory, expand_examples, train_caption_model
-from robocap_captioner.vocabulary import WordVocabulary
 
 RESULT_FORMAT: Final[str] = "robocap-fold-result/1"
 Truth = tuple[str, str | None, str]

@@ -23,6 +23,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import String
+
+from robocap_data.language.grading import grade_caption
+from robocap_data.stream.frames import Frame, FrameAssembler
+from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import (
     MessageRejected,
     image_to_array,
@@ -32,12 +38,6 @@ from robocap_msgs_py.conversions import (
 )
 from robocap_msgs_py.qos import EVENT_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
-from robocap_segmenter.frame_assembly import Frame, FrameAssembler
-from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import String
-
-from robocap_captioner.metrics import grade_caption
-from robocap_msgs_py import topics
 
 
 @dataclass(frozen=True)

@@ -14,19 +14,18 @@ import numpy.typing as npt
 import torch
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from robocap_msgs_py.closed_action import ClosedAction, msg_to_closed_action
-from robocap_msgs_py.conversions import MessageRejected, dict_to_json_string
+from std_msgs.msg import String
+
+from robocap_captioner.model_bundle import ModelBundle, load_bundle
+from robocap_captioner.seq2seq import Decoded, check_input_sequence
+from robocap_data.bundle import BundleError, default_bundle_path
+from robocap_msgs_py import topics
+from robocap_msgs_py.conversions import MessageRejected
 from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS
-from robocap_segmenter.bundle_files import FRAME_ENCODER_FILE, BundleError
-from robocap_segmenter.default_bundle import default_bundle_path
-from std_msgs.msg import String
-
-from robocap_captioner.bundle import ModelBundle, load_bundle
-from robocap_captioner.seq2seq import Decoded, check_input_sequence
-from robocap_msgs_py import topics
+from robocap_msgs_py.wire import CaptionDetail, ClosedAction
 
 
 @dataclass(frozen=True)
@@ -76,7 +75,7 @@ class CaptionerNode(Node):
         self.config = declare_config(self, CaptionerNodeConfig(), PARAMETERS)
         path = self.config.model or str(default_bundle_path())
         self.bundle: ModelBundle = load_bundle(path)
-        self._encoder_sha256 = str(self.bundle.manifest["files"][FRAME_ENCODER_FILE]["sha256"])
+        self._encoder_sha256 = self.bundle.encoder_sha256
         self._counter = RejectionCounter()
         self._captioned = 0
         self._caption_cpu_s = 0.0
@@ -112,7 +111,7 @@ class CaptionerNode(Node):
 
     def _on_action(self, msg: String) -> None:
         try:
-            action = msg_to_closed_action(msg)
+            action = ClosedAction.from_msg(msg)
             inputs = self._inputs(action)
         except MessageRejected as exc:
             self._counter.reject(topics.CLOSED_ACTION, exc.reason, exc.detail)
@@ -130,22 +129,14 @@ class CaptionerNode(Node):
         self._captioned += 1
         text = decoded.text
         self._caption_pub.publish(String(data=text))
-        self._detail_pub.publish(dict_to_json_string({
-            "session": action.session,
-            "action_id": action.action_id,
-            "start_stamp_ns": action.start_stamp_ns,
-            "end_stamp_ns": action.end_stamp_ns,
-            "closed_by": action.closed_by,
-            "caption": text,
-            "variant": self.bundle.config.variant,
-            "beam_size": self.config.beam_size,
-            "score": round(decoded.score, 6),
-            "finished": decoded.finished,
-            "num_frames": len(action.cluster_ids),
-            "tokens": list(action.tokens),
-            "attention": attention_summary(decoded, int(inputs.shape[0])),
-            "caption_ms": round(caption_ms, 3),
-        }))
+        attention = attention_summary(decoded, int(inputs.shape[0]))
+        self._detail_pub.publish(CaptionDetail(
+            session=action.session, action_id=action.action_id, start_stamp_ns=action.start_stamp_ns,
+            end_stamp_ns=action.end_stamp_ns, closed_by=action.closed_by, caption=text,
+            variant=self.bundle.config.variant, beam_size=self.config.beam_size, score=decoded.score,
+            finished=decoded.finished, num_frames=action.num_frames, tokens=action.tokens,
+            attention=None if attention is None else tuple(attention), caption_ms=caption_ms,
+        ).to_msg())
         self.get_logger().info(f"action {action.action_id}: \"{text}\" ({caption_ms:.1f} ms)")
 
     def _publish_diagnostics(self) -> None:

@@ -469,7 +469,7 @@ def write_report(out: str | os.PathLike[str], *, dataset: Any, config: Experimen
 
 def rerender(out: str | os.PathLike[str], dataset_path: str | os.PathLike[str] | None = None) -> Path:
     """Rebuild an evaluation folder's report from its folds/*.json and results.json (fresh set, timing)."""
-    from robocap_sim.dataset import load_dataset
+    from robocap_data.dataset import load_dataset
 
     root = Path(out)
     results = json.loads((root / "results.json").read_text(encoding="utf-8"))

@@ -6,7 +6,7 @@
 (`ros2 run robocap_captioner train ...` once installed.) The episodes are split 45/5 (stratified by action:
 group `--val-group` of 10 validates, the rest trains); the frame encoder (CAE, standardizer, K-means, BPE) is
 fitted on the 45 training episodes only, the seq2seq variant is trained on them with early stopping on the 5
-validation episodes, and the bundle is written atomically (robocap_captioner.bundle.save_bundle) with its
+validation episodes, and the bundle is written atomically (robocap_captioner.model_bundle.save_bundle) with its
 provenance (dataset seed and manifest sha256, split, seeds, configs, training history, library versions),
 its validation metrics and, with `--fresh N`, the metrics on N freshly generated episodes (another seed,
 never seen). `--variant all` writes one bundle per variant under BUNDLE_DIR/<variant>.
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import platform
 import signal
 import subprocess
 import sys
@@ -30,8 +31,6 @@ from pathlib import Path
 from typing import Any, Final, NoReturn
 
 import torch
-from robocap_msgs_py.cli_args import OneLineParser as Parser
-from robocap_msgs_py.cli_args import fail, int_option
 
 from robocap_captioner.experiment import (
     CaptionedSet,
@@ -43,6 +42,8 @@ from robocap_captioner.experiment import (
     train_validation_split,
 )
 from robocap_captioner.seq2seq import VARIANTS
+from robocap_msgs_py.cli import OneLineParser as Parser
+from robocap_msgs_py.cli import fail, int_option
 
 DEFAULT_VARIANT: Final[str] = "implicit"
 """The variant shipped as the default bundle (the best fully-correct rate in the 10-fold evaluation)."""
@@ -127,20 +128,20 @@ def add_dataset_options(p: argparse.ArgumentParser, bags: bool = False) -> None:
     if bags:
         src.add_argument("--bag", metavar="BAG", nargs="+", default=None,
                          help="rosbag2 bags of a robot; actions and references come from --captions "
-                              "(see src/robocap_sim/BAGS.md)")
+                              "(see src/robocap_data/BAGS.md)")
         g.add_argument("--captions", metavar="CSV", default=None, help="with --bag: the captions CSV")
         g.add_argument("--topic-map", metavar="FROM:=TO", nargs="*", default=[], help="with --bag: topic renames")
         g.add_argument("--joint-map", metavar="FROM:=TO", nargs="*", default=[], help="with --bag: joint renames")
 
 
 def dataset_from_bags(args: argparse.Namespace, out: Path) -> Any:
-    """The standard dataset made from `--bag` and `--captions` (robocap_sim.bag_dataset), loaded."""
-    from robocap_sim.bag_dataset import bags_to_dataset
-    from robocap_sim.bag_io import BagError
+    """The standard dataset made from `--bag` and `--captions` (robocap_data.bags.ingest), loaded."""
+    from robocap_data.bags.ingest import bags_to_dataset
+    from robocap_data.bags.io import BagError
 
     if not args.captions:
         raise CliError("--captions",
-                       "required with --bag: a CSV of bag,start,end,caption rows (src/robocap_sim/BAGS.md)")
+                       "required with --bag: a CSV of bag,start,end,caption rows (src/robocap_data/BAGS.md)")
     try:
         bags_to_dataset(args.bag, args.captions, out, topic_map=args.topic_map, joint_map=args.joint_map)
     except (BagError, ValueError) as e:
@@ -152,7 +153,7 @@ def dataset_from_bags(args: argparse.Namespace, out: Path) -> Any:
 
 def load_dataset_dir(path: str | Path, option: str = "--dataset") -> Any:
     """Load and validate a dataset; a missing or invalid one raises CliError naming `option`."""
-    from robocap_sim.dataset import DatasetError, load_dataset
+    from robocap_data.dataset import DatasetError, load_dataset
 
     p = Path(path)
     if not p.is_dir():
@@ -192,6 +193,18 @@ def git_commit(path: Path) -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+def cpu_model() -> str:
+    """The CPU's model name: training (and the simulator's episodes) is bitwise reproducible on one CPU model, not
+    across models, so a bundle records where it was made."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.partition(":")[2].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
 
 
 @contextmanager
@@ -268,7 +281,7 @@ def train_bundles(args: argparse.Namespace, dataset: Any, fresh: Any | None,
                   saving: list[tuple[Path, bytes | None]] | None = None) -> list[tuple[Path, str]]:
     """Fit, train, score and save; returns (bundle path, summary) per variant. Before each save, the path and
     the manifest bytes there (None if none) are appended to `saving`, so an interrupted run can tell what it wrote."""
-    from robocap_captioner.bundle import save_bundle
+    from robocap_captioner.model_bundle import save_bundle
 
     variants = list(VARIANTS) if args.variant == "all" else [args.variant]
     config = experiment_config(args, variants)
@@ -292,7 +305,7 @@ def train_bundles(args: argparse.Namespace, dataset: Any, fresh: Any | None,
                                           config.beam_size, config.length_penalty)
             metrics.update(flat_metrics("fresh_", fresh_set.metrics))
             lines.append(summary_line(f"{variant} fresh seed {fresh.manifest.seed}", fresh_set.metrics))
-        from robocap_sim.dataset import episodes_sha256
+        from robocap_data.dataset import episodes_sha256
 
         provenance: dict[str, Any] = {
             "dataset_seed": int(dataset.manifest.seed) if dataset.manifest.seed is not None else -1,
@@ -314,6 +327,7 @@ def train_bundles(args: argparse.Namespace, dataset: Any, fresh: Any | None,
             "git_commit": git_commit(Path(__file__).resolve().parent),
             "command": ["train", *getattr(args, "argv", [])],
             "torch_threads": torch.get_num_threads(),
+            "cpu": cpu_model(),
         }
         if fresh is not None and fresh_set is not None:
             provenance["fresh"] = {"dataset_seed": fresh.manifest.seed, "num_episodes": len(fresh.episodes),

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from robocap_msgs_py.cli_args import OneLineParser, fail
+from robocap_msgs_py.cli import OneLineParser, fail
 
 EXACT_METRICS = ("fully_correct", "action_accuracy", "object_accuracy", "place_accuracy")
 BLEU_METRICS = ("paper_bleu4", "corpus_bleu4")
@@ -89,12 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """0: every metric reproduced; 1: a mismatch; 2: bad arguments or bundle."""
-    from robocap_segmenter.bundle_files import BundleError
-    from robocap_segmenter.default_bundle import default_bundle_path
-    from robocap_sim.dataset import episodes_sha256
-
     from robocap_captioner import train
-    from robocap_captioner.bundle import SEQ2SEQ_FILE, load_bundle
+    from robocap_captioner.model_bundle import SEQ2SEQ_FILE, load_bundle
+    from robocap_data.bundle import BundleError, default_bundle_path
+    from robocap_data.dataset import episodes_sha256
 
     args = build_parser().parse_args(argv)
     bundle_path = Path(args.bundle) if args.bundle else default_bundle_path()
@@ -135,8 +133,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     for c in checks:
         value = "missing" if c.reproduced is None else f"{c.reproduced:.2f}"
         print(f"{c.name:<24} {c.recorded:>9.2f} {value:>11}  {'yes' if c.ok else 'NO'}")
-    print(f"same episodes: {'yes' if same_data else 'NO (the simulator changed: retrain and ship a new bundle)'}; "
-          f"bit-identical seq2seq weights: {'yes' if same_weights else 'no'}; {seconds:.0f} s")
+    recorded_cpu = str(prov.get("cpu", "not recorded"))
+    print(f"same episodes: {'yes' if same_data else 'NO'}; bit-identical seq2seq weights: "
+          f"{'yes' if same_weights else 'no'}; {seconds:.0f} s")
+    if not same_data:
+        print(f"the simulator made other episodes than the bundle was trained on: the simulator changed, or this CPU "
+              f"({train.cpu_model()}) differs from the bundle's ({recorded_cpu}) and its floating point gives other "
+              "bits; retrain the bundle (`make train`) and ship it")
     ok = same_data and bool(checks) and all(c.ok for c in checks)
     if args.json:
         from robocap_captioner.report import atomic_write_json

@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
-from captioner_testutils import FakeFrameEncoder, fake_frame_encoder, tiny_config, tiny_inputs, tiny_vocab
-from robocap_captioner.bundle import (
+
+from robocap_captioner import model_bundle
+from robocap_captioner.model_bundle import (
     FRAME_ENCODER_FILE,
-    MANIFEST_FILE,
     SEQ2SEQ_FILE,
     BundleError,
     load_bundle,
@@ -23,8 +23,10 @@ from robocap_captioner.bundle import (
     save_bundle,
 )
 from robocap_captioner.seq2seq import CaptionModel, beam_search, greedy_decode
-
-from robocap_captioner import bundle as bundle_module
+from robocap_data import bundle as bundle_module
+from robocap_data.bundle import MANIFEST_FILE
+from robocap_msgs_py import files as files_module
+from robocap_testing.captioner import FakeFrameEncoder, fake_frame_encoder, tiny_config, tiny_inputs, tiny_vocab
 
 PROVENANCE = {"dataset_seed": 7, "fold": 3, "train_seed": 11, "history": {"best_epoch": 5}}
 METRICS = {"paper_bleu4": 11.7, "object_accuracy": float("nan"), "grades": {"a": 10.0}}
@@ -39,7 +41,7 @@ def _save(path: Path, variant: str = "hybrid", seed: int = 0) -> CaptionModel:
 
 
 def _load(path: Path) -> Any:
-    return load_bundle(path, frame_encoder_factory=FakeFrameEncoder.from_state)
+    return load_bundle(path, frame_encoder_loader=FakeFrameEncoder.from_bundle)
 
 
 def _edit_manifest(path: Path, **changes: Any) -> None:
@@ -71,7 +73,8 @@ def test_round_trip_decodes_identically(tmp_path: Path, variant: str) -> None:
         assert beam_search(model, x, loaded.vocab).ids == loaded.caption(x, beam_size=5).ids
     manifest = json.loads((path / MANIFEST_FILE).read_text())
     assert manifest["format"] == "robocap-model-bundle" and manifest["format_version"] == 1
-    assert set(manifest["library_versions"]) >= {"torch", "numpy", "sklearn", "python"}
+    assert set(manifest["library_versions"]) >= {"torch", "numpy", "scikit-learn", "python"}
+    assert manifest["frame_layout"]["joint_names"][0] == "torso_lift_joint"
     assert manifest["files"][SEQ2SEQ_FILE]["sha256"] == hashlib.sha256((path / SEQ2SEQ_FILE).read_bytes()).hexdigest()
 
 
@@ -107,7 +110,7 @@ def test_replacing_without_renameat2_falls_back_to_rename_aside(
 ) -> None:
     path = tmp_path / "model"
     _save(path, seed=0)
-    monkeypatch.setattr(bundle_module, "_exchange", lambda a, b: False)
+    monkeypatch.setattr(files_module, "_exchange", lambda a, b: False)
     new = _save(path, seed=1)
     assert _siblings(path) == ["model"]
     assert torch.equal(_load(path).model.output.weight, new.output.weight)
@@ -118,14 +121,14 @@ def test_interrupted_save_never_leaves_a_loadable_or_half_written_bundle(
 ) -> None:
     path = tmp_path / "model"
     old = _save(path, seed=0)
-    real_write = bundle_module._write_file
+    real_write = bundle_module._write
 
     def crash_on_manifest(p: Path, data: bytes) -> None:
         if p.name == MANIFEST_FILE:
             raise KeyboardInterrupt  # interrupted after the weights were written
         real_write(p, data)
 
-    monkeypatch.setattr(bundle_module, "_write_file", crash_on_manifest)
+    monkeypatch.setattr(bundle_module, "_write", crash_on_manifest)
     with pytest.raises(KeyboardInterrupt):
         _save(path, seed=1)
     with pytest.raises(KeyboardInterrupt):
@@ -221,7 +224,7 @@ def test_missing_manifest_field_and_bad_json(tmp_path: Path) -> None:
     (path / MANIFEST_FILE).write_text(json.dumps(m))
     _expect(path, MANIFEST_FILE, "library_versions", "missing")
     (path / MANIFEST_FILE).write_text("{not json")
-    _expect(path, MANIFEST_FILE, None, "not valid JSON")
+    _expect(path, MANIFEST_FILE, None, "not a valid manifest: not JSON")
 
 
 def test_tensor_shapes_are_checked_against_the_config(tmp_path: Path) -> None:
@@ -252,7 +255,7 @@ def test_loading_never_uses_torch_load(tmp_path: Path, monkeypatch: pytest.Monke
 
     monkeypatch.setattr(torch, "load", forbidden)
     _load(path)
-    source = Path(bundle_module.__file__).read_text()
+    source = Path(model_bundle.__file__).read_text() + Path(bundle_module.__file__).read_text()
     assert re.search(r"(?<!safetensors\.)torch\.load\(", source) is None
     assert "import pickle" not in source
 
@@ -262,7 +265,7 @@ def test_cli_check_prints_one_line(
 ) -> None:
     path = tmp_path / "model"
     _save(path)
-    monkeypatch.setattr(bundle_module, "_default_frame_encoder_factory", lambda: FakeFrameEncoder.from_state)
+    monkeypatch.setattr(model_bundle, "FrameEncoder", FakeFrameEncoder)
     assert main(["check", str(path)]) == 0
     out, err = capsys.readouterr()
     assert out.count("\n") == 1 and out.startswith(f"ok: {path} variant=hybrid") and err == ""
@@ -282,7 +285,7 @@ def test_cli_as_a_module_exits_2_without_traceback(tmp_path: Path) -> None:
     _edit_manifest(path, format_version=9)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     proc = subprocess.run(
-        [sys.executable, "-m", "robocap_captioner.bundle", "check", str(path)],
+        [sys.executable, "-m", "robocap_captioner.model_bundle", "check", str(path)],
         capture_output=True,
         text=True,
         env=env,

@@ -4,7 +4,7 @@
 import numpy as np
 import pytest
 import torch
-from captioner_testutils import tiny_config, tiny_inputs, tiny_vocab
+
 from robocap_captioner.seq2seq import (
     VARIANTS,
     CaptionModel,
@@ -14,6 +14,7 @@ from robocap_captioner.seq2seq import (
     pad_inputs,
 )
 from robocap_captioner.vocabulary import BOS_ID, WordVocabulary
+from robocap_testing.captioner import tiny_config, tiny_inputs, tiny_vocab
 
 
 def _model(variant: str, vocab: WordVocabulary, seed: int = 0, **kw: object) -> CaptionModel:

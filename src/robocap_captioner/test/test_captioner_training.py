@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 import torch
-from captioner_testutils import TINY_CAPTIONS, tiny_config, tiny_examples, tiny_vocab
+
 from robocap_captioner.seq2seq import VARIANTS, beam_search, greedy_decode
 from robocap_captioner.training import CaptionExample, TrainConfig, expand_examples, train_caption_model
+from robocap_testing.captioner import TINY_CAPTIONS, tiny_config, tiny_examples, tiny_vocab
 
 FAST = TrainConfig(batch_size=6, learning_rate=0.02, weight_decay=0.0, max_epochs=200, patience=200, seed=3)
 

@@ -3,6 +3,7 @@
 import json
 
 import pytest
+
 from robocap_captioner.vocabulary import BOS_ID, EOS_ID, PAD_ID, SPECIAL_TOKENS, UNK_ID, WordVocabulary
 
 

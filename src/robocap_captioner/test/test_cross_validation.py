@@ -1,6 +1,7 @@
 """The 10-fold protocol of the paper."""
 
 import pytest
+
 from robocap_captioner.cross_validation import stratified_folds
 
 

@@ -13,18 +13,19 @@ from pathlib import Path
 
 import pytest
 import torch
-from captioner_testutils import FakeFrameEncoder, fake_frame_encoder, tiny_config, tiny_vocab
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from robocap_captioner.bundle import (
+
+from robocap_captioner.model_bundle import (
     FRAME_ENCODER_FILE,
-    MANIFEST_FILE,
     SEQ2SEQ_FILE,
     BundleError,
     load_bundle,
     save_bundle,
 )
 from robocap_captioner.seq2seq import CaptionModel
+from robocap_data.bundle import MANIFEST_FILE
+from robocap_testing.captioner import FakeFrameEncoder, fake_frame_encoder, tiny_config, tiny_vocab
 
 EXAMPLES = int(os.environ.get("ROBOCAP_FUZZ_EXAMPLES", "200"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
@@ -41,7 +42,7 @@ def pristine(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _load(path: Path) -> None:
-    load_bundle(path, frame_encoder_factory=FakeFrameEncoder.from_state)
+    load_bundle(path, frame_encoder_loader=FakeFrameEncoder.from_bundle)
 
 
 byte_edits = st.lists(st.tuples(st.sampled_from(["flip", "truncate", "insert", "zero"]), st.floats(0, 1),

@@ -1,6 +1,6 @@
 """Offline pipeline: experiment core, train / evaluate CLIs and the report, on a tiny synthetic dataset.
 
-The dataset is written with robocap_sim.dataset.write_dataset from synthetic observations (no physics
+The dataset is written with robocap_data.dataset.write_dataset from synthetic observations (no physics
 simulation, so these tests are fast and do not move when the simulator is re-tuned): each action kind has
 its own joint pattern, each place its own base turn, and the arm camera shows the object's colour.
 """
@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from captioner_testutils import TINY_OPTIONS, write_synthetic_dataset
-from robocap_captioner.bundle import check_bundle, load_bundle
+
+from robocap_captioner import evaluate, train
 from robocap_captioner.experiment import (
     ExperimentConfig,
     FoldResult,
@@ -21,11 +21,12 @@ from robocap_captioner.experiment import (
     run_fold,
     train_validation_split,
 )
+from robocap_captioner.model_bundle import check_bundle, load_bundle
 from robocap_captioner.seq2seq import VARIANTS
 from robocap_captioner.training import CaptionExample, TrainConfig, _epoch_batches
-from robocap_sim.dataset import load_dataset
-
-from robocap_captioner import evaluate, train
+from robocap_data.dataset import load_dataset
+from robocap_testing.captioner import TINY_OPTIONS
+from robocap_testing.episodes import write_synthetic_dataset
 
 TINY_CONFIG = ExperimentConfig(n_folds=3, k=8, bpe_merges=10, cae_epochs=1, cae_max_train_images=64, hidden_size=16,
                                embedding_dim=16, max_epochs=2, patience=1, beam_size=2, max_caption_length=20)

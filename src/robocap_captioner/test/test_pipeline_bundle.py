@@ -9,12 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from captioner_testutils import TINY_OPTIONS, write_synthetic_dataset
-from robocap_captioner.bundle import check_bundle, load_bundle, main
-from robocap_captioner.experiment import golden_caption
-from robocap_segmenter.default_bundle import default_bundle_path
 
 from robocap_captioner import train, verify_bundle
+from robocap_captioner.experiment import golden_caption
+from robocap_captioner.model_bundle import check_bundle, load_bundle, main
+from robocap_data.bundle import default_bundle_path
+from robocap_testing.captioner import TINY_OPTIONS
+from robocap_testing.episodes import write_synthetic_dataset
 
 SHIPPED = default_bundle_path()
 """The installed share/robocap_captioner/models/default, or the source tree's models/default."""

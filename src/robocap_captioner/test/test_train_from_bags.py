@@ -4,12 +4,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from robocap_captioner.bundle import load_bundle
-from robocap_captioner.train import main
-from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
-from robocap_sim.bag_io import write_bag
 
+from robocap_captioner.model_bundle import load_bundle
+from robocap_captioner.train import main
+from robocap_data.bags.io import write_bag
 from robocap_msgs_py import topics
+from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 
 T0 = 1_700_000_000_000_000_000
 PERIOD_NS = 300_000_000

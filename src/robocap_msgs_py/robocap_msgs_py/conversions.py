@@ -1,10 +1,10 @@
 """Message <-> numpy conversion with validation at the boundary.
 
 Every `*_to_array` function either returns a clean array or raises `MessageRejected` saying what was wrong;
-nodes catch it, count it on /diagnostics and carry on. No cv_bridge needed.
+nodes catch it, count it on /diagnostics and carry on. No cv_bridge needed. (JSON records in std_msgs/String:
+robocap_msgs_py.wire.)
 """
 
-import json
 import math
 from collections.abc import Sequence
 
@@ -13,9 +13,9 @@ import numpy.typing as npt
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Twist
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Header, String
+from std_msgs.msg import Header
 
-from robocap_msgs_py.joints import IMAGE_CHANNELS, IMAGE_ENCODING, IMAGE_HEIGHT, IMAGE_WIDTH, JOINT_NAMES
+from robocap_msgs_py.frame_layout import IMAGE_CHANNELS, IMAGE_ENCODING, IMAGE_HEIGHT, IMAGE_WIDTH, JOINT_NAMES
 
 _NS_PER_S = 1_000_000_000
 
@@ -147,24 +147,3 @@ def array_to_twist(velocity: npt.NDArray[np.floating]) -> Twist:
     msg = Twist()
     msg.linear.x, msg.linear.y, msg.angular.z = (float(v) for v in velocity)
     return msg
-
-
-# --- JSON in std_msgs/String --------------------------------------------------------------------------------
-
-def dict_to_json_string(data: dict[str, object]) -> String:
-    """A std_msgs/String holding compact, key-sorted JSON."""
-    return String(data=json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False))
-
-
-def json_string_to_dict(msg: String, required: Sequence[str] = ()) -> dict[str, object]:
-    """The JSON object in a std_msgs/String; `required` keys must be present."""
-    try:
-        data = json.loads(msg.data)
-    except json.JSONDecodeError as exc:
-        raise MessageRejected("json_invalid", f"not JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise MessageRejected("json_not_object", f"expected a JSON object, got {type(data).__name__}")
-    missing = [k for k in required if k not in data]
-    if missing:
-        raise MessageRejected("json_missing_keys", f"missing keys {missing}")
-    return data

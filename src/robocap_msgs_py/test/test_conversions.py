@@ -5,22 +5,20 @@ import math
 import numpy as np
 import pytest
 from geometry_msgs.msg import Twist
+from sensor_msgs.msg import Image, JointState
+
 from robocap_msgs_py.conversions import (
     MessageRejected,
     array_to_image,
     array_to_joint_state,
     array_to_twist,
-    dict_to_json_string,
     image_to_array,
     joint_state_to_array,
-    json_string_to_dict,
     ns_to_stamp,
     stamp_to_ns,
     twist_to_array,
 )
-from robocap_msgs_py.joints import JOINT_NAMES
-from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import String
+from robocap_msgs_py.frame_layout import JOINT_NAMES
 
 STAMP = ns_to_stamp(1_700_000_000_123_456_789)
 
@@ -110,15 +108,3 @@ def test_twist_round_trip_and_rejection() -> None:
     bad.angular.x = math.nan
     with pytest.raises(MessageRejected, match="twist_not_finite"):
         twist_to_array(bad)
-
-
-def test_json_string() -> None:
-    msg = dict_to_json_string({"b": 1, "a": [1, 2]})
-    assert msg.data == '{"a":[1,2],"b":1}'
-    assert json_string_to_dict(msg, required=("a",)) == {"a": [1, 2], "b": 1}
-    with pytest.raises(MessageRejected, match="json_invalid"):
-        json_string_to_dict(String(data="{nope"))
-    with pytest.raises(MessageRejected, match="json_not_object"):
-        json_string_to_dict(String(data="[1]"))
-    with pytest.raises(MessageRejected, match="json_missing_keys"):
-        json_string_to_dict(msg, required=("c",))

@@ -6,8 +6,9 @@ from collections.abc import Iterator
 import pytest
 import rclpy
 from rclpy.node import Node
-from robocap_msgs_py.node_main import run_node
 from std_msgs.msg import String
+
+from robocap_msgs_py.node_main import run_node
 
 
 @pytest.fixture(autouse=True)

@@ -29,10 +29,10 @@ import numpy as np
 import numpy.typing as npt
 import torch
 import torch.nn.functional as F  # noqa: N812
-from robocap_msgs_py.joints import IMAGE_CHANNELS, IMAGE_HEIGHT, IMAGE_WIDTH
 from torch import nn
 from tqdm import tqdm
 
+from robocap_msgs_py.frame_layout import IMAGE_CHANNELS, IMAGE_HEIGHT, IMAGE_WIDTH
 from robocap_segmenter.errors import SegmenterInputError
 
 

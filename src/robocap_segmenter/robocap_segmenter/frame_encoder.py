@@ -8,12 +8,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import safetensors
+import safetensors.torch
 import torch
-from robocap_msgs_py.joints import IMAGE_CHANNELS, IMAGE_HEIGHT, IMAGE_WIDTH
 
+from robocap_data.bundle import BundleError, BundleReader
+from robocap_msgs_py.frame_layout import IMAGE_CHANNELS, IMAGE_HEIGHT, IMAGE_WIDTH
+from robocap_msgs_py.jsonable import to_jsonable
 from robocap_segmenter.bpe import BPEConfig, BPEModel, IncrementalBPEEncoder, learn_bpe
 from robocap_segmenter.cae import CAEConfig, ConvAutoencoder, embed_images, train_cae
 from robocap_segmenter.errors import SegmenterInputError, SegmenterStateError
@@ -27,6 +32,9 @@ from robocap_segmenter.quantizer import (
 )
 
 FRAME_ENCODER_FORMAT = "robocap-frame-encoder/1"
+FRAME_ENCODER_FILE = "frame_encoder.safetensors"
+"""The frame encoder's file in a model bundle (its manifest section is FRAME_ENCODER_SECTION)."""
+FRAME_ENCODER_SECTION = "frame_encoder_config"
 CAE_PREFIX = "cae."
 SCALER_MEAN = "scaler.mean"
 SCALER_STD = "scaler.std"
@@ -102,6 +110,32 @@ class FrameEncoder:
         """JSON-able configuration: format tag, CAE config, frame size, k, BPE (base vocabulary and merges)."""
         return {"format": FRAME_ENCODER_FORMAT, "cae": self.cae.config.to_dict(), "frame_dim": self.frame_dim,
                 "k": self.k, "vocab_size": self.vocab_size, "bpe": self.bpe.to_dict()}
+
+    def artifact(self) -> tuple[dict[str, bytes], dict[str, Any]]:
+        """What a model bundle embeds of the frame encoder: its file (safetensors bytes) and manifest section."""
+        data = safetensors.torch.save(
+            {k: v.detach().to("cpu").contiguous().clone() for k, v in self.state_tensors().items()},
+            # One metadata key only: safetensors writes several keys in hash-map order, and two saves would differ.
+            metadata={"format": "robocap-frame-encoder"})
+        return {FRAME_ENCODER_FILE: data}, {FRAME_ENCODER_SECTION: to_jsonable(self.config_dict())}
+
+    @classmethod
+    def from_bundle(cls, bundle: BundleReader) -> FrameEncoder:
+        """The frame encoder a model bundle embeds; BundleError naming the file and field when it is not usable."""
+        config = bundle.section(FRAME_ENCODER_SECTION)
+        fpath = bundle.root / FRAME_ENCODER_FILE
+        tensors = read_tensors(bundle, FRAME_ENCODER_FILE)
+        for name, tensor in tensors.items():
+            if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+                raise BundleError(fpath, "contains NaN or infinite values", f"tensor {name}")
+        try:
+            encoder = cls.from_state(tensors, config)
+        except (SegmenterStateError, ValueError, KeyError, TypeError, RuntimeError) as e:
+            raise BundleError(fpath, f"cannot rebuild the frame encoder ({e})", FRAME_ENCODER_SECTION) from None
+        if encoder.frame_dim != bundle.layout.width or encoder.cae.config.embedding_dim != bundle.layout.embedding_dim:
+            raise BundleError(bundle.manifest_path, f"frames of {bundle.layout.width} numbers, but the frame encoder "
+                                                    f"makes {encoder.frame_dim}", "frame_layout")
+        return encoder
 
     @classmethod
     def from_state(cls, tensors: dict[str, torch.Tensor], config: dict[str, object]) -> FrameEncoder:
@@ -249,3 +283,12 @@ def fit_frame_encoder(train_episodes: Sequence[Episode], cae_config: CAEConfig |
                        mean_tokens_per_episode=n_tokens / len(lengths), cae_config=cae_config,
                        kmeans_config=kmeans_config, bpe_config=bpe_config)
     return encoder, report
+
+
+def read_tensors(bundle: BundleReader, name: str) -> dict[str, torch.Tensor]:
+    """The tensors of safetensors file `name` of a bundle (checked bytes; never pickle)."""
+    data = bundle.read(name)
+    try:
+        return safetensors.torch.load(data)
+    except (safetensors.SafetensorError, ValueError, RuntimeError, OSError) as e:
+        raise BundleError(bundle.root / name, f"not a valid safetensors file ({e})") from None

@@ -1,8 +1,8 @@
 """ROS 2 node: turns the robot's JointState, Twist and Image streams into tokens and closed actions.
 
-Frames are paired by stamp (robocap_segmenter.frame_assembly), embedded and quantised by the bundle's frame
+Frames are paired by stamp (robocap_data.stream.frames), embedded and quantised by the bundle's frame
 encoder, chunked by BPE, and closed into actions by stillness or an executive's boundary hint
-(robocap_segmenter.action_boundaries). Every rejected message is counted and reported on /diagnostics, and so is
+(robocap_data.stream.boundaries). Every rejected message is counted and reported on /diagnostics, and so is
 every action lost to a fault: joined mid-action (restarted segmenter), a gap or clock reset in the stream (restarted
 simulator), or closed but never captioned (no captioner listening); a stalled sensor stream is reported too.
 """
@@ -20,13 +20,17 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
-from robocap_msgs_py.closed_action import ClosedAction, closed_action_to_msg
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Header, String
+
+from robocap_data.bundle import BundleError, default_bundle_path, open_bundle
+from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
+from robocap_data.stream.frames import AssemblyConfig, Frame, FrameAssembler
+from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import (
     MessageRejected,
-    dict_to_json_string,
     image_to_array,
     joint_state_to_array,
-    json_string_to_dict,
     stamp_to_ns,
     twist_to_array,
 )
@@ -34,15 +38,8 @@ from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_QOS
-from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Header, String
-
-from robocap_msgs_py import topics
-from robocap_segmenter.action_boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
-from robocap_segmenter.bundle_files import FRAME_ENCODER_FILE, BundleError, load_frame_encoder
-from robocap_segmenter.default_bundle import default_bundle_path
-from robocap_segmenter.frame_assembly import AssemblyConfig, Frame, FrameAssembler
-from robocap_segmenter.frame_encoder import FrameEncoder
+from robocap_msgs_py.wire import CaptionDetail, ClosedAction, FrameTokens
+from robocap_segmenter.frame_encoder import FRAME_ENCODER_FILE, FrameEncoder
 
 MsgT = TypeVar("MsgT")
 
@@ -112,9 +109,10 @@ class SegmenterNode(Node):
         assembly = declare_config(self, AssemblyConfig(), ASSEMBLY_PARAMETERS)
         boundary = declare_config(self, BoundaryConfig(), BOUNDARY_PARAMETERS)
         bundle_path = self.config.model or str(default_bundle_path())
-        self.encoder: FrameEncoder
-        self.encoder, manifest = load_frame_encoder(bundle_path)
-        self._encoder_sha256 = str(manifest["files"][FRAME_ENCODER_FILE]["sha256"])
+        bundle = open_bundle(bundle_path, {"variant": str})
+        self.encoder: FrameEncoder = FrameEncoder.from_bundle(bundle)
+        self.layout = bundle.layout
+        self._encoder_sha256 = bundle.sha256(FRAME_ENCODER_FILE)
         self._assembler = FrameAssembler(assembly)
         self._segmenter = ActionSegmenter(boundary)
         self._session = time.time_ns()
@@ -147,7 +145,7 @@ class SegmenterNode(Node):
                                  self._guard(topics.CAPTION_DETAIL, self._on_caption_detail), EVENT_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
         self.get_logger().info(
-            f"segmenter ready: bundle {bundle_path} ({manifest['variant']}), k={self.encoder.k}, "
+            f"segmenter ready: bundle {bundle_path} ({bundle.manifest['variant']}), k={self.encoder.k}, "
             f"{self.encoder.vocab_size} tokens, hold {boundary.hold_time_s} s"
         )
 
@@ -192,9 +190,9 @@ class SegmenterNode(Node):
         return []
 
     def _on_caption_detail(self, msg: String) -> list[Frame]:
-        detail = json_string_to_dict(msg, required=("session", "action_id"))
-        if detail["session"] == self._session and isinstance(detail["action_id"], int):
-            self._awaiting_caption.pop(detail["action_id"], None)
+        detail = CaptionDetail.from_msg(msg)
+        if detail.session == self._session:
+            self._awaiting_caption.pop(detail.action_id, None)
         return []
 
     def _on_clock_reset(self) -> None:
@@ -234,10 +232,8 @@ class SegmenterNode(Node):
         live_tokens = self._live_bpe.push(cluster) if self._segmenter.in_action else []
         self._frame_cpu_s += time.thread_time() - started
         self._frames += 1
-        self._tokens_pub.publish(dict_to_json_string({
-            "stamp_ns": frame.stamp_ns, "cluster_id": cluster, "in_action": self._segmenter.in_action,
-            "action_id": self._next_action_id, "tokens": live_tokens,
-        }))
+        self._tokens_pub.publish(FrameTokens(frame.stamp_ns, cluster, self._segmenter.in_action, self._next_action_id,
+                                             tuple(live_tokens)).to_msg())
         for segment in segments:
             self._publish_action(segment)
         self._report_lost()
@@ -256,7 +252,7 @@ class SegmenterNode(Node):
             features=np.stack([f for f, _ in codes]).astype(np.float32),
             encoder_sha256=self._encoder_sha256,
         )
-        self._action_pub.publish(closed_action_to_msg(action))
+        self._action_pub.publish(action.to_msg())
         self._awaiting_caption[action.action_id] = time.monotonic()
         self._next_action_id += 1
         self._live_bpe.reset()

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from robocap_msgs_py.joints import IMAGE_HEIGHT, IMAGE_WIDTH
+
+from robocap_msgs_py.frame_layout import IMAGE_HEIGHT, IMAGE_WIDTH
 
 OBJECT_COLOURS: tuple[tuple[float, float, float], ...] = (
     (0.9, 0.75, 0.45),   # toy dog

@@ -8,6 +8,7 @@ import os
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from robocap_segmenter.bpe import BPEConfig, BPEModel, IncrementalBPEEncoder, learn_bpe
 from robocap_segmenter.errors import SegmenterInputError
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from robocap_segmenter.bpe import BPEConfig, BPEModel, IncrementalBPEEncoder, _merge_pass, learn_bpe
 from robocap_segmenter.errors import SegmenterInputError, SegmenterStateError
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+
 from robocap_segmenter.cae import (
     CAEConfig,
     ConvAutoencoder,

@@ -6,13 +6,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from safetensors.torch import load_file, save_file
+
 from robocap_segmenter.bpe import BPEConfig
 from robocap_segmenter.cae import CAEConfig
 from robocap_segmenter.errors import SegmenterInputError, SegmenterStateError
 from robocap_segmenter.frame_encoder import FrameEncoder, fit_frame_encoder
 from robocap_segmenter.quantizer import KMeansConfig
 from robocap_segmenter.synthetic import coloured_shapes
-from safetensors.torch import load_file, save_file
 
 torch.set_num_threads(1)
 

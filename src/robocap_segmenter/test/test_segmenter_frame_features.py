@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from robocap_segmenter.errors import SegmenterInputError, SegmenterStateError
 from robocap_segmenter.frame_features import FRAME_DIM, Standardizer, build_frame_vectors
 

@@ -4,6 +4,8 @@ from itertools import pairwise
 
 import numpy as np
 import pytest
+from sklearn.cluster import KMeans
+
 from robocap_segmenter.errors import SegmenterInputError, SegmenterStateError
 from robocap_segmenter.quantizer import (
     KMeansConfig,
@@ -12,7 +14,6 @@ from robocap_segmenter.quantizer import (
     elbow_curve,
     fit_kmeans,
 )
-from sklearn.cluster import KMeans
 
 
 def _blobs(n_per: int, centres: int, dim: int, seed: int) -> np.ndarray:

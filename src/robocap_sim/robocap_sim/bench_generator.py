@@ -18,8 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from robocap_msgs_py.cli_args import OneLineParser, int_option
-
+from robocap_msgs_py.cli import OneLineParser, int_option
 from robocap_sim.generate_dataset import GenerationReport, GeneratorConfig, generate, option_error
 
 TARGET_REAL_TIME_FACTOR = 20.0

@@ -1,4 +1,4 @@
-"""Crowd-like English captions for one robot action, and the parser that reads them back.
+"""Crowd-like English captions for one robot action: the simulated crowd workers of the training data.
 
 The paper (section 2.2) had crowd workers write 20 captions per video: simple sentences with a single predicate
 and a few arguments ("Drop the toy dog from the table", "Pick up the teapot on the table"), with no instruction
@@ -9,27 +9,29 @@ on which verb to use ("get" for "bring"). This module stands in for those worker
 * imperatives ("Bring me the cup from the table.") and past-tense descriptions told by an observer
   ("The robot picked up the cup.", "It ...") or by the robot itself ("I brought you the cup."),
 * optional slots ("please", "to me", "down"),
-* the object and the place named with the catalog phrases (the first, canonical phrase most often),
+* the object and the place named with the vocabulary's phrases (robocap_data/language/home_vocabulary.yaml; the
+  first, canonical phrase most often),
 * crowd noise at documented rates: a vague place ("the kitchen" for the counter), a missing place,
   an object synonym ("mug" for the cup).
 
-:func:`parse_caption` inverts the grammar with the same lexicon (plus a few extra inflections and verbs so that
-it also reads captions a model generates); it is the semantic scorer of generated captions.
+robocap_data.language.parser.parse_caption inverts the grammar with the same vocabulary (plus a few extra
+inflections and verbs so that it also reads captions a model generates); it is the semantic scorer of captions.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-import re
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import Final
 
 import numpy as np
 
-from robocap_sim.catalog import OBJECTS, PLACES
-from robocap_sim.episode import ActionKind, GroundTruth
+from robocap_data.domain import ActionKind, GroundTruth
+from robocap_data.language.parser import ParsedCaption
+from robocap_data.language.tokens import normalize_caption
+from robocap_data.language.vocabulary import DEFAULT_VOCABULARY, VocabularyError
 
 
 class CaptionError(ValueError):
@@ -172,17 +174,18 @@ _SUBJECT_ROBOT: Final[str] = "I"
 
 
 def _object_phrases(object_name: str) -> tuple[str, ...]:
-    for obj in OBJECTS:
-        if obj.name == object_name:
-            return obj.phrases
-    raise CaptionError(f"object_name: unknown object {object_name!r}; expected one of the catalog OBJECTS")
+    try:
+        return DEFAULT_VOCABULARY.object_phrases(object_name)
+    except VocabularyError as exc:
+        raise CaptionError(f"object_name: {exc}") from None
 
 
 def _place_entry(place: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    for p in PLACES:
-        if p.name == place:
-            return p.phrases, p.vague_phrases
-    raise CaptionError(f"place: unknown place {place!r}; expected one of the catalog PLACES")
+    try:
+        words = DEFAULT_VOCABULARY.place_words(place)
+    except VocabularyError as exc:
+        raise CaptionError(f"place: {exc}") from None
+    return words.phrases, words.vague
 
 
 def _split(options: Sequence[str], canonical_weight: float) -> list[tuple[str, float, bool]]:
@@ -351,153 +354,7 @@ def generate_captions(gt: GroundTruth, config: CaptionConfig, rng: np.random.Gen
     return [c.text for c in sample_captions(gt, config, rng)]
 
 
-# --------------------------------------------------------------------------------------------------- parser
-
-_TOKEN_RE: Final = re.compile(r"[a-z0-9]+(?:'[a-z]+)*")
-
-
-def normalize_caption(text: str) -> list[str]:
-    """Lowercase word tokens with punctuation stripped ("Bring me the tea-pot!" -> bring me the tea pot)."""
-    return _TOKEN_RE.findall(text.lower().replace("\u2019", "'").replace("`", "'"))
-
-
-def _inflect(*forms: str) -> tuple[str, ...]:
-    return forms
-
-
-_VERB_FORMS: Final[dict[ActionKind, tuple[str, ...]]] = {
-    ActionKind.BRING: _inflect(
-        "bring", "brings", "brought", "bringing", "get", "gets", "got", "getting", "gotten",
-        "fetch", "fetches", "fetched", "fetching", "carry", "carries", "carried", "carrying",
-        "deliver", "delivers", "delivered", "delivering", "hand me", "handed me", "pass me", "passed me",
-    ),
-    ActionKind.PUT: _inflect(
-        "put", "puts", "putting", "place", "places", "placed", "placing", "set", "sets", "setting",
-        "lay", "lays", "laid", "laying",
-    ),
-    ActionKind.PICK_UP: _inflect(
-        "pick", "picks", "picked", "picking", "grab", "grabs", "grabbed", "grabbing",
-        "take", "takes", "took", "taken", "taking", "lift", "lifts", "lifted", "lifting",
-        "grasp", "grasps", "grasped", "grasping",
-    ),
-    ActionKind.DROP: _inflect(
-        "drop", "drops", "dropped", "dropping", "fall", "falls", "fell", "falling", "fallen",
-        "let go", "lets go", "letting go",
-    ),
-    ActionKind.GO_TO_SEE: _inflect(
-        "see", "sees", "saw", "seen", "seeing", "look", "looks", "looked", "looking",
-        "check", "checks", "checked", "checking", "inspect", "inspects", "inspected", "inspecting",
-        "take a look", "takes a look", "took a look", "taking a look", "taken a look",
-        "have a look", "has a look", "had a look", "having a look", "visit", "visits", "visited",
-    ),
-}
-
-# Tokens after which a bare "can" is a modal verb rather than the object (unless a determiner precedes it).
-_MODAL_FOLLOWERS: Final[frozenset[str]] = frozenset(
-    {"you", "i", "we", "it", "he", "she", "they", "the", "not", "please", "robot", "now", "also", "then"}
-)
-_CAN_DETERMINERS: Final[frozenset[str]] = frozenset(
-    {"the", "a", "an", "that", "this", "my", "your", "its", "yellow", "one", "of", "empty"}
-)
-
-
-@dataclass(frozen=True)
-class _Entry:
-    category: str
-    """'verb', 'object' or 'place'."""
-    value: str
-    """ActionKind value, object name or place name."""
-
-
-def _build_lexicon() -> dict[tuple[str, ...], _Entry]:
-    lex: dict[tuple[str, ...], _Entry] = {}
-
-    def add(phrase: str, entry: _Entry) -> None:
-        key = tuple(normalize_caption(phrase))
-        if key in lex and lex[key] != entry:
-            raise AssertionError(f"ambiguous lexicon phrase {phrase!r}: {lex[key]} vs {entry}")
-        lex[key] = entry
-
-    for kind, forms in _VERB_FORMS.items():
-        for form in forms:
-            add(form, _Entry("verb", kind.value))
-    for obj in OBJECTS:
-        for ph in obj.phrases:
-            add(ph, _Entry("object", obj.name))
-    for place in PLACES:
-        for ph in place.phrases + place.vague_phrases:
-            add(ph, _Entry("place", place.name))
-    return lex
-
-
-_LEXICON: Final[dict[tuple[str, ...], _Entry]] = _build_lexicon()
-_MAX_PHRASE: Final[int] = max(len(k) for k in _LEXICON)
-_VERB_HEADS: Final[frozenset[str]] = frozenset(k[0] for k, e in _LEXICON.items() if e.category == "verb")
-
-
-@dataclass(frozen=True)
-class ParsedCaption:
-    """The slots read from a caption; None where the caption does not say."""
-
-    kind: ActionKind | None
-    object_name: str | None
-    """Catalog object name (e.g. 'sauce_bottle')."""
-    place: str | None
-    """Catalog place name (e.g. 'kitchen_counter'); vague phrases map to their place."""
-
-
-def _scan(tokens: Sequence[str]) -> list[tuple[int, _Entry]]:
-    """Lexicon matches, left to right, longest phrase first at each position, matches never overlap."""
-    found: list[tuple[int, _Entry]] = []
-    i = 0
-    while i < len(tokens):
-        for n in range(min(_MAX_PHRASE, len(tokens) - i), 0, -1):
-            entry = _LEXICON.get(tuple(tokens[i:i + n]))
-            if entry is None:
-                continue
-            if tokens[i:i + n] == ["can"]:
-                before = tokens[i - 1] if i > 0 else ""
-                after = tokens[i + 1] if i + 1 < len(tokens) else ""
-                if before not in _CAN_DETERMINERS and (after in _MODAL_FOLLOWERS or after in _VERB_HEADS):
-                    break  # "can you ...", "the robot can pick ..." : a modal, not the object
-            found.append((i, entry))
-            i += n - 1
-            break
-        i += 1
-    return found
-
-
-# "pick up" is a part of bringing, putting and dropping: it yields to those verbs in the same caption.
-_YIELDING: Final[dict[ActionKind, frozenset[ActionKind]]] = {
-    ActionKind.PICK_UP: frozenset({ActionKind.BRING, ActionKind.PUT, ActionKind.DROP}),
-}
-
-
-def parse_caption(text: str) -> ParsedCaption:
-    """Read the action, object and place of a caption with the grammar's lexicon.
-
-    Robust to word order and partial captions: phrases are found anywhere (longest match first, e.g.
-    "sauce bottle" before "sauce", "take a look" before "take"); a slot with no phrase is None.
-    Several verbs: the first one wins, except that a pick-up verb yields to bring/put/drop
-    ("pick up the cup and bring it" is bring). Several objects: the first. Several places: the last for
-    put (the destination), the first otherwise. A bare "can" followed by a pronoun or a verb is the modal.
-    """
-    matches = _scan(normalize_caption(text))
-    verbs = [ActionKind(e.value) for _, e in matches if e.category == "verb"]
-    kind: ActionKind | None = None
-    if verbs:
-        kind = verbs[0]
-        stronger = _YIELDING.get(kind, frozenset())
-        for v in verbs[1:]:
-            if v in stronger:
-                kind = v
-                break
-    objects = [e.value for _, e in matches if e.category == "object"]
-    places = [e.value for _, e in matches if e.category == "place"]
-    place = None
-    if places:
-        place = places[-1] if kind is ActionKind.PUT else places[0]
-    return ParsedCaption(kind=kind, object_name=objects[0] if objects else None, place=place)
+# ------------------------------------------------------------------------------------ what the parser reads
 
 
 def expected_parse(gt: GroundTruth, noise: frozenset[str]) -> ParsedCaption:

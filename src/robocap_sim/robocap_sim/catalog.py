@@ -1,6 +1,7 @@
-"""What exists in the simulated home: places and graspable objects, with the words people use for them.
+"""What exists in the simulated home: places and graspable objects, their geometry and colour.
 
-The world builder reads geometry from here and the caption grammar reads the words, so both always agree.
+The words people use for them are data of robocap_data (language/home_vocabulary.yaml), keyed by the same names;
+a test checks that both name the same objects and places.
 """
 
 from dataclasses import dataclass
@@ -19,10 +20,6 @@ class Place:
     height: float
     """Height of the top surface (m); 0 for the floor."""
     color_rgba: tuple[float, float, float, float]
-    phrases: tuple[str, ...]
-    """Noun phrases (without article) people use for it; the first is the canonical one."""
-    vague_phrases: tuple[str, ...]
-    """Less precise names used as crowd noise (e.g. 'the kitchen' for the counter)."""
 
 
 @dataclass(frozen=True)
@@ -36,38 +33,24 @@ class GraspableObject:
     """box: half extents (x, y, z); sphere: (radius,); cylinder: (radius, height). Metres."""
     color_rgba: tuple[float, float, float, float]
     mass: float
-    phrases: tuple[str, ...]
-    """Noun phrases (without article) people use for it; the first is the canonical one."""
 
 
 PLACES: Final[tuple[Place, ...]] = (
-    Place("living_room_floor", (0.0, 2.2), (1.6, 1.2), 0.0, (0.55, 0.45, 0.35, 1.0),
-          ("living room floor", "floor of the living room", "floor"), ("living room", "room")),
-    Place("table", (2.2, 0.0), (0.9, 0.7), 0.72, (0.6, 0.35, 0.15, 1.0),
-          ("table", "dining table", "table top"), ("dining room", "table area")),
-    Place("kitchen_counter", (0.0, -2.2), (1.2, 0.6), 0.9, (0.85, 0.85, 0.8, 1.0),
-          ("kitchen counter", "counter", "kitchen worktop"), ("kitchen",)),
-    Place("bedroom_shelf", (-2.2, 0.0), (0.4, 1.0), 0.6, (0.3, 0.3, 0.6, 1.0),
-          ("bedroom shelf", "shelf in the bedroom", "shelf"), ("bedroom",)),
+    Place("living_room_floor", (0.0, 2.2), (1.6, 1.2), 0.0, (0.55, 0.45, 0.35, 1.0)),
+    Place("table", (2.2, 0.0), (0.9, 0.7), 0.72, (0.6, 0.35, 0.15, 1.0)),
+    Place("kitchen_counter", (0.0, -2.2), (1.2, 0.6), 0.9, (0.85, 0.85, 0.8, 1.0)),
+    Place("bedroom_shelf", (-2.2, 0.0), (0.4, 1.0), 0.6, (0.3, 0.3, 0.6, 1.0)),
 )
 
 OBJECTS: Final[tuple[GraspableObject, ...]] = (
-    GraspableObject("toy_dog", "box", (0.05, 0.03, 0.035), (0.9, 0.75, 0.45, 1.0), 0.15,
-                    ("toy dog", "dog toy", "stuffed dog")),
-    GraspableObject("teapot", "sphere", (0.055,), (0.95, 0.95, 0.95, 1.0), 0.4,
-                    ("teapot", "tea pot", "white teapot")),
-    GraspableObject("cup", "cylinder", (0.035, 0.09), (0.1, 0.4, 0.9, 1.0), 0.15,
-                    ("cup", "blue cup", "mug")),
-    GraspableObject("sauce_bottle", "cylinder", (0.025, 0.18), (0.8, 0.1, 0.1, 1.0), 0.3,
-                    ("sauce bottle", "bottle of sauce", "sauce")),
-    GraspableObject("apple", "sphere", (0.04,), (0.2, 0.8, 0.1, 1.0), 0.2,
-                    ("apple", "green apple", "fruit")),
-    GraspableObject("can", "cylinder", (0.033, 0.12), (0.95, 0.8, 0.1, 1.0), 0.35,
-                    ("can", "tin can", "drink can")),
-    GraspableObject("ornament", "box", (0.03, 0.03, 0.06), (0.7, 0.2, 0.8, 1.0), 0.2,
-                    ("ornament", "purple ornament", "decoration")),
-    GraspableObject("blocks", "box", (0.04, 0.04, 0.04), (1.0, 0.5, 0.0, 1.0), 0.25,
-                    ("blocks", "toy blocks", "building blocks")),
+    GraspableObject("toy_dog", "box", (0.05, 0.03, 0.035), (0.9, 0.75, 0.45, 1.0), 0.15),
+    GraspableObject("teapot", "sphere", (0.055,), (0.95, 0.95, 0.95, 1.0), 0.4),
+    GraspableObject("cup", "cylinder", (0.035, 0.09), (0.1, 0.4, 0.9, 1.0), 0.15),
+    GraspableObject("sauce_bottle", "cylinder", (0.025, 0.18), (0.8, 0.1, 0.1, 1.0), 0.3),
+    GraspableObject("apple", "sphere", (0.04,), (0.2, 0.8, 0.1, 1.0), 0.2),
+    GraspableObject("can", "cylinder", (0.033, 0.12), (0.95, 0.8, 0.1, 1.0), 0.35),
+    GraspableObject("ornament", "box", (0.03, 0.03, 0.06), (0.7, 0.2, 0.8, 1.0), 0.2),
+    GraspableObject("blocks", "box", (0.04, 0.04, 0.04), (1.0, 0.5, 0.0, 1.0), 0.25),
 )
 
 USER_XY: Final[tuple[float, float]] = (0.0, 0.0)

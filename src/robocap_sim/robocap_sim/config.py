@@ -3,9 +3,8 @@
 import math
 from dataclasses import dataclass
 
-from robocap_msgs_py.joints import IMAGE_HEIGHT, IMAGE_WIDTH, OBSERVATION_PERIOD_S
-
-from robocap_sim.episode import ACTION_KINDS, ActionKind
+from robocap_data.domain import ACTION_KINDS, ActionKind
+from robocap_msgs_py.frame_layout import IMAGE_HEIGHT, IMAGE_WIDTH, OBSERVATION_PERIOD_S
 
 
 def _check_range(field: str, value: float, low: float, high: float, *, low_open: bool = False) -> None:

@@ -1,23 +1,14 @@
-"""Plain data the simulator produces: action specs, observations, ground truth, whole episodes."""
+"""Plain data of the simulator itself: what the executive is asked to do, and one observation tick.
+
+(What it produces for everyone else, ground truth and whole episodes, is robocap_data.domain.)
+"""
 
 from dataclasses import dataclass
-from enum import StrEnum
 
 import numpy as np
 import numpy.typing as npt
 
-
-class ActionKind(StrEnum):
-    """The five actions of the paper's dataset."""
-
-    BRING = "bring"
-    PUT = "put"
-    PICK_UP = "pick_up"
-    DROP = "drop"
-    GO_TO_SEE = "go_to_see"
-
-
-ACTION_KINDS: tuple[ActionKind, ...] = tuple(ActionKind)
+from robocap_data.domain import ActionKind
 
 
 @dataclass(frozen=True)
@@ -48,52 +39,3 @@ class Observation:
     """[3] observed base velocity (vx, vy, wz) in the base frame."""
     image: npt.NDArray[np.uint8]
     """[120, 160, 3] RGB image of the arm-tip camera."""
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """What the robot actually did during one action; the slots captions are scored against."""
-
-    kind: ActionKind
-    object_name: str | None
-    place: str
-    start_time: float
-    """Simulated time (s) of the first observation of the action."""
-    end_time: float
-    """Simulated time (s) of the last observation of the action."""
-
-    def to_dict(self) -> dict[str, object]:
-        return {
-            "kind": self.kind.value,
-            "object_name": self.object_name,
-            "place": self.place,
-            "start_time": self.start_time,
-            "end_time": self.end_time,
-        }
-
-    @staticmethod
-    def from_dict(data: dict[str, object]) -> "GroundTruth":
-        obj = data["object_name"]
-        return GroundTruth(
-            kind=ActionKind(str(data["kind"])),
-            object_name=None if obj is None else str(obj),
-            place=str(data["place"]),
-            start_time=float(data["start_time"]),  # type: ignore[arg-type]
-            end_time=float(data["end_time"]),  # type: ignore[arg-type]
-        )
-
-
-@dataclass(frozen=True)
-class EpisodeRecording:
-    """All observations of one action, stacked, plus its ground truth."""
-
-    joints: npt.NDArray[np.float32]
-    """[T, 9]"""
-    twist: npt.NDArray[np.float32]
-    """[T, 3]"""
-    image: npt.NDArray[np.uint8]
-    """[T, 120, 160, 3]"""
-    times: npt.NDArray[np.float64]
-    """[T] simulated time of each observation (s)."""
-    ground_truth: GroundTruth
-    seed: int

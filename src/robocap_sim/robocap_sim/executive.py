@@ -18,11 +18,12 @@ from typing import Final, Protocol
 
 import numpy as np
 import numpy.typing as npt
-from robocap_msgs_py.joints import JOINT_NAMES
 
+from robocap_data.domain import ActionKind
+from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_sim.catalog import OBJECT_BY_NAME, PLACE_BY_NAME, PLACES, GraspableObject
 from robocap_sim.config import SimConfig
-from robocap_sim.episode import ActionKind, ActionSpec
+from robocap_sim.episode import ActionSpec
 from robocap_sim.robot import GEOMETRY, J, Robot, finger_angle_for_width
 from robocap_sim.world import (
     KEEP_OUT_CENTER,

@@ -10,6 +10,7 @@ each. The same --seed gives a bitwise identical dataset whatever --workers is.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import multiprocessing
 import os
@@ -24,21 +25,21 @@ from typing import Any, Final, NoReturn
 
 import numpy as np
 import numpy.typing as npt
-from robocap_msgs_py.cli_args import OneLineParser, fail, int_option
-from robocap_msgs_py.joints import IMAGE_HEIGHT, IMAGE_WIDTH, OBSERVATION_PERIOD_S
 from tqdm import tqdm
 
-from robocap_sim.captions import CaptionConfig, CaptionError, generate_captions
-from robocap_sim.dataset import (
+from robocap_data.dataset import (
     CaptionCsvError,
     DatasetError,
     DatasetWriter,
     episode_id,
     import_captions,
-    to_jsonable,
     write_video,
 )
-from robocap_sim.episode import ACTION_KINDS, ActionKind, EpisodeRecording
+from robocap_data.domain import ACTION_KINDS, ActionKind, EpisodeRecording
+from robocap_msgs_py.cli import OneLineParser, fail, int_option
+from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, IMAGE_HEIGHT, IMAGE_WIDTH, OBSERVATION_PERIOD_S
+from robocap_msgs_py.jsonable import to_jsonable
+from robocap_sim.captions import CaptionConfig, CaptionError, generate_captions
 
 GENERATOR_NAME: Final[str] = "robocap_sim.generate_dataset"
 
@@ -223,13 +224,14 @@ def generate(out: str | os.PathLike[str], config: GeneratorConfig | None = None,
         generator_info["captions_csv_sha256"] = hashlib.sha256(Path(captions_csv).read_bytes()).hexdigest()
     period = float(getattr(sim_config, "period_s", OBSERVATION_PERIOD_S))
     start = time.perf_counter()
-    with DatasetWriter(out, overwrite=overwrite) as writer:
+    layout = dataclasses.replace(DEFAULT_LAYOUT, period_s=period)
+    with DatasetWriter(out, overwrite=overwrite, layout=layout) as writer:
         tasks = [_Task(p.index, p.kind.value, p.sim_seed, sim_config,
                        str(writer.scratch_video_path(p.index)) if config.video else None,
                        (config.video_width, config.video_height)) for p in plan]
         _write_episodes(writer, tasks, plan, human, caption_config, workers, progress)
         path = writer.commit(seed=config.seed, caption_config=caption_config, sim_config=sim_config,
-                             generator=to_jsonable(generator_info), observation_period_s=period)
+                             generator=to_jsonable(generator_info))
     wall = time.perf_counter() - start
     frames = sum(e.frames for e in writer.entries)
     size = sum(f.stat().st_size for f in path.rglob("*") if f.is_file())

@@ -13,23 +13,24 @@ from dataclasses import dataclass
 import rclpy
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Header, String
+
+from robocap_data.domain import GroundTruth
+from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import (
     array_to_image,
     array_to_joint_state,
     array_to_twist,
-    dict_to_json_string,
     ns_to_stamp,
     seconds_to_ns,
 )
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
 from robocap_msgs_py.qos import EVENT_QOS, SENSOR_PUBLISHER_QOS
-from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Header, String
-
-from robocap_msgs_py import topics
+from robocap_msgs_py.wire import ActionRecord
 from robocap_sim.config import SimConfig
-from robocap_sim.episode import GroundTruth, Observation
+from robocap_sim.episode import Observation
 from robocap_sim.simulator import HomeSimulator
 
 SIM_PARAMETER_DESCRIPTIONS = {
@@ -158,15 +159,15 @@ class SimNode(Node):
             self._publish_truth(truth)
 
     def _publish_truth(self, truth: GroundTruth) -> None:
-        record: dict[str, object] = truth.to_dict()
-        record["index"] = self._actions_done
-        record["start_stamp_ns"] = self._stamp_ns(truth.start_time)
-        record["end_stamp_ns"] = self._stamp_ns(truth.end_time)
-        self._truth_pub.publish(dict_to_json_string(record))
+        record = ActionRecord(index=self._actions_done, kind=truth.kind.value, object_name=truth.object_name,
+                              place=truth.place, start_time=truth.start_time, end_time=truth.end_time,
+                              start_stamp_ns=self._stamp_ns(truth.start_time),
+                              end_stamp_ns=self._stamp_ns(truth.end_time))
+        self._truth_pub.publish(record.to_msg())
         boundary = Header(stamp=ns_to_stamp(self._stamp_ns(truth.end_time)), frame_id=str(self._actions_done))
         self._boundary_pub.publish(boundary)
         self._actions_done += 1
-        self.get_logger().info(f"action {record['index']} done: {truth.kind.value} {truth.object_name} {truth.place}")
+        self.get_logger().info(f"action {record.index} done: {truth.kind.value} {truth.object_name} {truth.place}")
 
     def destroy_node(self) -> None:
         self._sim.close()

@@ -13,8 +13,8 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 from pybullet_utils import bullet_client
-from robocap_msgs_py.joints import JOINT_NAMES
 
+from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_sim.catalog import GraspableObject
 
 FloatArray = npt.NDArray[np.float64]

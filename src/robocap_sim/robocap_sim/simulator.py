@@ -25,9 +25,10 @@ import numpy.typing as npt
 import pybullet
 from pybullet_utils import bullet_client
 
+from robocap_data.domain import ActionKind, EpisodeRecording, GroundTruth
 from robocap_sim.catalog import OBJECT_BY_NAME, OBJECTS, PLACE_BY_NAME, PLACES, USER_XY
 from robocap_sim.config import SimConfig
-from robocap_sim.episode import ActionKind, ActionSpec, EpisodeRecording, GroundTruth, Observation
+from robocap_sim.episode import ActionSpec, Observation
 from robocap_sim.executive import Executive, Trajectory
 from robocap_sim.robot import COMMAND_SIZE, Robot
 from robocap_sim.world import WALL_HALF_SPAN, World

@@ -1,25 +1,26 @@
-"""The caption grammar: distinct captions, slots, noise rates, and the parser that inverts it."""
+"""The caption grammar: distinct captions, slots, noise rates; the parser (robocap_data) inverts it."""
 
 from collections import Counter
 
 import numpy as np
 import pytest
+
+from robocap_data.domain import ActionKind, GroundTruth
+from robocap_data.language.parser import ParsedCaption, parse_caption
+from robocap_data.language.tokens import normalize_caption
+from robocap_data.language.vocabulary import DEFAULT_VOCABULARY
 from robocap_sim.captions import (
     NOISE_MISSING_PLACE,
     NOISE_OBJECT_SYNONYM,
     NOISE_VAGUE_PLACE,
     CaptionConfig,
     CaptionError,
-    ParsedCaption,
     enumerate_captions,
     expected_parse,
     generate_captions,
-    normalize_caption,
-    parse_caption,
     sample_captions,
 )
-from robocap_sim.catalog import OBJECT_BY_NAME, OBJECTS, PLACE_BY_NAME, PLACES
-from robocap_sim.episode import ActionKind, GroundTruth
+from robocap_sim.catalog import OBJECTS, PLACES
 
 
 def _gt(kind: ActionKind, obj: str | None = "cup", place: str = "table") -> GroundTruth:
@@ -54,7 +55,7 @@ def test_n_distinct_captions_with_right_slots(kind: ActionKind) -> None:
     for c in caps:
         assert c.text[0].isupper() and c.text.endswith(".")
         assert parse_caption(c.text) == expected_parse(gt, c.noise), c.text
-    obj_phrases = OBJECT_BY_NAME["sauce_bottle"].phrases
+    obj_phrases = DEFAULT_VOCABULARY.object_phrases("sauce_bottle")
     if kind is not ActionKind.GO_TO_SEE:
         assert all(any(p in t.lower() for p in obj_phrases) for t in texts)
 
@@ -96,7 +97,7 @@ def test_parse_inverts_every_caption_of_the_grammar() -> None:
             assert parsed.place in (gt.place, None), text
             if parsed.place is None:  # only the missing-place noise leaves it out
                 assert gt.kind is not ActionKind.GO_TO_SEE, text
-                assert not any(p in text.lower() for p in PLACE_BY_NAME[gt.place].phrases), text
+                assert not any(p in text.lower() for p in DEFAULT_VOCABULARY.place_words(gt.place).phrases), text
     assert total > 50_000
 
 
@@ -125,7 +126,7 @@ def test_noise_rates_roughly_as_documented() -> None:
             starts[first if first in ("The", "It", "I") else "imperative"] += 1
             if gt.object_name is not None:
                 n_obj += 1
-                canonical_obj += OBJECT_BY_NAME[gt.object_name].phrases[0] in c.text.lower() \
+                canonical_obj += DEFAULT_VOCABULARY.object_phrases(gt.object_name)[0] in c.text.lower() \
                     and NOISE_OBJECT_SYNONYM not in c.noise
     assert abs(counts[NOISE_VAGUE_PLACE] / n_all - cfg.vague_place_rate) < 0.03
     # missing place and object synonyms do not apply to go_to_see (no object, place is its only slot)
@@ -155,28 +156,6 @@ def test_verb_synonyms_all_used() -> None:
         assert verb in seen, verb
 
 
-@pytest.mark.parametrize(("text", "expected"), [
-    ("Drop the toy dog from the table", ParsedCaption(ActionKind.DROP, "toy_dog", "table")),
-    ("Pick up the teapot on the floor", ParsedCaption(ActionKind.PICK_UP, "teapot", "living_room_floor")),
-    ("the table, the cup is on it: bring", ParsedCaption(ActionKind.BRING, "cup", "table")),
-    ("bring the", ParsedCaption(ActionKind.BRING, None, None)),
-    ("the sauce", ParsedCaption(None, "sauce_bottle", None)),
-    ("", ParsedCaption(None, None, None)),
-    ("Can you bring me the can from the kitchen?", ParsedCaption(ActionKind.BRING, "can", "kitchen_counter")),
-    ("The robot can pick up the tin can", ParsedCaption(ActionKind.PICK_UP, "can", None)),
-    ("Take a look at the shelf in the bedroom", ParsedCaption(ActionKind.GO_TO_SEE, None, "bedroom_shelf")),
-    ("take the bottle of sauce", ParsedCaption(ActionKind.PICK_UP, "sauce_bottle", None)),
-    ("pick up the cup and bring it to me", ParsedCaption(ActionKind.BRING, "cup", None)),
-    ("Pick the mug up from the counter and put it on the dining table",
-     ParsedCaption(ActionKind.PUT, "cup", "table")),
-    ("LOOK AT THE TEA-POT!!", ParsedCaption(ActionKind.GO_TO_SEE, "teapot", None)),
-    ("the the drop drop apple apple", ParsedCaption(ActionKind.DROP, "apple", None)),
-])
-def test_parse_robust_to_unseen_orders_and_partial_captions(text: str, expected: ParsedCaption) -> None:
-    assert parse_caption(text) == expected
-
-
-def test_normalize_caption() -> None:
-    assert normalize_caption("Bring me the tea-pot, please!") == ["bring", "me", "the", "tea", "pot", "please"]
-    assert normalize_caption("  It's the robot’s cup.  ") == ["it's", "the", "robot's", "cup"]
-    assert normalize_caption("...") == []
+def test_the_vocabulary_names_exactly_the_simulated_objects_and_places() -> None:
+    assert sorted(DEFAULT_VOCABULARY.objects) == sorted(o.name for o in OBJECTS)
+    assert sorted(DEFAULT_VOCABULARY.places) == sorted(p.name for p in PLACES)

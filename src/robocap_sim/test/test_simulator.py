@@ -11,15 +11,16 @@ import numpy.typing as npt
 import pybullet
 import pytest
 from pybullet_utils import bullet_client
-from robocap_msgs_py.joints import IMAGE_HEIGHT, IMAGE_WIDTH, JOINT_NAMES
+
+from robocap_data.domain import ActionKind, EpisodeRecording, GroundTruth
+from robocap_msgs_py.frame_layout import IMAGE_HEIGHT, IMAGE_WIDTH, JOINT_NAMES
 from robocap_sim.catalog import OBJECT_BY_NAME, OBJECTS, PLACE_BY_NAME, USER_XY
-from robocap_sim.episode import ActionKind, ActionSpec, EpisodeRecording, GroundTruth, Observation
+from robocap_sim.config import SimConfig
+from robocap_sim.episode import ActionSpec, Observation
 from robocap_sim.executive import arm_vector, solve_arm
 from robocap_sim.robot import Robot
 from robocap_sim.simulator import HomeSimulator, record_episode
 from robocap_sim.world import upright_half_height
-
-from robocap_sim.config import SimConfig
 
 SEED = 0
 HAND = JOINT_NAMES.index("hand_motor_joint")
@@ -222,7 +223,7 @@ def test_same_seed_same_bytes_different_seed_differs() -> None:
     assert a.image.shape[1:] == (IMAGE_HEIGHT, IMAGE_WIDTH, 3) and a.seed == 3
     code = ("import hashlib, numpy as np\n"
             "from robocap_sim.simulator import record_episode\n"
-            "from robocap_sim.episode import ActionKind\n"
+            "from robocap_data.domain import ActionKind\n"
             "ep = record_episode(3, ActionKind.GO_TO_SEE)\n"
             "h = hashlib.sha256()\n"
             "for x in (ep.joints, ep.twist, ep.image, ep.times): h.update(np.ascontiguousarray(x).tobytes())\n"

@@ -2,7 +2,7 @@
 <!-- robocap HSR-like mobile manipulator (own model, dimensions loosely after the Toyota HSR).
      Frames: base_link origin on the floor under the base centre, x forward, z up.
      The omnidirectional base is driven through three virtual joints odom_x, odom_y, odom_t from a
-     fixed world link; the nine actuated joints follow robocap_msgs_py.joints.JOINT_NAMES.
+     fixed world link; the nine actuated joints follow robocap_msgs_py.frame_layout.JOINT_NAMES.
      hand_r_finger_joint mirrors hand_motor_joint in code (it is not one of the nine). -->
 <robot name="hsr_like">
   <material name="base_grey"><color rgba="0.25 0.25 0.28 1"/></material>

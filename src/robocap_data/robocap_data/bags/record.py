@@ -1,0 +1,237 @@
+"""Record robocap's sensor and event topics into a rosbag2 bag (MCAP by default).
+
+    ros2 run robocap_sim record --out BAG [--duration S | --actions N] [--storage mcap|sqlite3] [--best-effort]
+
+Subscribes to the joint states, base velocity, hand camera, ground truth and action boundary topics and writes
+each message as it arrived (the rmw's CDR bytes, standard types, the publisher's offered QoS in metadata.yaml, the
+DDS reception time as log time), so a stock `ros2 bag info` / `ros2 bag play` accepts the bag.
+
+The bag is written into a hidden temporary sibling (``.BAG.partial-*``) and moved to BAG only once finalised.
+Stopping: ``--duration S`` (wall seconds after the first message), ``--actions N`` (after the N-th action boundary
+and ``--tail`` seconds of stamps after it), or Ctrl-C / SIGTERM at any time: the recorder then finalises what it
+has received, moves it to BAG and exits 0. Only a SIGKILL or power loss leaves the temporary sibling behind (never
+a half bag at BAG); delete it by hand.
+"""
+
+import argparse
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import partial
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+
+from robocap_data.bags.io import (
+    MESSAGE_CLASSES,
+    STORAGES,
+    TOPIC_TYPES,
+    AtomicBagWriter,
+    BagError,
+    header_stamp_ns,
+)
+from robocap_msgs_py import topics
+from robocap_msgs_py.cli import OneLineParser, fail
+from robocap_msgs_py.qos import EVENT_QOS
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """What to record and when to stop."""
+
+    out: str
+    duration_s: float = 0.0
+    """Stop this many wall seconds after the first message (0 = no limit)."""
+    actions: int = 0
+    """Stop after this many action boundaries (0 = no limit)."""
+    tail_s: float = 1.0
+    """With `actions`: keep recording until joint states and images this many stamp seconds after the last
+    boundary have arrived (so a hold-time segmenter sees the robot still)."""
+    tail_timeout_s: float = 5.0
+    """With `actions`: stop anyway after this many wall seconds without sensor messages after the last boundary."""
+    storage: str = "mcap"
+    best_effort: bool = False
+    """Subscribe to the sensor topics best effort (to match a best-effort camera driver)."""
+    topics: tuple[str, ...] = tuple(TOPIC_TYPES)
+
+    def __post_init__(self) -> None:
+        if not self.out:
+            raise ValueError("out: required")
+        if self.duration_s < 0:
+            raise ValueError(f"duration_s: must be >= 0 (0 = no limit), got {self.duration_s}")
+        if self.actions < 0:
+            raise ValueError(f"actions: must be >= 0 (0 = no limit), got {self.actions}")
+        if self.duration_s and self.actions:
+            raise ValueError("duration_s: give a duration or a number of actions, not both")
+        if self.tail_s < 0 or self.tail_timeout_s <= 0:
+            raise ValueError(f"tail_s: must be >= 0, got {self.tail_s}")
+        if self.storage not in STORAGES:
+            raise ValueError(f"storage: must be one of {sorted(STORAGES)}, got {self.storage!r}")
+        unknown = [t for t in self.topics if t not in TOPIC_TYPES]
+        if unknown:
+            raise ValueError(f"topics: {unknown} are not robocap topics")
+
+
+@dataclass
+class StopRule:
+    """Decides when a recording is complete (pure: fed stamps and wall times)."""
+
+    config: RecordConfig
+    first_wall_s: float | None = None
+    first_joint_stamp_ns: int | None = None
+    boundaries: list[int] = field(default_factory=list)
+    last_sensor_wall_s: float | None = None
+    _tail_seen: set[str] = field(default_factory=set)
+
+    def message(self, topic: str, stamp_ns: int | None, wall_s: float) -> None:
+        """A message was recorded; `stamp_ns` is its header stamp where it has one."""
+        if self.first_wall_s is None:
+            self.first_wall_s = wall_s
+        if topic == topics.JOINT_STATES and self.first_joint_stamp_ns is None:
+            self.first_joint_stamp_ns = stamp_ns
+        # Boundaries from before the first frame (transient local history) end no recorded action.
+        if topic == topics.ACTION_BOUNDARY and stamp_ns is not None and self.first_joint_stamp_ns is not None \
+                and stamp_ns >= self.first_joint_stamp_ns:
+            self.boundaries.append(stamp_ns)
+        if topic in (topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE):
+            self.last_sensor_wall_s = wall_s
+            if self._actions_reached() and stamp_ns is not None and \
+                    stamp_ns >= self.boundaries[self.config.actions - 1] + self.config.tail_s * 1e9:
+                self._tail_seen.add(topic)
+
+    def _actions_reached(self) -> bool:
+        return self.config.actions > 0 and len(self.boundaries) >= self.config.actions
+
+    def done(self, wall_s: float) -> bool:
+        if self.config.duration_s and self.first_wall_s is not None:
+            return wall_s - self.first_wall_s >= self.config.duration_s
+        if self._actions_reached():
+            if self._tail_seen >= {topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE}:
+                return True
+            last = self.last_sensor_wall_s
+            return last is not None and wall_s - last >= self.config.tail_timeout_s
+        return False
+
+
+_STAMPED = {topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE, topics.ACTION_BOUNDARY}
+
+
+class RecordNode(Node):
+    """Raw subscriptions into an AtomicBagWriter; the first message on a topic fixes its offered QoS."""
+
+    def __init__(self, config: RecordConfig, writer: AtomicBagWriter) -> None:
+        super().__init__("robocap_record")
+        self.config = config
+        self.writer = writer
+        self.rule = StopRule(config)
+        sensor_qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT if config.best_effort
+                                else ReliabilityPolicy.RELIABLE)
+        for topic in config.topics:
+            qos = EVENT_QOS if topic in (topics.GROUND_TRUTH, topics.ACTION_BOUNDARY) else sensor_qos
+            self.create_subscription(MESSAGE_CLASSES[TOPIC_TYPES[topic]], topic, partial(self._on_message, topic),
+                                     qos, raw=True)
+        self.get_logger().info(f"recording {len(config.topics)} topics into {writer.out}")
+
+    def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
+        # The DDS reception time, not the time of this callback: the executor serves ready topics in creation
+        # order, so callback order is not arrival order (which pairs a stamp-less Twist with its JointState).
+        log_ns = int(info.get("received_timestamp") or 0) or self.get_clock().now().nanoseconds
+        qos: list[QoSProfile] = []
+        if topic not in self.writer.counts:
+            qos = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        self.writer.write(topic, log_ns, data, TOPIC_TYPES[topic], qos)
+        stamp: int | None = None
+        if topic in _STAMPED:
+            try:
+                stamp = header_stamp_ns(data)
+            except ValueError:
+                stamp = None
+        self.rule.message(topic, stamp, time.monotonic())
+
+    @property
+    def done(self) -> bool:
+        return self.rule.done(time.monotonic())
+
+
+# -------------------------------------------------------------------------------------------------- CLI
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = OneLineParser(prog="record", description=__doc__.split("\n\n")[0],
+                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--out", required=True, help="bag directory to create (must not exist)")
+    stop = p.add_mutually_exclusive_group()
+    stop.add_argument("--duration", type=float, default=0.0, metavar="S",
+                      help="stop S wall seconds after the first message (0 = until Ctrl-C)")
+    stop.add_argument("--actions", type=int, default=0, metavar="N",
+                      help="stop after N action boundaries (and --tail seconds after the last)")
+    p.add_argument("--tail", type=float, default=1.0, metavar="S",
+                   help="with --actions: stamp seconds to keep recording after the last boundary")
+    p.add_argument("--storage", choices=sorted(STORAGES), default="mcap", help="rosbag2 storage plugin")
+    p.add_argument("--best-effort", action="store_true", help="subscribe to the sensor topics best effort")
+    return p
+
+
+_OPTION = {"out": "--out", "duration_s": "--duration", "actions": "--actions", "tail_s": "--tail",
+           "storage": "--storage"}
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console entry point: 0 recorded (also after Ctrl-C), 1 nothing received, 2 bad arguments."""
+    argv = list(sys.argv if args is None else args)
+    cli = build_parser().parse_args(remove_ros_args(argv)[1:])
+    try:
+        config = RecordConfig(out=cli.out, duration_s=cli.duration, actions=cli.actions, tail_s=cli.tail,
+                              storage=cli.storage, best_effort=cli.best_effort)
+    except ValueError as exc:
+        name, _, problem = str(exc).partition(": ")
+        fail(f"{_OPTION.get(name, name)}: {problem}")
+    try:
+        writer = AtomicBagWriter(config.out, config.storage)
+    except BagError as exc:
+        fail(f"--out: {exc}")
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    rclpy.init(args=argv)
+    node: RecordNode | None = None
+    interrupted = False
+    try:
+        node = RecordNode(config, writer)
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        interrupted = True
+    except BaseException:
+        writer.abort()
+        raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        signal.signal(signal.SIGTERM, previous)
+    counts = dict(writer.counts)
+    if writer.message_count == 0:
+        writer.abort()
+        fail(f"--out: no message arrived on {', '.join(config.topics)}; nothing written (is the robot "
+              "publishing, in this ROS_DOMAIN_ID?)", 1)
+    try:
+        path = writer.commit()
+    except (BagError, OSError) as exc:
+        fail(f"--out: cannot finalise the bag: {exc}", 1)
+    how = "interrupted; finalised" if interrupted else "wrote"
+    summary = ", ".join(f"{t} {n}" for t, n in counts.items())
+    print(f"{how} {path}: {sum(counts.values())} messages ({summary})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

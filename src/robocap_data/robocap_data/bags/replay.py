@@ -1,0 +1,215 @@
+"""Replay a rosbag2 bag (MCAP or sqlite3) into the robocap graph, as if the robot were running.
+
+    ros2 run robocap_sim replay --ros-args -p bag:=BAG [-p rate:=1.0] \\
+        [-p topic_map:='["/hsr/joint_states:=/robot/joint_states"]'] [-p joint_map:='["my_lift:=arm_lift_joint"]']
+
+Publishes the bag's JointState, Twist and Image (and ground truth / action boundary when present) on robocap's
+topics with their original relative timing (log times) scaled by `rate`; header stamps stay as recorded, since the
+segmenter works on stamps. `topic_map` renames another robot's topics onto robocap's, `joint_map` renames its
+joints onto the model's (and JointStates are reordered into the model's joint order). A bag that cannot be read,
+lacks a sensor topic or has JointStates without the model's joints stops the node before it publishes anything:
+one error line, exit code 2.
+"""
+
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import rclpy
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.utilities import remove_ros_args
+from sensor_msgs.msg import JointState
+
+from robocap_data.bags.io import (
+    DEFAULT_QOS,
+    EVENT_TOPICS,
+    MESSAGE_CLASSES,
+    SENSOR_TOPICS,
+    TOPIC_TYPES,
+    BagError,
+    BagInfo,
+    BagMessage,
+    UnknownJoints,
+    open_bag,
+    parse_joint_map,
+    parse_topic_map,
+    read_messages,
+    remap_joint_state,
+)
+from robocap_msgs_py import topics
+from robocap_msgs_py.conversions import MessageRejected, joint_state_to_array
+from robocap_msgs_py.node_main import run_node
+from robocap_msgs_py.parameters import declare_config
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    bag: str = ""
+    rate: float = 1.0
+    """Playback speed: 2.0 publishes twice as fast as recorded."""
+    topic_map: tuple[str, ...] = ()
+    """'BAG_TOPIC:=ROBOCAP_TOPIC' entries."""
+    joint_map: tuple[str, ...] = ()
+    """'BAG_JOINT:=MODEL_JOINT' entries."""
+    exit_when_done: bool = True
+    wait_for_subscribers: int = 0
+    """Start only once this many nodes subscribe to the joint states and images."""
+    start_delay_s: float = 1.0
+    """Seconds between finding the subscribers and the first message: a publisher sees a subscriber before that
+    subscriber has matched it, and best-effort messages sent in between are lost."""
+    linger_s: float = 1.0
+    """Seconds to keep the publishers alive after the last message (so reliable deliveries complete)."""
+
+    def __post_init__(self) -> None:
+        if not 0.01 <= self.rate <= 100.0:
+            raise ValueError(f"rate: must be in [0.01, 100], got {self.rate}")
+        if self.wait_for_subscribers < 0:
+            raise ValueError(f"wait_for_subscribers: must be >= 0, got {self.wait_for_subscribers}")
+        if not 0.0 <= self.start_delay_s <= 60.0:
+            raise ValueError(f"start_delay_s: must be in [0, 60], got {self.start_delay_s}")
+        if not 0.0 <= self.linger_s <= 60.0:
+            raise ValueError(f"linger_s: must be in [0, 60], got {self.linger_s}")
+        parse_topic_map(self.topic_map)
+        parse_joint_map(self.joint_map)
+
+
+REPLAY_PARAMETERS = {
+    "bag": "rosbag2 directory to replay (MCAP or sqlite3).",
+    "rate": "Playback speed relative to the recording (log times), in [0.01, 100].",
+    "topic_map": "Bag topics renamed onto robocap's: ['/hsr/joint_states:=/robot/joint_states', ...].",
+    "joint_map": "Bag joint names renamed onto the model's: ['my_arm_lift:=arm_lift_joint', ...].",
+    "exit_when_done": "Exit once the whole bag is published.",
+    "wait_for_subscribers": "Start publishing only once this many nodes subscribe to joint states and images.",
+    "start_delay_s": "Seconds to wait after the subscribers are found before the first message is published.",
+    "linger_s": "Seconds to stay up after the last message so that reliable deliveries complete.",
+}
+
+
+@dataclass(frozen=True)
+class ReplayPlan:
+    """A checked bag: what will be published."""
+
+    info: BagInfo
+    topics: tuple[str, ...]
+    topic_map: dict[str, str]
+    joint_map: dict[str, str]
+
+
+def plan_replay(config: ReplayConfig) -> ReplayPlan:
+    """Open and check the bag (readable, sensor topics present, the first JointState has the model's joints).
+    Raises BagError, ValueError or UnknownJoints with a message that says what is wrong."""
+    topic_map = parse_topic_map(config.topic_map)
+    joint_map = parse_joint_map(config.joint_map)
+    info = open_bag(config.bag, topic_map)
+    info.require(SENSOR_TOPICS)
+    present = tuple(t for t in (*SENSOR_TOPICS, *EVENT_TOPICS) if t in info.topics
+                    and info.topics[t].msgtype == TOPIC_TYPES[t])
+    for message in read_messages(config.bag, [topics.JOINT_STATES], topic_map):
+        check_joint_state(message, joint_map, info)
+        break
+    return ReplayPlan(info, present, topic_map, joint_map)
+
+
+def check_joint_state(message: BagMessage, joint_map: dict[str, str], info: BagInfo) -> JointState:
+    """The message's JointState in the model's names and order; UnknownJoints naming the topic if it cannot be."""
+    try:
+        msg = remap_joint_state(message.msg, joint_map)
+        joint_state_to_array(msg)
+    except (UnknownJoints, MessageRejected) as exc:
+        raise UnknownJoints(f"{info.path}: topic {message.bag_topic}: {exc}") from None
+    return msg
+
+
+def schedule(messages: Iterator[BagMessage], rate: float) -> Iterator[tuple[float, BagMessage]]:
+    """(seconds after the start at which to publish, message), keeping the recording's relative log times."""
+    first: int | None = None
+    for message in messages:
+        if first is None:
+            first = message.log_ns
+        yield (message.log_ns - first) / 1e9 / rate, message
+
+
+class ReplayNode(Node):
+    def __init__(self) -> None:
+        super().__init__("robocap_replay")
+        self.config = declare_config(self, ReplayConfig(), REPLAY_PARAMETERS)
+        if not self.config.bag:
+            raise ValueError("bag: required; pass --ros-args -p bag:=PATH_TO_BAG")
+        self.plan = plan_replay(self.config)
+        self._topic_publishers: dict[str, Publisher] = {
+            t: self.create_publisher(MESSAGE_CLASSES[TOPIC_TYPES[t]], t, DEFAULT_QOS[t]) for t in self.plan.topics
+        }
+        self.published = 0
+        info = self.plan.info
+        self.get_logger().info(
+            f"replaying {info.path} ({info.message_count} messages, {(info.end_ns - info.start_ns) / 1e9:.1f} s) "
+            f"at x{self.config.rate} on {', '.join(self.plan.topics)}")
+
+    def subscribers_ready(self) -> bool:
+        wanted = self.config.wait_for_subscribers
+        return wanted == 0 or all(self._topic_publishers[t].get_subscription_count() >= wanted
+                                  for t in (topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE))
+
+    def messages(self) -> Iterator[tuple[float, BagMessage]]:
+        return schedule(read_messages(self.config.bag, self.plan.topics, self.plan.topic_map), self.config.rate)
+
+    def publish(self, message: BagMessage) -> None:
+        msg = message.msg
+        if message.topic == topics.JOINT_STATES:
+            msg = check_joint_state(message, self.plan.joint_map, self.plan.info)
+        self._topic_publishers[message.topic].publish(msg)
+        self.published += 1
+
+
+def _wait(node: Node, seconds: float) -> None:
+    deadline = time.monotonic() + seconds
+    while rclpy.ok() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=min(0.05, max(deadline - time.monotonic(), 0.0)))
+
+
+def run(node: ReplayNode) -> None:
+    """Wait for subscribers, publish the bag on schedule, linger."""
+    while rclpy.ok() and not node.subscribers_ready():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    _wait(node, node.config.start_delay_s)
+    start = time.monotonic()
+    for offset, message in node.messages():
+        delay = start + offset - time.monotonic()
+        if delay > 0:
+            _wait(node, delay)
+        if not rclpy.ok():
+            return
+        node.publish(message)
+    node.get_logger().info(f"done: {node.published} messages replayed")
+    _wait(node, node.config.linger_s)
+
+
+def usage() -> str:
+    """`--help` text: the command line and every parameter."""
+    lines = ["usage: " + __doc__.split("\n\n")[1].strip(), "", "parameters (--ros-args -p NAME:=VALUE):"]
+    defaults = ReplayConfig()
+    for name, text in REPLAY_PARAMETERS.items():
+        lines.append(f"  {name:22s} {text} (default: {getattr(defaults, name)!r})")
+    return "\n".join(lines)
+
+
+def _replay(node: "ReplayNode") -> None:
+    run(node)
+    if not node.config.exit_when_done:
+        rclpy.spin(node)
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = list(sys.argv if args is None else args)
+    if any(a in ("-h", "--help") for a in remove_ros_args(argv)[1:]):
+        print(usage())
+        return 0
+    bad_bag = ((BagError, "error"), (UnknownJoints, "error"))
+    return run_node("robocap_sim replay", ReplayNode, _replay, args=argv,
+                    startup_errors=(*bad_bag, (ValueError, "invalid parameter")), run_errors=bad_bag)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,264 @@
+"""Deciding from the stream itself when an action ends: the robot holds still for a hold time.
+
+An executive that announces the end of each task (a boundary stamp) gives lower latency; once such hints have been
+seen, stillness only closes an action after a much longer fallback hold, so a lost hint cannot merge two actions
+and a pause inside an action cannot split it.
+
+A segmenter that joins a stream (it was started or restarted, or the stream had a gap or a clock reset) is out of
+sync until it knows no action is open: the robot held still for hold_time_s, or an executive boundary hint arrived.
+Frames of an action that was already under way (even one paused when the stream was joined) are never closed into
+an action of their own; that action is counted in `lost`.
+"""
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robocap_data.stream.frames import Frame
+
+
+@dataclass(frozen=True)
+class BoundaryConfig:
+    """Stillness thresholds and hold times."""
+
+    hold_time_s: float = 3.0
+    """Still this long (stamp time) after the last motion: the action has ended. Must exceed in-action pauses."""
+    joint_tolerance: float = 2e-3
+    """Largest per-frame joint change (rad or m) that counts as still."""
+    twist_tolerance: float = 5e-3
+    """Largest base speed component (m/s, rad/s) that counts as still."""
+    min_action_frames: int = 3
+    """Moving bursts shorter than this are jitter, not actions."""
+    max_action_s: float = 180.0
+    """An action still open after this long is closed anyway."""
+    boundary_fallback_factor: float = 4.0
+    """With executive boundary hints present, stillness closes an action only after hold_time_s times this."""
+    max_frame_gap_s: float = 2.0
+    """Consecutive frames further apart than this (stamp time) mean the stream was interrupted (a restarted
+    publisher, lost frames): an open action is dropped as lost and the segmenter re-synchronises. A gap between
+    actions with the robot in the same pose on both sides (a paused publisher) loses nothing."""
+
+    def __post_init__(self) -> None:
+        if not 0.1 <= self.hold_time_s <= 60.0:
+            raise ValueError(f"hold_time_s must be in [0.1, 60], got {self.hold_time_s}")
+        if self.joint_tolerance <= 0 or self.twist_tolerance <= 0:
+            raise ValueError("joint_tolerance and twist_tolerance must be > 0")
+        if self.min_action_frames < 1:
+            raise ValueError(f"min_action_frames must be >= 1, got {self.min_action_frames}")
+        if self.max_action_s <= self.hold_time_s:
+            raise ValueError(f"max_action_s ({self.max_action_s}) must exceed hold_time_s ({self.hold_time_s})")
+        if self.boundary_fallback_factor < 1.0:
+            raise ValueError(f"boundary_fallback_factor must be >= 1, got {self.boundary_fallback_factor}")
+        if not 0.0 < self.max_frame_gap_s <= 600.0:
+            raise ValueError(f"max_frame_gap_s must be in (0, 600], got {self.max_frame_gap_s}")
+
+
+@dataclass(frozen=True)
+class ActionSegment:
+    """The frames of one closed action."""
+
+    frames: tuple[Frame, ...]
+    closed_by: str
+    """'hold' (stillness), 'boundary' (executive hint), 'max_length' or 'flush' (end of stream)."""
+
+    @property
+    def start_stamp_ns(self) -> int:
+        return self.frames[0].stamp_ns
+
+    @property
+    def end_stamp_ns(self) -> int:
+        return self.frames[-1].stamp_ns
+
+
+def is_moving(previous: Frame, frame: Frame, config: BoundaryConfig) -> bool:
+    """Whether the robot moved between two consecutive frames."""
+    joint_change = float(np.max(np.abs(frame.joints - previous.joints)))
+    speed = float(np.max(np.abs(frame.twist)))
+    return joint_change > config.joint_tolerance or speed > config.twist_tolerance
+
+
+def moving_span(frames: Sequence[Frame], config: BoundaryConfig) -> tuple[int, int] | None:
+    """Indices (first, last) of the frames where the robot moves relative to the frame before; None if never."""
+    moving = [i for i in range(1, len(frames)) if is_moving(frames[i - 1], frames[i], config)]
+    return (moving[0], moving[-1]) if moving else None
+
+
+@dataclass
+class ActionSegmenter:
+    """Consumes frames in stamp order and yields closed actions."""
+
+    config: BoundaryConfig = field(default_factory=BoundaryConfig)
+
+    def __post_init__(self) -> None:
+        self._previous: Frame | None = None
+        self._open: list[Frame] = []
+        self._last_moving_ns: int | None = None
+        self._pending_boundary_ns: list[int] = []
+        self.hints_seen = False
+        self.ignored_boundaries = 0
+        self.lost: Counter[str] = Counter()
+        """Actions seen only in part and therefore not closed, by reason (partial_start, stream_gap, ...)."""
+        self._unsynced()
+
+    def _unsynced(self) -> None:
+        self.synced = False
+        self._sync_first_ns: int | None = None
+        self._partial_first_ns: int | None = None
+        self._partial_last_moving_ns: int | None = None
+        self._partial_counted = False  # the partial action in flight was counted already (by abandon())
+        self._dropped_may_continue = False
+
+    def _count_partial(self) -> None:
+        if not self._partial_counted:
+            self.lost["partial_start"] += 1
+
+    def abandon(self, reason: str) -> bool:
+        """The stream broke (e.g. the publisher's clock was reset): drop the open action, if any, as lost under
+        `reason`, forget pending boundaries and re-synchronise. Returns whether an action was dropped."""
+        dropped = bool(self._open) or (self._partial_first_ns is not None and not self._partial_counted)
+        if dropped:
+            self.lost[reason] += 1
+        self._open = []
+        self._last_moving_ns = None
+        self._previous = None
+        self._pending_boundary_ns.clear()
+        # The stream may now come from another publisher: trust stillness again until a hint arrives.
+        self.hints_seen = False
+        self._unsynced()
+        # If the robot is moving in the first frames after the break, that is (probably) the action just
+        # dropped going on: it is not counted a second time.
+        self._dropped_may_continue = dropped
+        return dropped
+
+    @property
+    def in_action(self) -> bool:
+        return bool(self._open)
+
+    def _hold_ns(self) -> float:
+        factor = self.config.boundary_fallback_factor if self.hints_seen else 1.0
+        return self.config.hold_time_s * factor * 1e9
+
+    def _close(self, upto_ns: int, closed_by: str) -> list[ActionSegment]:
+        frames = [f for f in self._open if f.stamp_ns <= upto_ns]
+        rest = [f for f in self._open if f.stamp_ns > upto_ns]
+        self._open = []
+        self._last_moving_ns = None
+        out = [ActionSegment(tuple(frames), closed_by)] if len(frames) >= self.config.min_action_frames else []
+        # Frames after the boundary belong to the next action only if the robot moves in them.
+        if rest:
+            self._previous = frames[-1] if frames else None
+        for frame in rest:
+            out += self._step(frame)
+        return out
+
+    def push(self, frame: Frame) -> list[ActionSegment]:
+        """The next frame (stamp order); returns actions closed by it."""
+        out: list[ActionSegment] = []
+        out += self._step(frame)
+        while self._pending_boundary_ns and frame.stamp_ns >= self._pending_boundary_ns[0]:
+            out += self._apply_boundary(self._pending_boundary_ns.pop(0))
+        return out
+
+    def _sync_step(self, previous: Frame | None, frame: Frame, moving: bool) -> None:
+        """Out of sync: in sync once no action can be open, i.e. the robot was still for a hold time (which by
+        definition outlasts pauses inside an action) since the stream was joined or since its last motion. Motion
+        seen before that belongs to an action joined midway (or whose start was not kept): `partial_start`."""
+        if self._sync_first_ns is None:
+            self._sync_first_ns = frame.stamp_ns
+        if previous is None:
+            return
+        if moving:
+            if self._partial_first_ns is None:
+                self._partial_first_ns = previous.stamp_ns
+                self._partial_counted = self._dropped_may_continue and previous.stamp_ns == self._sync_first_ns
+            self._partial_last_moving_ns = frame.stamp_ns
+            self._dropped_may_continue = False
+            return
+        self._dropped_may_continue = False
+        if self._partial_first_ns is None:
+            if frame.stamp_ns - self._sync_first_ns >= self._hold_ns():
+                self.synced = True
+            return
+        assert self._partial_last_moving_ns is not None
+        still_ns = frame.stamp_ns - self._partial_last_moving_ns
+        if still_ns >= self._hold_ns() or (
+            frame.stamp_ns - self._partial_first_ns > self.config.max_action_s * 1e9
+        ):
+            self._count_partial()
+            self._unsynced()
+            self.synced = True
+
+    def _step(self, frame: Frame) -> list[ActionSegment]:
+        previous, self._previous = self._previous, frame
+        gap = previous is not None and frame.stamp_ns - previous.stamp_ns > self.config.max_frame_gap_s * 1e9
+        # A gap while in sync, between actions, with the robot in the same pose on both sides (the publisher
+        # paused): nothing was missed. Anything else may hide motion: drop what is open and re-synchronise.
+        if gap and not (self.synced and not self._open and previous is not None
+                        and not is_moving(previous, frame, self.config)):
+            self.abandon("stream_gap")
+            self._previous, previous = frame, None
+        moving = previous is not None and is_moving(previous, frame, self.config)
+        if not self.synced:
+            self._sync_step(previous, frame, moving)
+            return []
+        if not self._open:
+            if moving:
+                self._open = [frame]
+                self._last_moving_ns = frame.stamp_ns
+            return []
+        self._open.append(frame)
+        if moving:
+            self._last_moving_ns = frame.stamp_ns
+        assert self._last_moving_ns is not None
+        if frame.stamp_ns - self._open[0].stamp_ns > self.config.max_action_s * 1e9:
+            return self._close(frame.stamp_ns, "max_length")
+        if frame.stamp_ns - self._last_moving_ns >= self._hold_ns():
+            return self._close(self._last_moving_ns, "hold")
+        return []
+
+    def boundary(self, end_stamp_ns: int) -> list[ActionSegment]:
+        """An executive says the action ended at `end_stamp_ns`; closes it now or once that frame has arrived."""
+        self.hints_seen = True
+        if self._previous is not None and self._previous.stamp_ns >= end_stamp_ns:
+            return self._apply_boundary(end_stamp_ns)
+        self._pending_boundary_ns.append(end_stamp_ns)
+        self._pending_boundary_ns.sort()
+        return []
+
+    def _apply_boundary(self, end_stamp_ns: int) -> list[ActionSegment]:
+        if not self.synced:
+            if self._sync_first_ns is None or end_stamp_ns < self._sync_first_ns:
+                self.ignored_boundaries += 1  # (e.g. an old hint replayed to a late joiner)
+                return []
+            # The action in flight when the stream was joined has ended.
+            if self._partial_first_ns is not None and self._partial_first_ns <= end_stamp_ns:
+                self._count_partial()
+            if self._partial_last_moving_ns is not None and self._partial_last_moving_ns > end_stamp_ns:
+                # A late hint: the next action is already under way and its first frames were not kept, so it
+                # is partial too; stay out of sync until it ends.
+                counted = self._partial_counted and self._partial_first_ns is not None \
+                    and self._partial_first_ns > end_stamp_ns
+                self._partial_first_ns = max(self._partial_first_ns or end_stamp_ns, end_stamp_ns)
+                self._partial_counted = counted
+                self._sync_first_ns = end_stamp_ns
+                return []
+            self._unsynced()
+            self.synced = True
+            return []
+        if not self._open or self._open[0].stamp_ns > end_stamp_ns:
+            self.ignored_boundaries += 1
+            return []
+        return self._close(end_stamp_ns, "boundary")
+
+    def flush(self) -> list[ActionSegment]:
+        """End of stream: close the open action, if any."""
+        self._pending_boundary_ns.clear()
+        if not self.synced and self._partial_first_ns is not None:
+            self._count_partial()
+            self._unsynced()
+        if not self._open:
+            return []
+        assert self._last_moving_ns is not None
+        return self._close(self._last_moving_ns, "flush")

@@ -1,0 +1,173 @@
+"""rosbag2 reading/writing of robocap's topics (robocap_data.bags.io): tiny bags made here, no ROS graph."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from geometry_msgs.msg import Twist
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Header, String
+
+from robocap_data.bags import io as bag_io
+from robocap_data.bags.io import (
+    AtomicBagWriter,
+    BagError,
+    UnknownJoints,
+    open_bag,
+    parse_joint_map,
+    parse_topic_map,
+    read_messages,
+    remap_joint_state,
+    write_bag,
+)
+from robocap_msgs_py import topics
+from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
+from robocap_msgs_py.frame_layout import JOINT_NAMES
+
+T0 = 1_700_000_000_000_000_000
+
+
+def _image(seed: int = 0) -> Image:
+    pixels = np.random.default_rng(seed).integers(0, 256, (120, 160, 3), dtype=np.uint8)
+    return array_to_image(pixels, ns_to_stamp(T0 + 7), "hand_camera_frame")
+
+
+def _messages() -> list[tuple[str, object]]:
+    joints = array_to_joint_state(np.linspace(-1.0, 1.0, 9), ns_to_stamp(T0 + 7))
+    with_velocity = array_to_joint_state(np.arange(9.0), ns_to_stamp(T0 + 8))
+    with_velocity.effort = [0.5] * 9
+    return [
+        (topics.JOINT_STATES, joints),
+        (topics.JOINT_STATES, with_velocity),
+        (topics.BASE_VELOCITY, array_to_twist(np.array([0.1, -0.2, 0.3]))),
+        (topics.HAND_CAMERA_IMAGE, _image()),
+        (topics.GROUND_TRUTH, String(data='{"index":0,"kind":"bring"}')),
+        (topics.ACTION_BOUNDARY, Header(stamp=ns_to_stamp(T0 + 7), frame_id="0")),
+    ]
+
+
+@pytest.mark.parametrize("index", range(6))
+def test_each_message_type_round_trips_through_cdr(index: int) -> None:
+    _, msg = _messages()[index]
+    data = bag_io.serialize(msg)
+    assert bag_io.deserialize(data, bag_io.msgtype_of(msg)) == msg
+
+
+def test_cdr_is_standard_rosbags_reads_it_and_rmw_reads_rosbags_encoding() -> None:
+    store = bag_io.typestore()
+    image = _image(3)
+    decoded = store.deserialize_cdr(bag_io.serialize(image), bag_io.IMAGE_TYPE)
+    assert (decoded.width, decoded.height, decoded.encoding) == (160, 120, "rgb8")
+    assert bytes(decoded.data) == bytes(image.data)
+    twist = store.deserialize_cdr(bag_io.serialize(array_to_twist(np.array([1.0, 2.0, 3.0]))), bag_io.TWIST_TYPE)
+    assert (twist.linear.x, twist.linear.y, twist.angular.z) == (1.0, 2.0, 3.0)
+    # A JointState written by another tool (rosbags' encoding of empty velocity/effort) reads back too.
+    types = store.types
+    other = types[bag_io.JOINT_STATE_TYPE](
+        header=types[bag_io.HEADER_TYPE](stamp=types["builtin_interfaces/msg/Time"](sec=5, nanosec=6), frame_id=""),
+        name=list(JOINT_NAMES), position=np.arange(9.0), velocity=np.zeros(0), effort=np.zeros(0))
+    msg = bag_io.deserialize(store.serialize_cdr(other, bag_io.JOINT_STATE_TYPE), bag_io.JOINT_STATE_TYPE)
+    assert list(msg.name) == list(JOINT_NAMES) and list(msg.position) == list(range(9))
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (5, 6)
+
+
+def test_bad_cdr_bytes_raise_value_error() -> None:
+    data = bag_io.serialize(_messages()[0][1])
+    for bad in (data[:40], b"\x07\x07\x00\x00" + data[4:], b""):
+        with pytest.raises(ValueError, match="cannot decode"):
+            bag_io.deserialize(bad, bag_io.JOINT_STATE_TYPE)
+
+
+def test_header_stamp_is_read_from_the_bytes() -> None:
+    for _, msg in _messages():
+        if isinstance(msg, JointState | Image | Header):
+            stamp = msg.stamp if isinstance(msg, Header) else msg.header.stamp
+            assert bag_io.header_stamp_ns(bag_io.serialize(msg)) == stamp.sec * 10**9 + stamp.nanosec
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_bag_round_trip_keeps_messages_log_times_and_qos(tmp_path: Path, storage: str) -> None:
+    messages = _messages()
+    out = tmp_path / "bag"
+    with AtomicBagWriter(out, storage) as writer:
+        for i, (topic, msg) in enumerate(messages):
+            writer.write_message(topic, T0 + 1000 * (len(messages) - i), msg)  # log times out of write order
+        assert not out.exists() and writer.temporary_path.exists()
+        writer.commit()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]  # no temporary sibling left
+    read = list(read_messages(out, list(bag_io.TOPIC_TYPES)))
+    assert [m.log_ns for m in read] == sorted(T0 + 1000 * (i + 1) for i in range(len(messages)))
+    assert [(m.topic, m.msg) for m in reversed(read)] == messages  # log-time order
+    info = open_bag(out)
+    assert info.message_count == len(messages)
+    assert {t: i.count for t, i in info.topics.items()} == {
+        topics.JOINT_STATES: 2, topics.BASE_VELOCITY: 1, topics.HAND_CAMERA_IMAGE: 1, topics.GROUND_TRUTH: 1,
+        topics.ACTION_BOUNDARY: 1}
+    meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == storage
+    qos = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+           for t in meta["topics_with_message_count"]}
+    assert qos[topics.JOINT_STATES][0]["reliability"] == "reliable"
+    assert qos[topics.GROUND_TRUTH][0]["durability"] == "transient_local"
+    assert all(t["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+               for t in meta["topics_with_message_count"])
+
+
+def test_an_aborted_bag_leaves_nothing_and_an_existing_one_is_kept(tmp_path: Path) -> None:
+    out = tmp_path / "bag"
+    with pytest.raises(RuntimeError), AtomicBagWriter(out) as writer:
+        writer.write_message(topics.BASE_VELOCITY, T0, Twist())
+        raise RuntimeError("interrupted")
+    assert list(tmp_path.iterdir()) == []
+    write_bag(out, [(topics.BASE_VELOCITY, T0, Twist())])
+    with pytest.raises(BagError, match="exists already"):
+        AtomicBagWriter(out)
+    assert open_bag(out).message_count == 1
+
+
+def test_unreadable_bags_raise_bag_error(tmp_path: Path) -> None:
+    with pytest.raises(BagError, match="does not exist"):
+        open_bag(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BagError, match="not a readable rosbag2 bag"):
+        open_bag(tmp_path / "empty")
+    bag = write_bag(tmp_path / "cut", [(t, T0 + i, m) for i, (t, m) in enumerate(_messages())])
+    mcap = bag / "cut.mcap"
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    with pytest.raises(BagError):
+        list(read_messages(bag, list(bag_io.TOPIC_TYPES)))
+
+
+def test_topic_map_renames_and_validates(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / "hsr", [("/hsr/joint_states", T0, _messages()[0][1]),
+                                       ("/hsr/odom_twist", T0 + 1, Twist())])
+    mapping = parse_topic_map(["/hsr/joint_states:=/robot/joint_states", "/hsr/odom_twist := /robot/base_velocity"])
+    info = open_bag(bag, mapping)
+    assert set(info.topics) == {topics.JOINT_STATES, topics.BASE_VELOCITY}
+    assert info.topics[topics.JOINT_STATES].name == "/hsr/joint_states"
+    assert [m.topic for m in read_messages(bag, [topics.JOINT_STATES], mapping)] == [topics.JOINT_STATES]
+    with pytest.raises(BagError, match="missing topic /robot/hand_camera/image_raw"):
+        info.require(bag_io.SENSOR_TOPICS)
+    with pytest.raises(BagError, match="both map to"):
+        open_bag(bag, {"/hsr/joint_states": topics.JOINT_STATES, "/hsr/odom_twist": topics.JOINT_STATES})
+    for bad, match in [(["/a=/b"], r"topic_map\[0\]: '/a=/b' is not FROM:=TO"),
+                       (["/a:=/robot/nothing"], "not a robocap topic"), (["a:=/robot/joint_states"], "absolute"),
+                       (["/a:=/robot/joint_states", "/a:=/robot/base_velocity"], "mapped twice")]:
+        with pytest.raises(ValueError, match=match):
+            parse_topic_map(bad)
+
+
+def test_joint_map_renames_into_the_model_order() -> None:
+    names = [f"my_{n}" for n in reversed(JOINT_NAMES)] + ["wheel"]
+    msg = JointState(name=names, position=[float(i) for i in range(10)], velocity=[], effort=[])
+    mapping = parse_joint_map([f"my_{n}:={n}" for n in JOINT_NAMES])
+    out = remap_joint_state(msg, mapping)
+    assert list(out.name) == [*JOINT_NAMES, "wheel"]
+    assert list(out.position) == [8.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0, 0.0, 9.0]
+    with pytest.raises(UnknownJoints, match=r"missing.*joint_map"):
+        remap_joint_state(msg, {})
+    with pytest.raises(ValueError, match="not a model joint"):
+        parse_joint_map(["my_arm:=elbow"])
+    with pytest.raises(ValueError, match="same model joint"):
+        parse_joint_map(["a:=arm_lift_joint", "b:=arm_lift_joint"])

@@ -1,0 +1,216 @@
+"""The dataset generator: seeded plans, same seed same bytes, the CLI, videos and the real simulator end to end."""
+
+import io
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import robocap_sim.generate_dataset as gd
+from robocap_data.dataset import DatasetError, load_dataset
+from robocap_data.domain import ACTION_KINDS, ActionKind
+from robocap_data.language.parser import parse_caption
+from robocap_testing.episodes import fake_recording
+
+
+def _fake_record(task: Any) -> Any:
+    return task.index, fake_recording(task.seed, ActionKind(task.kind)), False
+
+
+@pytest.fixture
+def fake_sim(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """Replace the simulator by fake_recording (in-process: use workers=1)."""
+    monkeypatch.setattr(gd, "_record", _fake_record)
+    monkeypatch.setattr(gd, "_sim_config_or_default", lambda c: {"fake": True})
+    yield
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    try:
+        code = gd.main(argv)
+    except SystemExit as e:
+        code = int(e.code or 0)
+    err = capsys.readouterr().err
+    return code, err
+
+
+def _leftovers(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if ".partial-" in p.name or ".old-" in p.name)
+
+
+# ------------------------------------------------------------------------------------------------ format
+
+
+def test_plan_balanced_and_seeded() -> None:
+    plan = gd.plan_episodes(0, 50)
+    assert [sum(p.kind is k for p in plan) for k in ACTION_KINDS] == [10] * 5
+    assert plan == gd.plan_episodes(0, 50)
+    other = gd.plan_episodes(1, 50)
+    assert [p.kind for p in plan] != [p.kind for p in other]
+    assert len({p.sim_seed for p in plan}) == 50
+
+
+def test_same_seed_same_bytes_different_seed_differs(tmp_path: Path, fake_sim: None) -> None:
+    cfg = gd.GeneratorConfig(episodes=5, seed=3, workers=1)
+    a = gd.generate(tmp_path / "a", cfg, progress=False).path
+    b = gd.generate(tmp_path / "b", cfg, progress=False).path
+    c = gd.generate(tmp_path / "c", gd.GeneratorConfig(episodes=5, seed=4, workers=1), progress=False).path
+    fa, fb, fc = _files(a), _files(b), _files(c)
+    assert fa == fb
+    assert fa.keys() == fc.keys()
+    assert all(fa[k] != fc[k] for k in fa)
+    ds = load_dataset(a)
+    assert len(ds) == 5 and sorted(e.ground_truth.kind.value for e in ds) == sorted(k.value for k in ACTION_KINDS)
+    for ep in ds:
+        assert len(ep.captions) == 20 and len(set(ep.captions)) == 20
+        for text in ep.captions:
+            assert parse_caption(text).kind is ep.ground_truth.kind
+
+
+def test_generation_error_leaves_nothing(tmp_path: Path, fake_sim: None, monkeypatch: pytest.MonkeyPatch) -> None:
+    def failing(task: Any) -> Any:
+        if task.index == 3:
+            raise RuntimeError("physics exploded")
+        return _fake_record(task)
+
+    monkeypatch.setattr(gd, "_record", failing)
+    with pytest.raises(RuntimeError, match="physics exploded"):
+        gd.generate(tmp_path / "ds", gd.GeneratorConfig(episodes=5, workers=1), progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_ok(tmp_path: Path, fake_sim: None, capsys: pytest.CaptureFixture[str]) -> None:
+    code = gd.main(["--episodes", "5", "--captions-per-episode", "7", "--seed", "2", "--out",
+                    str(tmp_path / "ds"), "--workers", "1", "--quiet"])
+    assert code == 0
+    assert "wrote 5 episodes" in capsys.readouterr().out
+    ds = load_dataset(tmp_path / "ds")
+    assert all(len(e.captions) == 7 for e in ds)
+    assert ds.manifest.generator["config"]["seed"] == 2
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--episodes", "7"], "--episodes: must be a positive multiple of 5"),
+    (["--episodes", "0"], "--episodes: must be >= 1"),
+    (["--episodes", "ten"], "--episodes: expected an integer"),
+    (["--workers", "-1"], "--workers: must be >= 0"),
+    (["--captions-per-episode", "500"], "--captions-per-episode: must be in 1..200"),
+    (["--frobnicate"], "unrecognized arguments: --frobnicate"),
+])
+def test_cli_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], needle: str) -> None:
+    code, err = _run([*argv, "--out", str(tmp_path / "ds")], capsys)
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("error: ") and needle in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_unwritable_and_existing_out(tmp_path: Path, fake_sim: None,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    code, err = _run(["--episodes", "5", "--workers", "1", "--quiet", "--out", str(blocker / "ds")], capsys)
+    assert code == 2 and err.count("\n") == 1 and "--out:" in err and "not a directory" in err, err
+    existing = tmp_path / "existing"
+    existing.mkdir()
+    (existing / "x").write_text("y")
+    code, err = _run(["--episodes", "5", "--workers", "1", "--quiet", "--out", str(existing)], capsys)
+    assert code == 2 and err.count("\n") == 1 and "--out:" in err and "--overwrite" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["existing", "file.txt"]
+
+
+# ------------------------------------------------------------------------------------------------ human captions
+
+
+def test_cli_captions_csv(tmp_path: Path, fake_sim: None, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "human.csv"
+    buf = io.StringIO()
+    buf.write("episode,caption\n")
+    buf.write("ep_0002,Look at the table.\nep_0002,Check the dining table.\n")
+    f.write_text(buf.getvalue())
+    out = tmp_path / "ds"
+    assert gd.main(["--episodes", "5", "--out", str(out), "--workers", "1", "--quiet",
+                    "--captions-csv", str(f)]) == 0
+    ds = load_dataset(out)
+    assert ds[2].captions == ("Look at the table.", "Check the dining table.")
+    assert ds[2].caption_source == "human" and ds[2].caption_seed is None
+    assert ds[1].caption_source == "grammar" and len(ds[1].captions) == 20
+    f.write_text("episode,caption\nep_0002,Look.\nep_0009,Bring the cup\n")
+    code, err = _run(["--episodes", "5", "--out", str(tmp_path / "ds2"), "--workers", "1", "--quiet",
+                      "--captions-csv", str(f)], capsys)
+    assert code == 2 and err.count("\n") == 1 and "--captions-csv:" in err and "row 3" in err, err
+    assert not (tmp_path / "ds2").exists() and _leftovers(tmp_path) == []
+
+
+# ------------------------------------------------------------------------------------------------ real simulator
+
+
+def _fast_sim_config() -> Any:
+    """A quick simulator setting for tests (coarser physics, faster robot)."""
+    config = pytest.importorskip("robocap_sim.config")
+    pytest.importorskip("robocap_sim.simulator")
+    return config.SimConfig(physics_hz=100, control_substeps=2, solver_iterations=10, base_speed=1.5,
+                            base_turn_speed=3.0, arm_speed_scale=3.0, look_hold_s=0.3, settle_s=0.1,
+                            speed_range=(1.0, 1.3))
+
+
+def test_end_to_end_real_simulator_same_bytes_across_worker_counts(tmp_path: Path) -> None:
+    sim = _fast_sim_config()
+    a = gd.generate(tmp_path / "a", gd.GeneratorConfig(episodes=5, seed=5, workers=2), sim_config=sim,
+                    progress=False)
+    b = gd.generate(tmp_path / "b", gd.GeneratorConfig(episodes=5, seed=5, workers=1), sim_config=sim,
+                    progress=False)
+    assert a.workers == 2 and b.workers == 1
+    assert _files(a.path) == _files(b.path)
+    ds = load_dataset(a.path)
+    assert sorted(e.ground_truth.kind.value for e in ds) == sorted(k.value for k in ACTION_KINDS)
+    assert a.frames == sum(e.frames for e in ds) and a.simulated_seconds == pytest.approx(a.frames * 0.3)
+    assert ds.manifest.sim_config["physics_hz"] == 100
+    for ep in ds:
+        assert len(ep.captions) == 20
+        assert all(parse_caption(c).kind is ep.ground_truth.kind for c in ep.captions)
+
+
+def test_video_matches_plain_recording(tmp_path: Path) -> None:
+    import cv2
+
+    from robocap_sim.simulator import record_episode
+
+    sim = _fast_sim_config()
+    plain = record_episode(4, ActionKind.GO_TO_SEE, sim)
+    video = tmp_path / "v.mp4"
+    with_video = gd.record_with_video(4, ActionKind.GO_TO_SEE, sim, video, (160, 120))
+    for name in ("joints", "twist", "image", "times"):
+        np.testing.assert_array_equal(getattr(plain, name), getattr(with_video, name))
+    assert plain.ground_truth == with_video.ground_truth
+    cap = cv2.VideoCapture(str(video))
+    frames = 0
+    while cap.read()[0]:
+        frames += 1
+    cap.release()
+    assert frames == plain.times.shape[0]
+
+
+def test_generate_with_video_files(tmp_path: Path, fake_sim: None, monkeypatch: pytest.MonkeyPatch) -> None:
+    from robocap_data.dataset import write_video
+
+    def with_video(task: Any) -> Any:
+        rec = fake_recording(task.seed, ActionKind(task.kind))
+        assert task.video_path is not None
+        write_video(Path(task.video_path), np.zeros((3, 48, 64, 3), dtype=np.uint8))
+        return task.index, rec, True
+
+    monkeypatch.setattr(gd, "_record", with_video)
+    path = gd.generate(tmp_path / "ds", gd.GeneratorConfig(episodes=5, workers=1, video=True), progress=False).path
+    assert sorted(p.name for p in (path / "videos").iterdir()) == [f"ep_{i:04d}.mp4" for i in range(5)]
+    ds = load_dataset(path)
+    assert ds[0].video == (path / "videos" / "ep_0000.mp4").absolute()
+    (path / "videos" / "ep_0003.mp4").write_bytes(b"not a video")
+    with pytest.raises(DatasetError) as info:
+        load_dataset(path)
+    assert "ep_0003.mp4" in info.value.file and info.value.field == "sha256"
