@@ -9,6 +9,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from robocap_msgs_py.config import ConfigError, setting, validate
 from robocap_msgs_py.conversions import ns_to_stamp
 from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
 from robocap_msgs_py.parameters import declare_config
@@ -16,19 +17,28 @@ from robocap_msgs_py.parameters import declare_config
 
 @dataclass(frozen=True)
 class _Config:
+    rate: float = setting(0.3, "r", unit="Hz")
+    count: int = setting(2, "c", range=(0, None))
+    name: str = setting("x", "n")
+    enabled: bool = setting(True, "e")
+    weights: tuple[float, ...] = setting((1.0, 2.0), "w")
+    hidden: int = setting(7, "not a parameter", ros=False)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+@dataclass(frozen=True)
+class _Undeclared:
+    """A config not yet declared with setting(): the old interface, until every node is migrated."""
+
     rate: float = 0.3
     count: int = 2
-    name: str = "x"
-    enabled: bool = True
-    weights: tuple[float, ...] = (1.0, 2.0)
     hidden: int = 7
 
     def __post_init__(self) -> None:
         if self.count < 0:
             raise ValueError(f"count must be >= 0, got {self.count}")
-
-
-DESCRIPTIONS = {"rate": "r", "count": "c", "name": "n", "enabled": "e", "weights": "w"}
 
 
 @pytest.fixture
@@ -43,9 +53,9 @@ def node() -> Iterator[Node]:
 
 
 def test_declare_config_uses_overrides_and_descriptors(node: Node) -> None:
-    config = declare_config(node, _Config(), DESCRIPTIONS)
+    config = declare_config(node, _Config())
     assert config == _Config(count=5)
-    assert node.describe_parameter("rate").description == "r"
+    assert node.describe_parameter("rate").description == "r [Hz]"
     assert list(node.get_parameter("weights").value) == [1.0, 2.0]
     assert not node.has_parameter("hidden")
 
@@ -53,10 +63,15 @@ def test_declare_config_uses_overrides_and_descriptors(node: Node) -> None:
 def test_declare_config_validation_error_names_the_field(node: Node) -> None:
     bad = Node("bad_params", context=node.context, parameter_overrides=[Parameter("count", value=-1)])
     try:
-        with pytest.raises(ValueError, match="count"):
-            declare_config(bad, _Config(), DESCRIPTIONS)
+        with pytest.raises(ConfigError, match=r"^count: must be an integer >= 0, got -1$"):
+            declare_config(bad, _Config())
     finally:
         bad.destroy_node()
+
+
+def test_declare_config_with_descriptions_still_serves_undeclared_configs(node: Node) -> None:
+    assert declare_config(node, _Undeclared(), {"rate": "r", "count": "c"}) == _Undeclared(count=5)
+    assert node.describe_parameter("count").description == "c" and not node.has_parameter("hidden")
 
 
 def test_rejection_counter_reports_counts_and_level() -> None:
@@ -79,16 +94,20 @@ def test_rejection_counter_reports_counts_and_level() -> None:
 
 @dataclass(frozen=True)
 class _ListConfig:
-    names: tuple[str, ...] = ()
-    more: tuple[str, ...] = ("a", "b")
+    names: tuple[str, ...] = setting((), "n")
+    more: tuple[str, ...] = setting(("a", "b"), "m")
+    counts: tuple[int, ...] = setting((), "integers stay integers")
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 def test_declare_config_string_arrays_with_empty_defaults(node: Node) -> None:
     overridden = Node("list_params", context=node.context,
-                      parameter_overrides=[Parameter("names", value=["x:=y", "z:=w"])])
+                      parameter_overrides=[Parameter("names", value=["x:=y", "z:=w"]),
+                                           Parameter("counts", value=[1, 2])])
     try:
-        assert declare_config(overridden, _ListConfig(), {"names": "n", "more": "m"}) == \
-            _ListConfig(names=("x:=y", "z:=w"))
-        assert declare_config(node, _ListConfig(), {"names": "n", "more": "m"}) == _ListConfig()
+        assert declare_config(overridden, _ListConfig()) == _ListConfig(names=("x:=y", "z:=w"), counts=(1, 2))
+        assert declare_config(node, _ListConfig()) == _ListConfig()
     finally:
         overridden.destroy_node()
