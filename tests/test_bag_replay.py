@@ -35,14 +35,14 @@ def _wait_for_subscribers(graph: LiveGraph, wanted: dict[str, int], timeout_s: f
         graph.spin_for(0.1)
 
 
-def _captions(record: GraphRecord) -> list[tuple[object, object, int]]:
+def _captions(record: GraphRecord) -> list[tuple[str, tuple[int, ...], int]]:
     """(caption, tokens, number of frames) of each action."""
     out = []
     for o in record.outcomes:
         assert o.caption is not None, f"no caption for {o.truth}"
-        frames = o.caption["num_frames"]
+        frames = o.caption.num_frames
         assert isinstance(frames, int)
-        out.append((o.caption["caption"], o.caption["tokens"], frames))
+        out.append((o.caption.caption, o.caption.tokens, frames))
     return out
 
 
@@ -74,7 +74,7 @@ def test_replayed_bag_gives_the_live_captions_and_a_training_set(ros_domain: int
         codes = graph.stop()
         codes["record"] = recorder.stop()
     assert codes == {"sim": 0, "captioner": 0, "segmenter": 0, "record": 0}, _logs(live_logs)
-    assert [o.truth["index"] for o in live.outcomes] == list(range(ACTIONS)), _logs(live_logs)
+    assert [o.truth.index for o in live.outcomes] == list(range(ACTIONS)), _logs(live_logs)
     live_captions = _captions(live)
     info = open_bag(bag)
     assert {t: i.count for t, i in info.topics.items() if t in (topics.GROUND_TRUTH, topics.ACTION_BOUNDARY)} == \
@@ -109,7 +109,7 @@ def test_replayed_bag_gives_the_live_captions_and_a_training_set(ros_domain: int
     assert len(dataset) == ACTIONS
     for episode, outcome, caption in zip(dataset.episodes, live.outcomes, live_captions, strict=True):
         assert (episode.ground_truth.kind.value, episode.ground_truth.object_name, episode.ground_truth.place) == \
-            (outcome.truth["kind"], outcome.truth["object_name"], outcome.truth["place"])
+            (outcome.truth.kind, outcome.truth.object_name, outcome.truth.place)
         # geometry_msgs/Twist has no stamp: a twist that reaches the live segmenter after the next JointState (the
         # node busy, e.g. on a slow CPU) goes to the next frame, and an action can start one frame later than the
         # bag, read in recorded order, says. The captions above come from those frames; the episode is the bag's.

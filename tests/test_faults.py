@@ -43,8 +43,8 @@ def _span_ok(outcome: ActionOutcome) -> bool:
     """The caption was made from frames of this action only (one period of slack at either end)."""
     assert outcome.caption is not None
     truth, detail = outcome.truth, outcome.caption
-    return (int(detail["start_stamp_ns"]) >= int(truth["start_stamp_ns"]) - PERIOD_NS  # type: ignore[call-overload]
-            and int(detail["end_stamp_ns"]) <= int(truth["end_stamp_ns"]) + PERIOD_NS)  # type: ignore[call-overload]
+    return (int(detail.start_stamp_ns) >= int(truth.start_stamp_ns) - PERIOD_NS  # type: ignore[call-overload]
+            and int(detail.end_stamp_ns) <= int(truth.end_stamp_ns) + PERIOD_NS)  # type: ignore[call-overload]
 
 
 def _lost_reported(record: GraphRecord) -> int:
@@ -67,7 +67,7 @@ def _text(msg: object) -> str:
 
 def _summary(record: GraphRecord) -> str:
     return " | ".join(
-        f"{o.truth['index']}:{o.truth['kind']}:{o.grade or 'lost'}" for o in record.outcomes
+        f"{o.truth.index}:{o.truth.kind}:{o.grade or 'lost'}" for o in record.outcomes
     ) + f" | diag {record.diagnostics.get('robocap_segmenter', {})}"
 
 
@@ -136,7 +136,7 @@ def test_a_node_killed_mid_action_and_restarted_the_graph_recovers(
         assert len(uncaptioned) <= _lost_reported(record), logs
     else:
         # The new segmenter session saw the rest of the action in flight at most: never a caption of it.
-        assert len({o.caption["session"] for o in record.outcomes if o.caption}) == 2, logs
+        assert len({o.caption.session for o in record.outcomes if o.caption}) == 2, logs
 
 
 def test_late_captioner_and_late_caption_subscriber(ros_domain: int, tmp_path: Path) -> None:
@@ -167,7 +167,7 @@ def test_late_captioner_and_late_caption_subscriber(ros_domain: int, tmp_path: P
         graph.node.create_subscription(
             String, topics.CAPTION, lambda m: volatile.append(_text(m)),
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
-        captions = [str(o.caption["caption"]) for o in record.outcomes if o.caption]
+        captions = [str(o.caption.caption) for o in record.outcomes if o.caption]
         graph.wait_until(lambda: len(late) >= len(captions), EVENT_TIMEOUT_S, "the late subscriber's captions")
     finally:
         codes = graph.stop()

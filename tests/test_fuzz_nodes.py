@@ -344,6 +344,6 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
     assert len(record.outcomes) == 1 and record.outcomes[0].caption is not None, logs
     outcome = record.outcomes[0]
     assert outcome.caption is not None
-    print(f"afterwards: {outcome.truth['kind']} {outcome.truth['object_name']} {outcome.truth['place']} -> "
-          f"{outcome.caption['caption']!r} (grade {outcome.grade})")
+    print(f"afterwards: {outcome.truth.kind} {outcome.truth.object_name} {outcome.truth.place} -> "
+          f"{outcome.caption.caption!r} (grade {outcome.grade})")
     assert outcome.correct, (outcome.truth, outcome.caption)  # the simulated action and the model are seeded

@@ -50,10 +50,10 @@ def test_every_node_exits_cleanly(live_run: LiveRun) -> None:
 def test_n_actions_give_n_captions_in_order(live_run: LiveRun) -> None:
     record = live_run.record
     # Exactly N captions, one per action, in order, none split or merged.
-    assert [o.truth["index"] for o in record.outcomes] == list(range(ACTIONS)), live_run.logs
+    assert [o.truth.index for o in record.outcomes] == list(range(ACTIONS)), live_run.logs
     assert all(o.caption is not None for o in record.outcomes), live_run.logs
     assert record.unmatched_captions == [], live_run.logs
-    action_ids = [o.caption["action_id"] for o in record.outcomes if o.caption]
+    action_ids = [o.caption.action_id for o in record.outcomes if o.caption]
     assert action_ids == list(range(ACTIONS))
 
 
@@ -63,14 +63,14 @@ def test_live_tokens_and_captions_equal_offline_on_the_same_frames(live_run: Liv
     for outcome in live_run.record.outcomes:
         detail = outcome.caption
         assert detail is not None, live_run.logs
-        frames = live_run.record.frames_between(int(detail["start_stamp_ns"]), int(detail["end_stamp_ns"]))  # type: ignore[call-overload]
-        assert len(frames) == detail["num_frames"]
+        frames = live_run.record.frames_between(int(detail.start_stamp_ns), int(detail.end_stamp_ns))  # type: ignore[call-overload]
+        assert len(frames) == detail.num_frames
         features = encoder.features(np.stack([f.joints for f in frames]), np.stack([f.twist for f in frames]),
                                     np.stack([f.image for f in frames]))
         tokens = encoder.tokens(encoder.cluster_ids(features))
-        assert tokens == detail["tokens"]
+        assert tuple(tokens) == detail.tokens
         inputs = np.asarray(tokens, dtype=np.int64) if bundle.config.uses_tokens else features
-        assert bundle.caption(inputs, beam_size=5).text == detail["caption"]
+        assert bundle.caption(inputs, beam_size=5).text == detail.caption
 
 
 def test_live_accuracy_is_near_the_bundles_offline_figure(live_run: LiveRun) -> None:

@@ -1,6 +1,5 @@
 """The simulator node over real Fast DDS, in its own process: period, message validity, ground truth."""
 
-import json
 import time
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from robocap_msgs_py.conversions import image_to_array, joint_state_to_array, st
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.qos import EVENT_QOS, SENSOR_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
+from robocap_msgs_py.wire import ActionRecord
 
 pytestmark = pytest.mark.ros
 
@@ -29,14 +29,14 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
     listener = Node("sim_node_test")
     joints: list[tuple[float, int, JointState]] = []
     images: list[Image] = []
-    truths: list[dict[str, object]] = []
+    truths: list[ActionRecord] = []
     boundaries: list[Header] = []
 
     def on_joints(msg: JointState) -> None:
         joints.append((time.monotonic(), stamp_to_ns(msg.header.stamp), msg))
 
     def on_truth(msg: String) -> None:
-        truths.append(json.loads(msg.data))
+        truths.append(ActionRecord.from_msg(msg))
 
     listener.create_subscription(JointState, topics.JOINT_STATES, on_joints, SENSOR_QOS)
     listener.create_subscription(Image, topics.HAND_CAMERA_IMAGE, images.append, SENSOR_QOS)
@@ -63,10 +63,10 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
 
     assert len(truths) == 2 and len(boundaries) == 2
     for index, truth in enumerate(truths):
-        assert truth["index"] == index
-        assert ActionKind(str(truth["kind"]))
-        assert int(truth["start_stamp_ns"]) < int(truth["end_stamp_ns"])  # type: ignore[call-overload]
-    assert [stamp_to_ns(b.stamp) for b in boundaries] == [t["end_stamp_ns"] for t in truths]
+        assert truth.index == index
+        assert ActionKind(truth.kind)
+        assert truth.start_stamp_ns < truth.end_stamp_ns
+    assert [stamp_to_ns(b.stamp) for b in boundaries] == [t.end_stamp_ns for t in truths]
 
     assert len(joints) > 40
     stamps = np.array([s for _, s, _ in joints])
@@ -84,7 +84,7 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
     assert image_to_array(images[-1]).shape == (120, 160, 3)
     # Every action starts and ends on a published tick.
     for truth in truths:
-        assert truth["start_stamp_ns"] in stamps and truth["end_stamp_ns"] in stamps
+        assert truth.start_stamp_ns in stamps and truth.end_stamp_ns in stamps
 
 
 def test_sim_node_rejects_bad_parameters_with_one_clear_line(ros_domain: int, tmp_path: Path) -> None:

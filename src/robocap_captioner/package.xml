@@ -11,8 +11,8 @@
   <exec_depend>robocap_data</exec_depend>
   <exec_depend>robocap_segmenter</exec_depend>
   <!-- robocap_sim is not a dependency: the captioner trains from datasets and bags without the simulator. Only
-       `train/evaluate --generate`, `verify_bundle` and the demo, soak and live benchmark (which start
-       `ros2 run robocap_sim node`) use it, when the workspace has it. -->
+       train and evaluate with the generate option, verify_bundle, and the demo, soak and live benchmark (which
+       start the robocap_sim node) use it, when the workspace has it. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

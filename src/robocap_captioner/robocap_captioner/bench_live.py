@@ -64,7 +64,7 @@ def _run(config: GraphConfig) -> tuple[GraphRecord, dict[str, dict[str, float]]]
 
 
 def _captions(record: GraphRecord) -> list[str | None]:
-    return [None if o.caption is None else str(o.caption["caption"]) for o in record.outcomes]
+    return [None if o.caption is None else str(o.caption.caption) for o in record.outcomes]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
             [1000 * o.latency_s for o in no_hints.outcomes if o.latency_s is not None]),
         "segmenter_cpu_ms_per_frame": float(seg_diag.get("mean_cpu_ms_per_frame", "nan")),
         "captioner_ms_per_caption": _percentiles(
-            [float(o.caption["caption_ms"]) for o in realtime.outcomes if o.caption]),  # type: ignore[arg-type]
+            [float(o.caption.caption_ms) for o in realtime.outcomes if o.caption]),  # type: ignore[arg-type]
         "nodes_at_real_time": usage,
         "speed_sweep": sweep,
         "max_speed_without_loss": max(ok) if ok else None,

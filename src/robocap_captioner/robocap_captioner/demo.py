@@ -9,12 +9,12 @@ from robocap_captioner.live_graph import ActionOutcome, GraphConfig, LiveGraph
 
 
 def _print_outcome(outcome: ActionOutcome) -> None:
-    truth, caption = outcome.truth, outcome.caption or {}
-    what = f"{truth['kind']} {truth['object_name'] or ''} @ {truth['place']}".replace("  ", " ")
+    truth = outcome.truth
+    text = outcome.caption.caption if outcome.caption is not None else None
+    what = f"{truth.kind} {truth.object_name or ''} @ {truth.place}".replace("  ", " ")
     mark = "ok " if outcome.correct else f"({outcome.grade})"
     latency = outcome.latency_s or 0.0
-    print(f"[{truth['index']:>2}] {mark} {caption.get('caption')!r:<58} truth: {what:<36} {1000 * latency:6.0f} ms",
-          flush=True)
+    print(f"[{truth.index:>2}] {mark} {text!r:<58} truth: {what:<36} {1000 * latency:6.0f} ms", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:

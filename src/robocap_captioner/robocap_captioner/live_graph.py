@@ -6,7 +6,6 @@ still until the segmenter listens, and every caption is paired with the simulato
 """
 
 import contextlib
-import json
 import os
 import signal
 import time
@@ -38,6 +37,7 @@ from robocap_msgs_py.conversions import (
 )
 from robocap_msgs_py.qos import EVENT_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
+from robocap_msgs_py.wire import ActionRecord, CaptionDetail, FrameTokens
 
 
 @dataclass(frozen=True)
@@ -74,17 +74,16 @@ class GraphConfig:
 class ActionOutcome:
     """One action the simulator performed, and the caption robocap gave it (if any)."""
 
-    truth: dict[str, object]
+    truth: ActionRecord
     truth_received_s: float
-    caption: dict[str, object] | None = None
+    caption: CaptionDetail | None = None
     caption_received_s: float | None = None
 
     @property
     def grade(self) -> str | None:
         if self.caption is None:
             return None
-        slots = (self.truth["kind"], self.truth["object_name"], self.truth["place"])
-        return grade_caption(str(self.caption["caption"]), slots)
+        return grade_caption(self.caption.caption, self.truth.slots)
 
     @property
     def correct(self) -> bool:
@@ -98,16 +97,10 @@ class ActionOutcome:
         return self.caption_received_s - self.truth_received_s
 
 
-def _overlap(a: dict[str, object], b: dict[str, object]) -> int:
-    start = max(int(a["start_stamp_ns"]), int(b["start_stamp_ns"]))  # type: ignore[call-overload]
-    end = min(int(a["end_stamp_ns"]), int(b["end_stamp_ns"]))  # type: ignore[call-overload]
-    return end - start
-
-
 @dataclass
 class GraphRecord:
     outcomes: list[ActionOutcome] = field(default_factory=list)
-    unmatched_captions: list[dict[str, object]] = field(default_factory=list)
+    unmatched_captions: list[CaptionDetail] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
     frames: list[Frame] = field(default_factory=list)
     diagnostics_received: int = 0
@@ -165,26 +158,32 @@ class LiveGraph:
             self.record.frames += self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
 
     def _tokens(self, msg: String) -> None:
-        try:
-            if json.loads(msg.data).get("in_action"):
+        with contextlib.suppress(MessageRejected):  # (fault and fuzz tests publish garbage on these topics too)
+            if FrameTokens.from_msg(msg).in_action:
                 self.record.in_action_frames += 1
-        except (ValueError, AttributeError):
-            pass
 
     def _log(self, name: str) -> Path | None:
         return None if self.config.log_dir is None else self.config.log_dir / f"{name}.log"
 
     def _truth(self, msg: String) -> None:
-        self.record.outcomes.append(ActionOutcome(json.loads(msg.data), time.monotonic()))
+        with contextlib.suppress(MessageRejected):
+            self.record.outcomes.append(ActionOutcome(ActionRecord.from_msg(msg), time.monotonic()))
 
     def _caption(self, msg: String) -> None:
-        detail = json.loads(msg.data)
+        try:
+            detail = CaptionDetail.from_msg(msg)
+        except MessageRejected:
+            return
         now = time.monotonic()
-        candidates = [o for o in self.record.outcomes if o.caption is None and _overlap(o.truth, detail) > 0]
+
+        def overlap(o: ActionOutcome) -> int:
+            return o.truth.overlap_ns(detail.start_stamp_ns, detail.end_stamp_ns)
+
+        candidates = [o for o in self.record.outcomes if o.caption is None and overlap(o) > 0]
         if not candidates:
             self.record.unmatched_captions.append(detail)
             return
-        outcome = max(candidates, key=lambda o: _overlap(o.truth, detail))
+        outcome = max(candidates, key=overlap)
         outcome.caption, outcome.caption_received_s = detail, now
         if self._on_caption is not None:
             self._on_caption(outcome)

@@ -169,14 +169,15 @@ def load_dataset_dir(path: str | Path, option: str = "--dataset") -> Any:
 
 
 def generate_dataset(out: Path, episodes: int, seed: int, progress: bool, option: str = "--generate") -> Any:
-    """Simulate a dataset into `out` (replaced if it holds one) and load it."""
-    from robocap_sim.generate_dataset import GeneratorConfig, generate
+    """Simulate a dataset into `out` (replaced if it holds one) and load it (robocap_captioner.simulated_data)."""
+    from robocap_captioner.simulated_data import SimulatorMissing, simulate_dataset
 
     try:
-        config = GeneratorConfig(episodes=episodes, seed=seed)
+        simulate_dataset(out, episodes, seed, progress)
+    except SimulatorMissing as e:
+        raise CliError(option, str(e)) from None
     except ValueError as e:
         raise CliError(option, str(e).partition(": ")[2] or str(e)) from None
-    generate(out, config, overwrite=True, progress=progress)
     return load_dataset_dir(out, option)
 
 

@@ -663,8 +663,8 @@ class OptionTable:
 
     def build(self, cls: type[T], args: argparse.Namespace, base: T | None = None) -> T:
         """`base` (default: `cls()`) with the options given in `args`; a ConfigError exits through
-        robocap_msgs_py.cli_args.fail as one line under its option: `error: --cae-epochs: must be ...`."""
-        from robocap_msgs_py.cli_args import fail
+        robocap_msgs_py.cli.fail as one line under its option: `error: --cae-epochs: must be ...`."""
+        from robocap_msgs_py.cli import fail
 
         if not (isinstance(cls, type) and issubclass(cls, self.cls)):
             raise TypeError(f"these options were made for {self.cls.__name__}, not {cls!r}")

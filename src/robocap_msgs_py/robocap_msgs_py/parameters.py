@@ -407,7 +407,7 @@ def parameters_text(config: object, *, prefix: str = "", width: int = 100) -> st
 
 
 def _load(spec: str, need_node: bool) -> tuple[str, object]:
-    from robocap_msgs_py.cli_args import fail
+    from robocap_msgs_py.cli import fail
 
     target, _, node_name = spec.partition("@")
     module_name, _, class_name = target.partition(":")
@@ -429,7 +429,7 @@ def _load(spec: str, need_node: bool) -> tuple[str, object]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """`python -m robocap_msgs_py.parameters yaml|markdown MODULE:CLASS[@node] ... [--check FILE]`."""
-    from robocap_msgs_py.cli_args import OneLineParser, fail
+    from robocap_msgs_py.cli import OneLineParser, fail
 
     parser = OneLineParser(prog="python -m robocap_msgs_py.parameters",
                            description="Print (or --check) the params YAML or README table of config classes.")

@@ -35,9 +35,11 @@ MAX_ACTION_FRAMES: Final[int] = 2000
 length, and the captioner refuses a longer one."""
 MAX_FRAME_WIDTH: Final[int] = 512
 """Most numbers per frame vector (joints + base velocity + image embedding)."""
-MAX_ABS_NUMBER: Final[float] = 1e15
-"""Numbers beyond this (or non-finite) are refused: nothing the graph sends is that large, and a huge number would
-overflow float32 (features) or int64 (ids, stamps) further on."""
+MAX_ABS_INT: Final[int] = 2**63 - 1
+"""Integers beyond int64 are refused (stamps in ns and session ids are about 1.8e18)."""
+MAX_ABS_FLOAT: Final[float] = 1e30
+"""Non-integer numbers beyond this (or non-finite) are refused: nothing the graph sends is that large, and a larger
+one would overflow float32 (features) further on."""
 MAX_TEXT: Final[int] = 4096
 """Longest string field (a caption, a hash, a reason)."""
 
@@ -50,12 +52,12 @@ def _check_tree(value: object, depth: int) -> None:
             raise MessageRejected("json_too_large", f"a string of {len(value)} characters (at most {MAX_TEXT})")
         return
     if isinstance(value, int):
-        if abs(value) > MAX_ABS_NUMBER:
+        if abs(value) > MAX_ABS_INT:
             raise MessageRejected("json_number_range", f"integer with {len(str(value))} digits is out of range")
         return
     if isinstance(value, float):
-        if not math.isfinite(value) or abs(value) > MAX_ABS_NUMBER:
-            raise MessageRejected("json_number_range", f"number {value!r} is out of range (|x| <= {MAX_ABS_NUMBER:g})")
+        if not math.isfinite(value) or abs(value) > MAX_ABS_FLOAT:
+            raise MessageRejected("json_number_range", f"number {value!r} is out of range (|x| <= {MAX_ABS_FLOAT:g})")
         return
     if depth >= MAX_DEPTH:
         raise MessageRejected("json_too_deep", f"nested deeper than {MAX_DEPTH} levels")
@@ -70,7 +72,7 @@ def _refuse_constant(name: str) -> float:
 
 def parse_json_object(text: str, max_bytes: int = MAX_MESSAGE_BYTES) -> dict[str, Any]:
     """The JSON object in `text`, or MessageRejected: too large, not JSON, not an object, too deep, or holding a
-    number out of range (NaN, Infinity, |x| > MAX_ABS_NUMBER, an integer of thousands of digits)."""
+    number out of range (NaN, Infinity, beyond int64 or MAX_ABS_FLOAT, an integer of thousands of digits)."""
     if len(text) > max_bytes:
         raise MessageRejected("json_too_large", f"{len(text)} bytes (at most {max_bytes})")
     try:

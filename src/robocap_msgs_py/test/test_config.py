@@ -376,7 +376,7 @@ def test_a_bad_value_is_one_line_under_its_option(argv: list[str], line: str,
 
 
 def test_a_value_that_does_not_parse_is_an_argparse_error(capsys: pytest.CaptureFixture[str]) -> None:
-    from robocap_msgs_py.cli_args import OneLineParser
+    from robocap_msgs_py.cli import OneLineParser
 
     parser = OneLineParser(prog="train")
     add_options(parser, ExperimentSample, aliases=TRAIN_ALIASES)

@@ -43,6 +43,10 @@ def test_closed_action_round_trip_is_exact_including_float32_features() -> None:
     assert back.encoder_sha256 == action.encoder_sha256
 
 
+def test_int64_stamps_and_session_ids_pass() -> None:
+    assert parse_json_object('{"session": 1797451150117587374, "x": -9223372036854775807}')["session"] > 10**18
+
+
 def test_every_record_round_trips() -> None:
     detail = _detail()
     assert CaptionDetail.from_msg(detail.to_msg()) == detail
@@ -99,6 +103,7 @@ HOSTILE = {
     "deep_object": ('{"a":' * 50 + "1" + "}" * 50, "json_too_deep"),
     "huge_int": ('{"session":' + "9" * 5000 + "}", "json_invalid"),
     "big_int": ('{"session":1' + "0" * 400 + "}", "json_number_range"),
+    "beyond_int64": ('{"session": 9223372036854775808}', "json_number_range"),
     "infinity": ('{"x": 1e400}', "json_number_range"),
     "nan_token": ('{"x": NaN}', "json_invalid"),
     "not_object": ("[1, 2]", "json_not_object"),

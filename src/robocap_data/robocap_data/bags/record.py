@@ -1,6 +1,6 @@
 """Record robocap's sensor and event topics into a rosbag2 bag (MCAP by default).
 
-    ros2 run robocap_sim record --out BAG [--duration S | --actions N] [--storage mcap|sqlite3] [--best-effort]
+    ros2 run robocap_data record --out BAG [--duration S | --actions N] [--storage mcap|sqlite3] [--best-effort]
 
 Subscribes to the joint states, base velocity, hand camera, ground truth and action boundary topics and writes
 each message as it arrived (the rmw's CDR bytes, standard types, the publisher's offered QoS in metadata.yaml, the

@@ -1,6 +1,6 @@
 """Replay a rosbag2 bag (MCAP or sqlite3) into the robocap graph, as if the robot were running.
 
-    ros2 run robocap_sim replay --ros-args -p bag:=BAG [-p rate:=1.0] \\
+    ros2 run robocap_data replay --ros-args -p bag:=BAG [-p rate:=1.0] \\
         [-p topic_map:='["/hsr/joint_states:=/robot/joint_states"]'] [-p joint_map:='["my_lift:=arm_lift_joint"]']
 
 Publishes the bag's JointState, Twist and Image (and ground truth / action boundary when present) on robocap's
@@ -207,7 +207,7 @@ def main(args: list[str] | None = None) -> int:
         print(usage())
         return 0
     bad_bag = ((BagError, "error"), (UnknownJoints, "error"))
-    return run_node("robocap_sim replay", ReplayNode, _replay, args=argv,
+    return run_node("robocap_data replay", ReplayNode, _replay, args=argv,
                     startup_errors=(*bad_bag, (ValueError, "invalid parameter")), run_errors=bad_bag)
 
 
