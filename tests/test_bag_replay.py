@@ -17,15 +17,12 @@ from robocap_data.dataset import load_dataset
 from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 from robocap_msgs_py.ros2_run import RunningNode, find_executable, loopback_environment, ros_args
+from robocap_testing.plugin import node_logs
 
 pytestmark = pytest.mark.ros
 
 MODEL = os.environ.get("ROBOCAP_TEST_MODEL", "")
 ACTIONS = 3
-
-
-def _logs(directory: Path) -> str:
-    return "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(directory.glob("*.log")))
 
 
 def _wait_for_subscribers(graph: LiveGraph, wanted: dict[str, int], timeout_s: float = 300.0) -> None:
@@ -73,8 +70,8 @@ def test_replayed_bag_gives_the_live_captions_and_a_training_set(ros_domain: int
     finally:
         codes = graph.stop()
         codes["record"] = recorder.stop()
-    assert codes == {"sim": 0, "captioner": 0, "segmenter": 0, "record": 0}, _logs(live_logs)
-    assert [o.truth.index for o in live.outcomes] == list(range(ACTIONS)), _logs(live_logs)
+    assert codes == {"sim": 0, "captioner": 0, "segmenter": 0, "record": 0}, node_logs(live_logs)
+    assert [o.truth.index for o in live.outcomes] == list(range(ACTIONS)), node_logs(live_logs)
     live_captions = _captions(live)
     info = open_bag(bag)
     assert {t: i.count for t, i in info.topics.items() if t in (topics.GROUND_TRUTH, topics.ACTION_BOUNDARY)} == \
@@ -91,13 +88,13 @@ def test_replayed_bag_gives_the_live_captions_and_a_training_set(ros_domain: int
         replayed = replay_graph.wait()
     finally:
         codes = replay_graph.stop()
-    assert codes == {"sim": 0, "captioner": 0, "segmenter": 0}, _logs(replay_logs)
+    assert codes == {"sim": 0, "captioner": 0, "segmenter": 0}, node_logs(replay_logs)
     assert [o.truth for o in replayed.outcomes] == [o.truth for o in live.outcomes]
     # Same text; same tokens from the same frames, unless one graph paired a twist with the next frame (see below).
     for (text, tokens, frames), (live_text, live_tokens, live_frames) in zip(_captions(replayed), live_captions,
                                                                             strict=True):
-        assert text == live_text and abs(frames - live_frames) <= 1, _logs(replay_logs)
-        assert tokens == live_tokens or frames != live_frames, _logs(replay_logs)
+        assert text == live_text and abs(frames - live_frames) <= 1, node_logs(replay_logs)
+        assert tokens == live_tokens or frames != live_frames, node_logs(replay_logs)
     assert replayed.unmatched_captions == []
 
     # 3. The bag as training data: one episode per action found, slots from the bag's ground truth.

@@ -26,6 +26,7 @@ from robocap_msgs_py.ros2_run import find_executable, loopback_environment, ros_
 from robocap_testing import python_env
 from robocap_testing.captioner import TINY_OPTIONS, FakeFrameEncoder
 from robocap_testing.episodes import write_synthetic_dataset
+from robocap_testing.plugin import node_logs
 
 pytestmark = pytest.mark.ros
 
@@ -33,10 +34,6 @@ MODEL = os.environ.get("ROBOCAP_TEST_MODEL", "")
 PERIOD_NS = 300_000_000
 # Short timeouts so that a lost action is reported within the test.
 FAULT_PARAMETERS = {"segmenter": {"caption_timeout_s": 6.0, "stall_timeout_s": 1.5}}
-
-
-def _logs(tmp_path: Path) -> str:
-    return "\n".join(f"--- {p.name}\n{p.read_text(errors='replace')[-2500:]}" for p in sorted(tmp_path.glob("*.log")))
 
 
 def _span_ok(outcome: ActionOutcome) -> bool:
@@ -118,7 +115,7 @@ def test_a_node_killed_mid_action_and_restarted_the_graph_recovers(
                          EVENT_TIMEOUT_S, f"the segmenter to report {len(uncaptioned)} uncaptioned actions")
     finally:
         codes = graph.stop()
-    logs = _logs(tmp_path)
+    logs = node_logs(tmp_path)
     print(f"{victim} {signal.Signals(sig).name}: exit {exit_code}; {_summary(record)}")
     assert exit_code == (-signal.SIGKILL if sig == signal.SIGKILL else 0), logs  # SIGTERM: a clean shutdown
     assert all(codes[name] == 0 for name in ("sim", "segmenter", "captioner")), (codes, logs)
@@ -171,7 +168,7 @@ def test_late_captioner_and_late_caption_subscriber(ros_domain: int, tmp_path: P
         graph.wait_until(lambda: len(late) >= len(captions), EVENT_TIMEOUT_S, "the late subscriber's captions")
     finally:
         codes = graph.stop()
-    logs = _logs(tmp_path)
+    logs = node_logs(tmp_path)
     print(_summary(record))
     assert codes == {"sim": 0, "segmenter": 0, "captioner": 0}, logs
     _check_no_glued_captions(record, logs)
@@ -206,7 +203,7 @@ def test_paused_simulator_resumes_and_the_stall_is_reported(ros_domain: int, tmp
         record = graph.wait()
     finally:
         codes = graph.stop()
-    logs = _logs(tmp_path)
+    logs = node_logs(tmp_path)
     print(_summary(record))
     assert codes == {"sim": 0, "segmenter": 0, "captioner": 0}, logs
     assert int(resumed["stream_stalls"]) >= 1, logs

@@ -40,6 +40,7 @@ from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_PUBLISHER_QOS
 from robocap_msgs_py.wire import CaptionDetail, ClosedAction
 from robocap_segmenter.node import MAX_ABS_VALUE
+from robocap_testing.plugin import node_logs
 
 pytestmark = pytest.mark.ros
 
@@ -339,7 +340,7 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
         record = graph.wait()
     finally:
         codes = graph.stop()
-    logs = "\n".join(f"--- {p.name}\n{p.read_text(errors='replace')[-3000:]}" for p in sorted(tmp_path.glob("*.log")))
+    logs = node_logs(tmp_path)
     assert codes == {"sim": 0, "captioner": 0, "segmenter": 0}, logs
     assert len(record.outcomes) == 1 and record.outcomes[0].caption is not None, logs
     outcome = record.outcomes[0]

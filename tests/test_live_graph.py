@@ -14,6 +14,7 @@ import pytest
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
 from robocap_captioner.model_bundle import ModelBundle, load_bundle
 from robocap_data.bundle import default_bundle_path
+from robocap_testing.plugin import node_logs
 
 pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("live_graph")]
 
@@ -39,7 +40,7 @@ def live_run(tmp_path_factory: pytest.TempPathFactory, module_ros_domain: int) -
         record = graph.run()
     finally:
         codes = graph.stop()
-    logs = "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(log_dir.glob("*.log")))
+    logs = node_logs(log_dir)
     yield LiveRun(record, codes, logs, load_bundle(MODEL or default_bundle_path()))
 
 

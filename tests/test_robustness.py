@@ -19,6 +19,7 @@ from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, ns
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_PUBLISHER_QOS
 from robocap_msgs_py.wire import json_msg
+from robocap_testing.plugin import node_logs
 
 pytestmark = pytest.mark.ros
 
@@ -146,7 +147,7 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
         record = graph.wait()
     finally:
         codes = graph.stop()
-    logs = "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(tmp_path.glob("*.log")))
+    logs = node_logs(tmp_path)
     assert codes == {"sim": 0, "captioner": 0, "segmenter": 0}, logs
     assert len(record.outcomes) == 1 and record.outcomes[0].caption is not None, logs
     assert record.outcomes[0].correct, (record.outcomes[0].truth, record.outcomes[0].caption)  # seeded: stable

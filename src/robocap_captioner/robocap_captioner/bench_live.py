@@ -7,7 +7,6 @@ which no frame is lost and the captions stay those of the real-time run.
 """
 
 import argparse
-import json
 import os
 import statistics
 import sys
@@ -18,6 +17,7 @@ import numpy as np
 import psutil
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
+from robocap_msgs_py.files import atomic_write_json
 
 
 def _percentiles(values: list[float]) -> dict[str, float]:
@@ -141,10 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, value, target in rows:
         print(f"{name:<{width}}  {value:<24} {target}")
     out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(figures, indent=2, sort_keys=True))
-    os.replace(tmp, out)
+    atomic_write_json(out, figures)
     print(f"written {out} (node logs in {log_dir})")
     return 0
 

@@ -9,11 +9,8 @@ the 10-word rows a typical caption. Prints a table and writes JSON (atomically).
 """
 
 import argparse
-import json
-import os
 import statistics
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,6 +21,7 @@ import torch
 
 from robocap_captioner.seq2seq import VARIANTS, CaptionModel, Seq2SeqConfig, beam_search, greedy_decode
 from robocap_captioner.vocabulary import WordVocabulary
+from robocap_msgs_py.files import atomic_write_json
 
 
 def _time_decode(
@@ -94,10 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     out = Path(args.out)
     payload = {"threads": args.threads, "torch": torch.__version__, "rows": rows}
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent if str(out.parent) else ".")
-    with os.fdopen(fd, "w") as f:
-        json.dump(payload, f, indent=2)
-    os.replace(tmp, out)
+    atomic_write_json(out, payload)
     return 0
 
 

@@ -19,13 +19,10 @@ re-renders report.md, results.json and the plots of an evaluation folder from it
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Final
@@ -33,6 +30,7 @@ from typing import Any, Final
 import numpy as np
 
 from robocap_captioner.experiment import ElbowResult, ExperimentConfig, FoldResult, PooledResult, pool_results
+from robocap_msgs_py.files import atomic_save_figure, atomic_write_bytes, atomic_write_json
 
 RESULTS_FORMAT: Final[str] = "robocap-eval-results/1"
 
@@ -50,57 +48,6 @@ PAPER_GRADES: Final[dict[str, tuple[float, float, float, float, float, float]]] 
     "hybrid": (7.2, 8.9, 33.3, 43.9, 6.7, 49.4),
 }
 """Paper, Table 2: human grades a, b, c, d, e and a-c (%)."""
-
-
-# ----------------------------------------------------------------------------------------------------------
-# Atomic files
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write `data` to `path` through a temporary sibling and os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
-def _clean(value: Any) -> Any:
-    """JSON-able copy: NaN/inf -> None, numpy -> Python, tuples -> lists."""
-    if isinstance(value, float | np.floating):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, Mapping):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _clean(value.tolist())
-    return value
-
-
-def atomic_write_json(path: Path, data: Any) -> None:
-    text = json.dumps(_clean(data), indent=1, sort_keys=True, allow_nan=False) + "\n"
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def _save_figure(fig: Any, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -128,7 +75,7 @@ def plot_elbow(elbow: ElbowResult, k_used: int, path: Path) -> None:
     ax.set_ylabel("sum of squared distances")
     ax.set_title(f"Elbow curve on fold {elbow.fold}'s training frames")
     ax.legend()
-    _save_figure(fig, path)
+    atomic_save_figure(fig, path)
 
 
 def plot_timeline(episode: Any, segmentation: Mapping[str, Sequence[int]], title: str, path: Path) -> None:
@@ -162,7 +109,7 @@ def plot_timeline(episode: Any, segmentation: Mapping[str, Sequence[int]], title
     axes[2].set_ylabel("BPE chunks")
     axes[2].set_xlabel("time (s)")
     fig.suptitle(title, fontsize=10)
-    _save_figure(fig, path)
+    atomic_save_figure(fig, path)
 
 
 def plot_attention(attention: Sequence[Sequence[float]], caption: str, x_label: str, title: str, path: Path) -> None:
@@ -178,7 +125,7 @@ def plot_attention(attention: Sequence[Sequence[float]], caption: str, x_label: 
     ax.set_xlabel(x_label)
     ax.set_title(title, fontsize=9)
     fig.colorbar(im, ax=ax, fraction=0.03)
-    _save_figure(fig, path)
+    atomic_save_figure(fig, path)
 
 
 def plot_training_curves(folds: Sequence[FoldResult], variants: Sequence[str], path: Path) -> None:
@@ -206,7 +153,7 @@ def plot_training_curves(folds: Sequence[FoldResult], variants: Sequence[str], p
         axes[j // cols][j % cols].axis("off")
     fig.suptitle("training (dashed) and validation (solid) loss; dot: kept epoch", fontsize=10)
     fig.tight_layout()
-    _save_figure(fig, path)
+    atomic_save_figure(fig, path)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -404,7 +351,7 @@ def write_report(out: str | os.PathLike[str], *, dataset: Any, config: Experimen
     if not folds or not variants:
         raise ValueError("folds and pooled: need at least one fold and one variant")
     for fr in folds:
-        atomic_write_json(root / "folds" / f"fold_{fr.fold:02d}.json", fr.to_dict())
+        atomic_write_json(root / "folds" / f"fold_{fr.fold:02d}.json", fr.to_dict(), indent=1)
 
     plots: list[tuple[str, str]] = []
     k_used = folds[0].k
@@ -460,7 +407,7 @@ def write_report(out: str | os.PathLike[str], *, dataset: Any, config: Experimen
         "fresh": None if fresh is None else dict(fresh),
         "plots": [p for p, _ in plots],
     }
-    atomic_write_json(root / "results.json", results)
+    atomic_write_json(root / "results.json", results, indent=1)
     md = render_markdown(dataset=dataset, config=config, folds=folds, pooled=pooled, elbow=elbow, fresh=fresh,
                          fresh_dataset=fresh_dataset, timing=timing, plots=plots)
     atomic_write_bytes(root / "report.md", md.encode("utf-8"))

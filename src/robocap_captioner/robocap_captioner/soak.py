@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
+from robocap_msgs_py.files import atomic_save_figure, atomic_write_json, atomic_write_text
 
 NODES = ("sim", "segmenter", "captioner")
 
@@ -104,13 +105,6 @@ def summarise(record: GraphRecord, rss_start: dict[str, int | None], rss_warm: d
     }
 
 
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
-
-
 def sample_period_s(minutes: float) -> float:
     """Seconds between two samples of the series: a minute, or less for short runs (at least 12 points)."""
     return min(60.0, max(5.0, 60.0 * minutes / 12))
@@ -145,11 +139,7 @@ def plot(summary: dict[str, Any], path: Path) -> None:
     fig.suptitle(f"soak: {summary['actions_performed']} actions at x{summary['speed']}, "
                  f"{summary['lost']} lost")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, path)
+    atomic_save_figure(fig, path, dpi=100)
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -310,14 +300,12 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     summary["speed"] = args.speed
     summary["window"] = args.window
-    _write_json(args.out, summary)
+    atomic_write_json(args.out, summary)
     png = args.plot or args.out.with_suffix(".png")
     if summary["series"]:
         plot(summary, png)
     report = args.out.with_suffix(".md")
-    tmp = report.with_name(f".{report.name}.tmp")
-    tmp.write_text(markdown(summary, os.path.relpath(png, report.parent) if summary["series"] else None))
-    os.replace(tmp, report)
+    atomic_write_text(report, markdown(summary, os.path.relpath(png, report.parent) if summary["series"] else None))
     _print(summary)
     print(f"wrote {args.out}, {report}" + (f" and {png}" if summary["series"] else ""))
     return 1 if summary["node_died"] else 130 if summary["interrupted"] else 0

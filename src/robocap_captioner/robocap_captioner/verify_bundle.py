@@ -14,7 +14,6 @@ Accuracies are counts over a few episodes, so they must match exactly; BLEU may 
 from __future__ import annotations
 
 import argparse
-import hashlib
 import sys
 import tempfile
 import time
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from robocap_msgs_py.cli import OneLineParser, fail
+from robocap_msgs_py.files import atomic_write_json, sha256_file
 
 EXACT_METRICS = ("fully_correct", "action_accuracy", "object_accuracy", "place_accuracy")
 BLEU_METRICS = ("paper_bleu4", "corpus_bleu4")
@@ -70,10 +70,6 @@ def compare(recorded: dict[str, Any], reproduced: dict[str, Any], bleu_tolerance
                 checks.append(MetricCheck(key, float(recorded[key]), None if value is None else float(value),
                                           tolerance))
     return checks
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -125,7 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return status
         again = load_bundle(out)
         same_data = again.provenance["dataset_episodes_sha256"] == prov["dataset_episodes_sha256"]
-        same_weights = _sha256(out / SEQ2SEQ_FILE) == _sha256(bundle_path / SEQ2SEQ_FILE)
+        same_weights = sha256_file(out / SEQ2SEQ_FILE) == sha256_file(bundle_path / SEQ2SEQ_FILE)
         checks = compare(shipped.metrics, again.metrics, args.bleu_tolerance)
     seconds = time.perf_counter() - started
 
@@ -142,8 +138,6 @@ def main(argv: Sequence[str] | None = None) -> int:
               "bits; retrain the bundle (`make train`) and ship it")
     ok = same_data and bool(checks) and all(c.ok for c in checks)
     if args.json:
-        from robocap_captioner.report import atomic_write_json
-
         atomic_write_json(Path(args.json), {
             "bundle": str(bundle_path), "ok": ok, "same_episodes": same_data, "same_weights": same_weights,
             "seconds": round(seconds, 1),

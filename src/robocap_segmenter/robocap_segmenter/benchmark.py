@@ -10,10 +10,7 @@ of a logistic-regression probe and of a 5-nearest-neighbour probe on standardise
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -24,6 +21,7 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.preprocessing import StandardScaler
 
+from robocap_msgs_py.files import atomic_write_json
 from robocap_segmenter.bpe import BPEConfig, IncrementalBPEEncoder, learn_bpe
 from robocap_segmenter.cae import CAEConfig, ConvAutoencoder, embed_images, reconstruction_mse, train_cae
 from robocap_segmenter.frame_features import Standardizer, build_frame_vectors
@@ -117,10 +115,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"{'metric':<{width}}  value")
     for k, v in rows:
         print(f"{k:<{width}}  {v:.4f}" if isinstance(v, float) else f"{k:<{width}}  {v}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=args.out.parent, delete=False, suffix=".tmp") as tmp:
-        json.dump(result, tmp, indent=2)
-    os.replace(tmp.name, args.out)
+    atomic_write_json(args.out, result)
     return 0
 
 

@@ -9,7 +9,6 @@ The real-time factor is simulated seconds (frames x observation period) per wall
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import sys
@@ -19,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from robocap_msgs_py.cli import OneLineParser, int_option
+from robocap_msgs_py.files import atomic_write_json
 from robocap_sim.generate_dataset import GenerationReport, GeneratorConfig, generate, option_error
 
 TARGET_REAL_TIME_FACTOR = 20.0
@@ -80,9 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{key:<{width}}  {value}")
     verdict = "met" if results["meets_target"] else "NOT met"
     print(f"{'target rtf':<{width}}  >= {TARGET_REAL_TIME_FACTOR:g} ({verdict})")
-    tmp_json = json_path.with_name(f".{json_path.name}.tmp")
-    tmp_json.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp_json, json_path)
+    atomic_write_json(json_path, results)
     print(f"wrote {json_path}")
     return 0
 

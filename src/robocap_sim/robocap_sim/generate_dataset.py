@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import multiprocessing
 import os
 import signal
@@ -37,6 +36,7 @@ from robocap_data.dataset import (
 )
 from robocap_data.domain import ACTION_KINDS, ActionKind, EpisodeRecording
 from robocap_msgs_py.cli import OneLineParser, fail, int_option
+from robocap_msgs_py.files import sha256_file
 from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, IMAGE_HEIGHT, IMAGE_WIDTH, OBSERVATION_PERIOD_S
 from robocap_msgs_py.jsonable import to_jsonable
 from robocap_sim.captions import CaptionConfig, CaptionError, generate_captions
@@ -147,7 +147,7 @@ _Result = tuple[int, EpisodeRecording, bool]
 def record_with_video(seed: int, kind: ActionKind, config: Any, video_path: Path, size: tuple[int, int] = (320, 240),
                       fps: float | None = None) -> EpisodeRecording:
     """Like ``record_episode`` (same arrays), also writing a third-person mp4 with one frame per observation."""
-    from robocap_sim.simulator import HomeSimulator
+    from robocap_sim.simulator import HomeSimulator, stack_observations
 
     frames: list[npt.NDArray[np.uint8]] = []
     observations = []
@@ -159,14 +159,7 @@ def record_with_video(seed: int, kind: ActionKind, config: Any, video_path: Path
         gt = sim.last_ground_truth
     assert gt is not None
     write_video(video_path, frames, fps if fps is not None else 1.0 / float(config.period_s))
-    return EpisodeRecording(
-        joints=np.stack([o.joints for o in observations]).astype(np.float32),
-        twist=np.stack([o.twist for o in observations]).astype(np.float32),
-        image=np.stack([o.image for o in observations]),
-        times=np.array([o.t for o in observations], dtype=np.float64),
-        ground_truth=gt,
-        seed=seed,
-    )
+    return stack_observations(observations, gt, seed)
 
 
 def _record(task: _Task) -> _Result:
@@ -221,7 +214,7 @@ def generate(out: str | os.PathLike[str], config: GeneratorConfig | None = None,
         "config": {f.name: getattr(config, f.name) for f in fields(config) if f.name != "workers"},
     }
     if captions_csv is not None:
-        generator_info["captions_csv_sha256"] = hashlib.sha256(Path(captions_csv).read_bytes()).hexdigest()
+        generator_info["captions_csv_sha256"] = sha256_file(captions_csv)
     period = float(getattr(sim_config, "period_s", OBSERVATION_PERIOD_S))
     start = time.perf_counter()
     layout = dataclasses.replace(DEFAULT_LAYOUT, period_s=period)

@@ -17,7 +17,7 @@ import math
 import operator
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from types import TracebackType
 
 import numpy as np
@@ -320,6 +320,11 @@ def record_episode(seed: int, kind: ActionKind, config: SimConfig | None = None)
         observations = list(sim.perform(spec))
         gt = sim.last_ground_truth
     assert gt is not None
+    return stack_observations(observations, gt, seed)
+
+
+def stack_observations(observations: Sequence[Observation], gt: GroundTruth, seed: int) -> EpisodeRecording:
+    """The observations of one action as an episode recording (float32 joints and twist, uint8 images)."""
     return EpisodeRecording(
         joints=np.stack([o.joints for o in observations]).astype(np.float32),
         twist=np.stack([o.twist for o in observations]).astype(np.float32),
@@ -330,4 +335,4 @@ def record_episode(seed: int, kind: ActionKind, config: SimConfig | None = None)
     )
 
 
-__all__ = ["HomeSimulator", "record_episode"]
+__all__ = ["HomeSimulator", "record_episode", "stack_observations"]

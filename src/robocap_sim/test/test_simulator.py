@@ -17,7 +17,7 @@ from robocap_msgs_py.frame_layout import IMAGE_HEIGHT, IMAGE_WIDTH, JOINT_NAMES
 from robocap_sim.catalog import OBJECT_BY_NAME, OBJECTS, PLACE_BY_NAME, USER_XY
 from robocap_sim.config import SimConfig
 from robocap_sim.episode import ActionSpec, Observation
-from robocap_sim.executive import arm_vector, solve_arm
+from robocap_sim.motion import arm_vector, solve_arm
 from robocap_sim.robot import Robot
 from robocap_sim.simulator import HomeSimulator, record_episode
 from robocap_sim.world import upright_half_height

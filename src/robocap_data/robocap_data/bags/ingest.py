@@ -56,6 +56,7 @@ from robocap_msgs_py.conversions import (
     stamp_to_ns,
     twist_to_array,
 )
+from robocap_msgs_py.files import sha256_file
 from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, OBSERVATION_PERIOD_S
 
 CSV_COLUMNS: Final[tuple[str, ...]] = ("bag", "start", "end", "caption")
@@ -449,7 +450,8 @@ def _period(bags: Sequence[BagFrames]) -> float:
     return float(np.median(np.concatenate(steps))) / 1e9
 
 
-def _sha256(path: Path) -> str:
+def _bag_sha256(path: Path) -> str:
+    """sha256 over the bytes of every file of a bag directory, in name order (or of one bag file)."""
     h = hashlib.sha256()
     for f in sorted(path.rglob("*")) if path.is_dir() else [path]:
         if f.is_file():
@@ -475,9 +477,9 @@ def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], o
     period = _period([loaded[b] for b in used])
     generator = {
         "name": GENERATOR_NAME,
-        "bags": [{"path": str(Path(b).absolute()), "sha256": _sha256(Path(b))} for b in bags],
+        "bags": [{"path": str(Path(b).absolute()), "sha256": _bag_sha256(Path(b))} for b in bags],
         "captions_csv": str(Path(captions_csv).absolute()),
-        "captions_csv_sha256": hashlib.sha256(Path(captions_csv).read_bytes()).hexdigest(),
+        "captions_csv_sha256": sha256_file(captions_csv),
         "topic_map": list(topic_map), "joint_map": list(joint_map),
         "episodes": [{"bag": e.bag, "rows": list(e.rows)} for e in episodes],
     }

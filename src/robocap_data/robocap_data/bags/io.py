@@ -15,7 +15,6 @@ from __future__ import annotations
 import os
 import shutil
 import struct
-import tempfile
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -33,6 +32,7 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Header, String
 
 from robocap_msgs_py import topics
+from robocap_msgs_py.files import temporary_sibling_directory
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.qos import EVENT_QOS, SENSOR_PUBLISHER_QOS
 
@@ -180,7 +180,7 @@ class AtomicBagWriter:
             raise BagError(self.out, f"cannot be created: {self.out.parent} is not a directory",
                            "create the parent directory first")
         try:
-            self._tmp_root = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.partial-", dir=self.out.parent))
+            self._tmp_root = temporary_sibling_directory(self.out, "partial")
         except OSError as exc:
             raise BagError(self.out, f"cannot write next to it: {exc.strerror}",
                            "choose a path in a writable directory") from None
