@@ -30,7 +30,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "node = robocap_captioner.node:main",
+            "node = robocap_captioner.console_entries:node",
             "demo = robocap_captioner.demo:main",
             "soak = robocap_captioner.soak:main",
             "train = robocap_captioner.console_entries:train",

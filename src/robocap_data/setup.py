@@ -20,9 +20,9 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "record = robocap_data.bags.record:main",
-            "replay = robocap_data.bags.replay:main",
-            "bag_to_dataset = robocap_data.bags.ingest:main",
+            "record = robocap_data.console_entries:record",
+            "replay = robocap_data.console_entries:replay",
+            "bag_to_dataset = robocap_data.console_entries:bag_to_dataset",
         ],
     },
 )

@@ -17,5 +17,5 @@ setup(
     description="Turns the robot stream into tokens: convolutional autoencoder, K-means quantiser and BPE chunking.",
     license="Apache-2.0",
     tests_require=["pytest"],
-    entry_points={"console_scripts": ["node = robocap_segmenter.node:main"]},
+    entry_points={"console_scripts": ["node = robocap_segmenter.console_entries:node"]},
 )

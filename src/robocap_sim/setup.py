@@ -21,13 +21,13 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "node = robocap_sim.node:main",
+            "node = robocap_sim.console_entries:node",
             "generate_dataset = robocap_sim.console_entries:generate_dataset",
             "bench_generator = robocap_sim.bench_generator:main",
             # The bag tools belong to robocap_data (no simulator needed); kept here too under their old names.
-            "record = robocap_data.bags.record:main",
-            "replay = robocap_data.bags.replay:main",
-            "bag_to_dataset = robocap_data.bags.ingest:main",
+            "record = robocap_data.console_entries:record",
+            "replay = robocap_data.console_entries:replay",
+            "bag_to_dataset = robocap_data.console_entries:bag_to_dataset",
         ],
     },
 )

@@ -3,6 +3,7 @@
 from typing import NoReturn
 
 from robocap_msgs_py.cli import run_console_main
+from robocap_msgs_py.node_main import node_program
 
 
 def train() -> NoReturn:
@@ -18,3 +19,8 @@ def evaluate() -> NoReturn:
 def verify_bundle() -> NoReturn:
     """`ros2 run robocap_captioner verify_bundle` (`make verify-bundle`)."""
     run_console_main("robocap_captioner.verify_bundle", "verify_bundle")
+
+
+def node() -> NoReturn:
+    """`ros2 run robocap_captioner node`."""
+    node_program("robocap_captioner.node", "robocap_captioner")

@@ -3,11 +3,24 @@
 User mistakes (bad parameters, a missing model, a bad bag) end the process with one line on stderr and exit code
 2; Ctrl-C, SIGTERM and external shutdown end it with 0 (also when they land while a callback is publishing);
 anything else is a bug and shows its traceback.
+
+Started as a program (`node_program`, the nodes' console scripts), a node also
+- exits promptly: once the node, the rclpy context and its DDS participant are destroyed (about 0.1 s after Ctrl-C),
+  the process ends without the interpreter's own finalisation, which with torch loaded took 0.5 s more here;
+- ends with its parent: a launch process killed with SIGTERM does not stop its children (rclpy launch's known
+  limitation), so each node asks the kernel for a SIGTERM when its parent dies (Linux prctl PR_SET_PDEATHSIG);
+- treats a Ctrl-C while its heavy modules (torch) are still importing as a stop: one line, exit 0, no traceback.
 """
 
+import ctypes
+import gc
+import importlib
+import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
-from typing import TypeVar
+from types import FrameType
+from typing import NoReturn, TypeVar
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -22,6 +35,34 @@ def _label(exc: BaseException, labels: ErrorLabels) -> str | None:
     return next((label for kind, label in labels if isinstance(exc, kind)), None)
 
 
+_AS_PROGRAM = False
+"""Set by `node_program`: the process ends right after the node's clean shutdown."""
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _end_with_parent() -> None:
+    """SIGTERM to this process when its parent dies (Linux only; elsewhere nothing)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:  # the parent died before the request took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _end_process(code: int) -> NoReturn:
+    """Destroy the rclpy context (its DDS participant says goodbye to the peers), flush, and end the process."""
+    context = rclpy.utilities.get_default_context()
+    gc.collect()
+    context.destroy()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def run_node(
     program: str,
     make_node: Callable[[], NodeT],
@@ -31,6 +72,14 @@ def run_node(
     run_errors: ErrorLabels = (),
 ) -> int:
     """Run one node; `startup_errors` are reported while constructing it, `run_errors` while it runs."""
+    code = _run(program, make_node, run, args, startup_errors, run_errors)
+    if _AS_PROGRAM:
+        _end_process(code)
+    return code
+
+
+def _run(program: str, make_node: Callable[[], NodeT], run: Callable[[NodeT], None], args: list[str] | None,
+         startup_errors: ErrorLabels, run_errors: ErrorLabels) -> int:
     rclpy.init(args=args)
     node: NodeT | None = None
     try:
@@ -54,3 +103,29 @@ def run_node(
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def node_program(module: str, program: str) -> NoReturn:
+    """The console script of a node: import `module` (a Ctrl-C meanwhile stops quietly, exit 0), then run its
+    `main()` as a program (see the module docstring)."""
+    global _AS_PROGRAM
+    _end_with_parent()
+    interrupted = False
+
+    def note(signum: int, frame: FrameType | None) -> None:
+        nonlocal interrupted
+        interrupted = True
+
+    previous_int = signal.signal(signal.SIGINT, note)
+    previous_term = signal.signal(signal.SIGTERM, note)
+    try:
+        main = importlib.import_module(module).main
+    finally:
+        signal.signal(signal.SIGINT, previous_int)
+        signal.signal(signal.SIGTERM, previous_term)
+    if interrupted:
+        print(f"{program}: stopped while starting", file=sys.stderr)
+        sys.stderr.flush()
+        os._exit(0)
+    _AS_PROGRAM = True
+    sys.exit(main())

@@ -56,7 +56,7 @@ def ros_args(parameters: Mapping[str, object]) -> list[str]:
     return args
 
 
-READY_LINES = {"robocap_sim": "simulating seed="}
+READY_LINES = {"robocap_sim": "simulating seed=", "robocap_data": "replaying "}
 """What a package's node logs once it is up, where that is not the usual " ready: "."""
 
 

@@ -1,0 +1,10 @@
+"""Entry points of the segmenter's console scripts (see robocap_msgs_py.node_main.node_program)."""
+
+from typing import NoReturn
+
+from robocap_msgs_py.node_main import node_program
+
+
+def node() -> NoReturn:
+    """`ros2 run robocap_segmenter node`."""
+    node_program("robocap_segmenter.node", "robocap_segmenter")
