@@ -168,3 +168,37 @@ def test_an_action_going_on_across_a_break_is_counted_lost_once() -> None:
     _push(seg, _stream("mmm" + "." * 6, start=20, value=5.0))
     assert seg.lost == {"stream_gap": 1}
     assert seg.synced
+
+
+def _synced_with_an_open_action() -> tuple[ActionSegmenter, list[Frame]]:
+    seg = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))
+    frames = _stream("." * 6 + "mmmmmm")
+    assert _push(seg, frames) == [] and seg.in_action
+    return seg, frames
+
+
+def test_a_hint_with_an_index_already_used_does_not_cut_the_running_action() -> None:
+    seg, frames = _synced_with_an_open_action()
+    assert _spans(seg.boundary(9 * PERIOD, "0")) == [(7, 9, "boundary")]
+    more = _stream("mmmm", start=13, value=0.6)
+    assert _push(seg, more) == [] and seg.in_action
+    assert seg.boundary(14 * PERIOD, "0") == []  # the index of the action already closed: ignored
+    assert seg.in_action and seg.ignored == {"repeated_id": 1}
+    assert _spans(seg.boundary(16 * PERIOD, "1")) == [(10, 16, "boundary")]  # frames 10-12 moved: this action
+
+
+@pytest.mark.parametrize(("stamp", "reason"), [
+    (100 * PERIOD, "future_stamp"),  # 88 frames ahead of the newest: not a hint of this stream
+    (3 * PERIOD, "no_open_action"),  # before the open action started
+])
+def test_hints_outside_the_stream_or_the_open_action_are_ignored_with_the_reason(stamp: int, reason: str) -> None:
+    seg, _ = _synced_with_an_open_action()
+    assert seg.boundary(stamp, "5") == []
+    assert seg.in_action and seg.ignored == {reason: 1}
+
+
+def test_a_flood_of_pending_hints_is_bounded() -> None:
+    seg, _ = _synced_with_an_open_action()
+    for i in range(100):
+        seg.boundary(13 * PERIOD + i, str(i))  # all just ahead of the newest frame: pending
+    assert seg.ignored["too_many_pending"] == 100 - 16

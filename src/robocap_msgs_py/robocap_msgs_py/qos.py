@@ -40,3 +40,13 @@ ACTION_QOS: QoSProfile = QoSProfile(
 )
 """Closed actions from the segmenter: reliable, not replayed to late joiners (a restarted captioner must not
 caption old actions twice)."""
+
+EVENT_LISTENER_QOS: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Subscriptions to events a node only acts on as they come (the executive's boundary hints, caption details):
+volatile, so that a volatile publisher (`ros2 topic pub` with default QoS, a robot executive written the usual way)
+matches as well as a transient-local one; a transient-local subscription would refuse the volatile publisher."""

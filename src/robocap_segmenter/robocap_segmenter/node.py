@@ -37,7 +37,7 @@ from robocap_msgs_py.conversions import (
 from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
-from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_QOS
+from robocap_msgs_py.qos import ACTION_QOS, EVENT_LISTENER_QOS, SENSOR_QOS
 from robocap_msgs_py.wire import CaptionDetail, ClosedAction, FrameTokens
 from robocap_segmenter.frame_encoder import FRAME_ENCODER_FILE, FrameEncoder
 
@@ -140,9 +140,9 @@ class SegmenterNode(Node):
                                  self._guard(topics.HAND_CAMERA_IMAGE, self._on_image), SENSOR_QOS)
         if self.config.use_boundary_topic:
             self.create_subscription(Header, topics.ACTION_BOUNDARY,
-                                     self._guard(topics.ACTION_BOUNDARY, self._on_boundary), EVENT_QOS)
+                                     self._guard(topics.ACTION_BOUNDARY, self._on_boundary), EVENT_LISTENER_QOS)
         self.create_subscription(String, topics.CAPTION_DETAIL,
-                                 self._guard(topics.CAPTION_DETAIL, self._on_caption_detail), EVENT_QOS)
+                                 self._guard(topics.CAPTION_DETAIL, self._on_caption_detail), EVENT_LISTENER_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f"segmenter ready: bundle {bundle_path} ({bundle.manifest['variant']}), k={self.encoder.k}, "
@@ -184,7 +184,7 @@ class SegmenterNode(Node):
         return self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
 
     def _on_boundary(self, msg: Header) -> list[Frame]:
-        for segment in self._segmenter.boundary(stamp_to_ns(msg.stamp)):
+        for segment in self._segmenter.boundary(stamp_to_ns(msg.stamp), msg.frame_id):
             self._publish_action(segment)
         self._report_lost()
         return []
@@ -286,6 +286,7 @@ class SegmenterNode(Node):
             "actions_closed": str(self._next_action_id),
             "mean_cpu_ms_per_frame": f"{1000 * self._frame_cpu_s / max(self._frames, 1):.3f}",
             "ignored_boundaries": str(self._segmenter.ignored_boundaries),
+            **{f"ignored_boundaries/{k}": str(v) for k, v in sorted(self._segmenter.ignored.items())},
             "session": str(self._session),
             "synced": str(self._segmenter.synced).lower(),
             "clock_resets": str(self._assembler.clock_resets),

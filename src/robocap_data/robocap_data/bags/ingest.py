@@ -279,7 +279,7 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
                 image_stamps.add(stamp)
                 take(assembler.add_image(stamp, pixels))
             elif message.topic == topics.ACTION_BOUNDARY:
-                out.actions.extend(segmenter.boundary(stamp_to_ns(msg.stamp)))
+                out.actions.extend(segmenter.boundary(stamp_to_ns(msg.stamp), msg.frame_id))
             elif message.topic == topics.GROUND_TRUTH:
                 truth = json.loads(msg.data)
                 if isinstance(truth, dict) and {"start_stamp_ns", "end_stamp_ns", "kind", "place"} <= set(truth):

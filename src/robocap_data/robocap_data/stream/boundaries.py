@@ -55,6 +55,10 @@ class BoundaryConfig:
             raise ValueError(f"max_frame_gap_s must be in (0, 600], got {self.max_frame_gap_s}")
 
 
+MAX_PENDING_HINTS = 16
+"""Boundary hints waiting for their frame are at most this many (a flood of hints costs nothing)."""
+
+
 @dataclass(frozen=True)
 class ActionSegment:
     """The frames of one closed action."""
@@ -96,8 +100,12 @@ class ActionSegmenter:
         self._open: list[Frame] = []
         self._last_moving_ns: int | None = None
         self._pending_boundary_ns: list[int] = []
+        self._hint_ids: set[str] = set()
         self.hints_seen = False
-        self.ignored_boundaries = 0
+        self.ignored: Counter[str] = Counter()
+        """Boundary hints not used, by reason: repeated_id (an action index already seen on this stream),
+        future_stamp (further ahead of the newest frame than the frame-gap limit), too_many_pending,
+        before_sync (older than the stream as joined), no_open_action (no action open at that stamp)."""
         self.lost: Counter[str] = Counter()
         """Actions seen only in part and therefore not closed, by reason (partial_start, stream_gap, ...)."""
         self._unsynced()
@@ -126,6 +134,7 @@ class ActionSegmenter:
         self._pending_boundary_ns.clear()
         # The stream may now come from another publisher: trust stillness again until a hint arrives.
         self.hints_seen = False
+        self._hint_ids.clear()
         self._unsynced()
         # If the robot is moving in the first frames after the break, that is (probably) the action just
         # dropped going on: it is not counted a second time.
@@ -218,11 +227,30 @@ class ActionSegmenter:
             return self._close(self._last_moving_ns, "hold")
         return []
 
-    def boundary(self, end_stamp_ns: int) -> list[ActionSegment]:
-        """An executive says the action ended at `end_stamp_ns`; closes it now or once that frame has arrived."""
+    @property
+    def ignored_boundaries(self) -> int:
+        """How many boundary hints were not used (see `ignored` for why)."""
+        return sum(self.ignored.values())
+
+    def boundary(self, end_stamp_ns: int, hint_id: str = "") -> list[ActionSegment]:
+        """An executive says the action `hint_id` (e.g. its index; may be empty) ended at `end_stamp_ns`; closes it
+        now or once that frame has arrived. A hint is used only once per id, and only for a stamp of the stream: not
+        far ahead of the newest frame, and inside the action open at that stamp (else it is counted in `ignored`)."""
+        if hint_id and hint_id in self._hint_ids:
+            self.ignored["repeated_id"] += 1
+            return []
+        newest = self._previous.stamp_ns if self._previous is not None else None
+        if newest is not None and end_stamp_ns - newest > self.config.max_frame_gap_s * 1e9:
+            self.ignored["future_stamp"] += 1
+            return []
+        if hint_id:
+            self._hint_ids.add(hint_id)
         self.hints_seen = True
-        if self._previous is not None and self._previous.stamp_ns >= end_stamp_ns:
+        if newest is not None and newest >= end_stamp_ns:
             return self._apply_boundary(end_stamp_ns)
+        if len(self._pending_boundary_ns) >= MAX_PENDING_HINTS:
+            self.ignored["too_many_pending"] += 1
+            return []
         self._pending_boundary_ns.append(end_stamp_ns)
         self._pending_boundary_ns.sort()
         return []
@@ -230,7 +258,7 @@ class ActionSegmenter:
     def _apply_boundary(self, end_stamp_ns: int) -> list[ActionSegment]:
         if not self.synced:
             if self._sync_first_ns is None or end_stamp_ns < self._sync_first_ns:
-                self.ignored_boundaries += 1  # (e.g. an old hint replayed to a late joiner)
+                self.ignored["before_sync"] += 1  # (e.g. an old hint replayed to a late joiner)
                 return []
             # The action in flight when the stream was joined has ended.
             if self._partial_first_ns is not None and self._partial_first_ns <= end_stamp_ns:
@@ -248,7 +276,7 @@ class ActionSegmenter:
             self.synced = True
             return []
         if not self._open or self._open[0].stamp_ns > end_stamp_ns:
-            self.ignored_boundaries += 1
+            self.ignored["no_open_action"] += 1
             return []
         return self._close(end_stamp_ns, "boundary")
 
