@@ -178,7 +178,7 @@ def _synced_with_an_open_action() -> tuple[ActionSegmenter, list[Frame]]:
 
 
 def test_a_hint_with_an_index_already_used_does_not_cut_the_running_action() -> None:
-    seg, frames = _synced_with_an_open_action()
+    seg, _ = _synced_with_an_open_action()
     assert _spans(seg.boundary(9 * PERIOD, "0")) == [(7, 9, "boundary")]
     more = _stream("mmmm", start=13, value=0.6)
     assert _push(seg, more) == [] and seg.in_action
