@@ -171,3 +171,78 @@ def test_joint_map_renames_into_the_model_order() -> None:
         parse_joint_map(["my_arm:=elbow"])
     with pytest.raises(ValueError, match="same model joint"):
         parse_joint_map(["a:=arm_lift_joint", "b:=arm_lift_joint"])
+
+
+# rosbag2 Jazzy's emitter (rosbag2_storage/include/rosbag2_storage/yaml.hpp, version 9): the fields of
+# rosbag2_bagfile_information, of a topic's metadata and of a file entry, in the order it writes them.
+ROSBAG2_FIELDS = ["version", "storage_identifier", "duration", "starting_time", "message_count",
+                  "topics_with_message_count", "compression_format", "compression_mode", "relative_file_paths",
+                  "files", "custom_data", "ros_distro"]
+ROSBAG2_TOPIC_FIELDS = ["name", "type", "serialization_format", "offered_qos_profiles", "type_description_hash"]
+ROSBAG2_QOS_FIELDS = ["history", "depth", "reliability", "durability", "deadline", "lifespan", "liveliness",
+                      "liveliness_lease_duration", "avoid_ros_namespace_conventions"]
+
+
+def _mcap_channels(records: bytes) -> dict[str, dict[str, str]]:
+    """topic -> its Channel record's metadata map, from a run of MCAP records (chunks read into; MCAP spec)."""
+    import struct
+
+    out: dict[str, dict[str, str]] = {}
+
+    def string(at: int) -> tuple[str, int]:
+        (n,) = struct.unpack_from("<I", records, at)
+        return records[at + 4:at + 4 + n].decode(), at + 4 + n
+
+    pos = 0
+    while pos + 9 <= len(records):
+        op, length = records[pos], struct.unpack_from("<Q", records, pos + 1)[0]
+        body = pos + 9
+        if op == 0x04:  # Channel: id u16, schema id u16, topic, message encoding, metadata map
+            topic, at = string(body + 4)
+            _, at = string(at)
+            (size,) = struct.unpack_from("<I", records, at)
+            at, end, meta = at + 4, at + 4 + size, {}
+            while at < end:
+                key, at = string(at)
+                meta[key], at = string(at)
+            out[topic] = meta
+        elif op == 0x06:  # Chunk: times, size, crc, compression (none here), then the records inside
+            compression, at = string(body + 8 * 3 + 4)
+            assert compression == ""
+            (size,) = struct.unpack_from("<Q", records, at)
+            out.update(_mcap_channels(records[at + 8:at + 8 + size]))
+        pos = body + length
+    return out
+
+
+def test_bags_match_rosbag2_jazzy_metadata_and_mcap_channels(tmp_path: Path,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("ROS_DISTRO", raising=False)
+    stamp = ns_to_stamp(T0)
+    out = write_bag(tmp_path / "bag", [
+        (topics.JOINT_STATES, T0, array_to_joint_state(np.zeros(9), stamp)),
+        (topics.HAND_CAMERA_IMAGE, T0 + 1, array_to_image(np.zeros((120, 160, 3), dtype=np.uint8), stamp, "cam")),
+        (topics.ACTION_BOUNDARY, T0 + 2, Header(stamp=stamp, frame_id="0")),
+    ])
+    text = (out / "metadata.yaml").read_text()
+    meta = yaml.safe_load(text)["rosbag2_bagfile_information"]
+    assert list(meta) == ROSBAG2_FIELDS
+    assert meta["ros_distro"] == "jazzy" and meta["version"] == 9 and meta["compression_format"] == ""
+    assert meta["relative_file_paths"] == ["bag.mcap"] and list(meta["files"][0]) == ["path", "starting_time",
+                                                                                      "duration", "message_count"]
+    hashes = {}
+    for entry in meta["topics_with_message_count"]:
+        assert list(entry) == ["topic_metadata", "message_count"]
+        assert list(entry["topic_metadata"]) == ROSBAG2_TOPIC_FIELDS
+        assert all(list(q) == ROSBAG2_QOS_FIELDS for q in entry["topic_metadata"]["offered_qos_profiles"])
+        hashes[entry["topic_metadata"]["name"]] = entry["topic_metadata"]["type_description_hash"]
+    # The RIHS01 hashes are the ones the ROS type descriptions installed with the messages give.
+    assert hashes[topics.HAND_CAMERA_IMAGE] == \
+        "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47"
+    data = (out / "bag.mcap").read_bytes()
+    assert data[:8] == b"\x89MCAP0\r\n"
+    channels = _mcap_channels(data[8:])
+    assert set(channels) == set(hashes)
+    for topic, metadata in channels.items():
+        assert metadata["topic_type_hash"] == hashes[topic]
+        assert yaml.safe_load(metadata["offered_qos_profiles"])[0]["reliability"] in ("reliable", "best_effort")

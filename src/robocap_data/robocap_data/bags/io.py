@@ -26,11 +26,12 @@ from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, StoragePlugin
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Header, String
 
+from robocap_data.bags.rosbag2_format import JazzyWriter
 from robocap_msgs_py import topics
 from robocap_msgs_py.files import temporary_sibling_directory
 from robocap_msgs_py.frame_layout import JOINT_NAMES
@@ -186,7 +187,7 @@ class AtomicBagWriter:
                            "choose a path in a writable directory") from None
         # The bag directory gets its final name inside the temporary one, so its file names are final too.
         self._tmp = self._tmp_root / self.out.name
-        self._writer = Writer(self._tmp, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+        self._writer = JazzyWriter(self._tmp, version=BAG_VERSION, storage_plugin=STORAGES[storage])
         self._writer.open()
         self._connections: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
