@@ -7,6 +7,7 @@ runs its seq2seq variant on each closed action and publishes a std_msgs/String c
 
 import sys
 import time
+import traceback
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,7 @@ from robocap_captioner.seq2seq import Decoded, check_input_sequence
 from robocap_data.bundle import BundleError, default_bundle_path
 from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import MessageRejected
-from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
+from robocap_msgs_py.diagnostics import RejectionCounter, cap, diagnostic_array
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS
@@ -111,12 +112,22 @@ class CaptionerNode(Node):
 
     def _on_action(self, msg: String) -> None:
         try:
+            self._caption(msg)
+        except Exception as exc:  # never fatal: anyone on the graph could send what triggers it
+            self._counter.reject(topics.CLOSED_ACTION, "callback_error", f"{type(exc).__name__}: {exc}")
+            self.get_logger().error(
+                "error while captioning an action (counted, the node goes on): "
+                f"{cap(''.join(traceback.format_exception(exc)), 2000)}",
+                throttle_duration_sec=self.config.warn_throttle_s)
+
+    def _caption(self, msg: String) -> None:
+        try:
             action = ClosedAction.from_msg(msg)
             inputs = self._inputs(action)
         except MessageRejected as exc:
             self._counter.reject(topics.CLOSED_ACTION, exc.reason, exc.detail)
             self.get_logger().warning(
-                f"rejected a closed action: {exc}", throttle_duration_sec=self.config.warn_throttle_s
+                f"rejected a closed action: {cap(str(exc))}", throttle_duration_sec=self.config.warn_throttle_s
             )
             return
         self._counter.accept(topics.CLOSED_ACTION)

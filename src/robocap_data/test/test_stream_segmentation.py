@@ -125,3 +125,28 @@ def test_config_validation() -> None:
         BoundaryConfig(hold_time_s=0)
     with pytest.raises(ValueError, match="clock_jump_s"):
         AssemblyConfig(reorder_window_s=5, clock_jump_s=1)
+
+
+def test_a_flood_of_images_without_joint_states_stays_bounded() -> None:
+    from robocap_data.stream.frames import MAX_PENDING_FRAMES
+
+    assembler = FrameAssembler(AssemblyConfig())
+    image = np.zeros((120, 160, 3), dtype=np.uint8)
+    for i in range(20_000):  # 1 us apart, all inside the 1 s reorder window
+        assert assembler.add_image(10**12 + 1000 * i, image) == []
+    assert len(assembler._pending) == MAX_PENDING_FRAMES
+    assert assembler.dropped["joints_missing"] == 20_000 - MAX_PENDING_FRAMES
+
+
+def test_an_action_is_closed_at_the_frame_bound() -> None:
+    from robocap_msgs_py.wire import MAX_ACTION_FRAMES
+
+    segmenter = ActionSegmenter(BoundaryConfig(hold_time_s=0.5))
+    image = np.zeros((120, 160, 3), dtype=np.uint8)
+    closed = []
+    still = 700  # 0.7 s of stillness (1 ms apart) to synchronise, then always moving: far below max_action_s
+    for i in range(still + 2 * MAX_ACTION_FRAMES + 10):
+        frame = Frame(10**12 + 10**6 * i, np.full(9, 0.01 * max(i - still, 0)), np.zeros(3), image)
+        closed += segmenter.push(frame)
+    assert closed and all(len(s.frames) <= MAX_ACTION_FRAMES for s in closed)
+    assert closed[0].closed_by == "max_length"

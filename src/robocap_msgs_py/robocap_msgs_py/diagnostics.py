@@ -5,6 +5,15 @@ from collections import Counter
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+MAX_TEXT = 200
+"""Longest text in a /diagnostics value or a rejection warning: a hostile message (a JointState with 100k names) must
+not make every report and log line megabytes long."""
+
+
+def cap(text: str, limit: int = MAX_TEXT) -> str:
+    """`text`, cut to `limit` characters (with a note of how much was cut)."""
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text) - limit} more characters)"
+
 
 class RejectionCounter:
     """Counts accepted and rejected messages per topic and reason."""
@@ -19,7 +28,7 @@ class RejectionCounter:
 
     def reject(self, topic: str, reason: str, detail: str) -> None:
         self.rejected[(topic, reason)] += 1
-        self.last_error[topic] = f"{reason}: {detail}"
+        self.last_error[topic] = cap(f"{reason}: {detail}")
 
     def total_rejected(self) -> int:
         return sum(self.rejected.values())

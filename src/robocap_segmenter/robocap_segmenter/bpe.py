@@ -26,6 +26,9 @@ from itertools import pairwise
 
 from robocap_segmenter.errors import SegmenterInputError, SegmenterStateError
 
+MAX_VOCAB = 1_000_000
+"""Largest token vocabulary (K-means classes + merges) a model may have: a bound checked before anything is
+allocated for it (the paper's is 150 + 200)."""
 BPE_FORMAT = "robocap-bpe/1"
 _INF = 1 << 62
 
@@ -200,8 +203,8 @@ class BPEModel:
             raise SegmenterStateError(f"bpe.format: expected {BPE_FORMAT!r}, got {data.get('format')!r}")
         base = data.get("base_vocab_size")
         merges = data.get("merges")
-        if not isinstance(base, int) or isinstance(base, bool):
-            raise SegmenterStateError(f"bpe.base_vocab_size: expected an int, got {base!r}")
+        if not isinstance(base, int) or isinstance(base, bool) or not 1 <= base <= MAX_VOCAB:
+            raise SegmenterStateError(f"bpe.base_vocab_size: expected an int in [1, {MAX_VOCAB}], got {base!r:.40}")
         if not isinstance(merges, list):
             raise SegmenterStateError(f"bpe.merges: expected a list of [left, right], got {type(merges).__name__}")
         pairs: list[tuple[int, int]] = []

@@ -7,8 +7,10 @@ every action lost to a fault: joined mid-action (restarted segmenter), a gap or 
 simulator), or closed but never captioned (no captioner listening); a stalled sensor stream is reported too.
 """
 
+import dataclasses
 import sys
 import time
+import traceback
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -34,7 +36,7 @@ from robocap_msgs_py.conversions import (
     stamp_to_ns,
     twist_to_array,
 )
-from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
+from robocap_msgs_py.diagnostics import RejectionCounter, cap, diagnostic_array
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_LISTENER_QOS, SENSOR_QOS
@@ -90,6 +92,8 @@ BOUNDARY_PARAMETERS = {
     "max_frame_gap_s": "Frames further apart than this (stamp time): the stream broke, the open action is lost.",
 }
 
+
+_NO_IMAGE = np.zeros((0, 0, 3), dtype=np.uint8)
 
 MAX_ABS_VALUE = 1e6
 """Joint positions (rad, m) and base velocities (m/s, rad/s) beyond this are not physical. (Finite float64 values
@@ -152,7 +156,8 @@ class SegmenterNode(Node):
     # --- message intake -------------------------------------------------------------------------------------
 
     def _guard(self, topic: str, handler: Callable[[MsgT], list[Frame]]) -> Callable[[MsgT], None]:
-        """Wraps a handler: rejected messages are counted and warned about (throttled), never fatal."""
+        """Wraps a handler: rejected messages are counted and warned about (throttled), never fatal; so is an
+        exception no check foresaw (counted as callback_error, logged with its traceback)."""
 
         def callback(msg: MsgT) -> None:
             resets = self._assembler.clock_resets
@@ -161,17 +166,30 @@ class SegmenterNode(Node):
             except MessageRejected as exc:
                 self._counter.reject(topic, exc.reason, exc.detail)
                 self.get_logger().warning(
-                    f"rejected a message on {topic}: {exc}", throttle_duration_sec=self.config.warn_throttle_s
-                )
+                    f"rejected a message on {topic}: {cap(str(exc))}",
+                    throttle_duration_sec=self.config.warn_throttle_s)
+                return
+            except Exception as exc:  # never fatal: anyone on the graph could send what triggers it
+                self._callback_error(topic, exc)
                 return
             finally:
                 if self._assembler.clock_resets != resets:
                     self._on_clock_reset()
             self._counter.accept(topic)
             for frame in frames:
-                self._on_frame(frame)
+                try:
+                    self._on_frame(frame)
+                except Exception as exc:
+                    self._callback_error(topic, exc)
 
         return callback
+
+    def _callback_error(self, topic: str, exc: Exception) -> None:
+        self._counter.reject(topic, "callback_error", f"{type(exc).__name__}: {exc}")
+        self.get_logger().error(
+            f"error while handling a message on {topic} (counted, the node goes on): "
+            f"{cap(''.join(traceback.format_exception(exc)), 2000)}",
+                throttle_duration_sec=self.config.warn_throttle_s)
 
     def _on_joints(self, msg: JointState) -> list[Frame]:
         joints = _in_range(joint_state_to_array(msg), "joint_out_of_range", "joint position")
@@ -226,7 +244,8 @@ class SegmenterNode(Node):
         cluster = int(self.encoder.cluster_ids(features)[0])
         self._frame_codes[frame.stamp_ns] = (features[0], cluster)
         was_open = self._segmenter.in_action
-        segments = self._segmenter.push(frame)
+        # The boundary logic needs joints and twist only: an open action does not keep a copy of every image.
+        segments = self._segmenter.push(dataclasses.replace(frame, image=_NO_IMAGE))
         if self._segmenter.in_action and not was_open:
             self._live_bpe.reset()
         live_tokens = self._live_bpe.push(cluster) if self._segmenter.in_action else []

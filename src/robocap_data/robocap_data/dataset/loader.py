@@ -56,8 +56,9 @@ def _read_json(path: Path, what: str) -> tuple[Any, bytes]:
         raise DatasetError(path, what, f"cannot be read: {e.strerror}", "check the file's permissions") from e
     try:
         return json.loads(data.decode("utf-8")), data
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise DatasetError(path, what, f"not valid JSON: {e}", REGENERATE) from e
+    # JSONDecodeError, Python's limit on the digits of an int (ValueError), "[[[[..." beyond the recursion limit
+    except (UnicodeDecodeError, ValueError, RecursionError) as e:
+        raise DatasetError(path, what, f"not valid JSON: {str(e)[:200]}", REGENERATE) from None
 
 
 def _safe_relative(root: Path, rel: str, file: str, field: str) -> Path:

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robocap_data.stream.frames import Frame
+from robocap_msgs_py.wire import MAX_ACTION_FRAMES
 
 
 @dataclass(frozen=True)
@@ -221,7 +222,8 @@ class ActionSegmenter:
         if moving:
             self._last_moving_ns = frame.stamp_ns
         assert self._last_moving_ns is not None
-        if frame.stamp_ns - self._open[0].stamp_ns > self.config.max_action_s * 1e9:
+        if (frame.stamp_ns - self._open[0].stamp_ns > self.config.max_action_s * 1e9
+                or len(self._open) >= MAX_ACTION_FRAMES):
             return self._close(frame.stamp_ns, "max_length")
         if frame.stamp_ns - self._last_moving_ns >= self._hold_ns():
             return self._close(self._last_moving_ns, "hold")

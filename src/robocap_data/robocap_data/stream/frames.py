@@ -37,6 +37,11 @@ class AssemblyConfig:
             raise ValueError(f"clock_reset_frames must be >= 2, got {self.clock_reset_frames}")
 
 
+MAX_PENDING_FRAMES = 64
+"""Halves of frames (joints without image or image without joints) waiting for their other half: at most this many
+(at the paper's 0.3 s period and a 1 s reorder window, 4 are ever needed)."""
+
+
 @dataclass(frozen=True)
 class Frame:
     """One observation tick: joints [9], base twist [3], image [120, 160, 3] uint8."""
@@ -101,6 +106,12 @@ class FrameAssembler:
             )
 
     def _slot(self, stamp_ns: int) -> _Partial:
+        if stamp_ns not in self._pending and len(self._pending) >= MAX_PENDING_FRAMES:
+            # A flood of halves (e.g. images with no joint states, 1 us apart, all inside the reorder window): the
+            # oldest waiting half is given up on, so memory stays bounded.
+            oldest = min(self._pending)
+            part = self._pending.pop(oldest)
+            self.dropped["image_missing" if part.image is None else "joints_missing"] += 1
         self._newest_ns = stamp_ns if self._newest_ns is None else max(self._newest_ns, stamp_ns)
         return self._pending.setdefault(stamp_ns, _Partial())
 
