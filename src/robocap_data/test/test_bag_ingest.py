@@ -7,7 +7,7 @@ import pytest
 from std_msgs.msg import Header
 
 from robocap_data.bags.ingest import BagDatasetError, bags_to_dataset, load_bag_frames, main, read_captions_csv
-from robocap_data.bags.io import write_bag
+from robocap_data.bags.io import TOPIC_TYPES, write_bag
 from robocap_data.dataset import load_dataset
 from robocap_data.domain import ActionKind
 from robocap_msgs_py import topics
@@ -138,3 +138,33 @@ def test_csv_header_and_cli_errors(tmp_path: Path, capsys: pytest.CaptureFixture
     assert main(["--bag", str(bag), "--captions", str(good), "--out", str(tmp_path / "ds")]) == 0
     assert "wrote 1 episodes (1 captions" in capsys.readouterr().out
     assert load_dataset(tmp_path / "ds").episodes[0].ground_truth.kind is ActionKind.GO_TO_SEE
+
+
+def test_auto_rows_on_a_bag_with_unmapped_joints_name_the_joints_and_the_fix(tmp_path: Path) -> None:
+    names = tuple(f"j{i}" for i in range(9))
+    bag = make_bag(tmp_path / "foreign", names=names)
+    csv = _csv(tmp_path / "c.csv", "bag,start,end,caption,kind,object_name,place\n"
+                                   "foreign,auto:0,auto:0,pick up the cup,pick_up,cup,table\n")
+    with pytest.raises(BagDatasetError) as info:
+        bags_to_dataset([str(bag)], csv, tmp_path / "out")
+    text = str(info.value)
+    assert "unknown joint names" in text and "--joint-map" in text and "found 0 actions" not in text, text
+
+
+@pytest.mark.parametrize("truth", ['{"start_stamp_ns": null}', '{"end_stamp_ns": [1]}', "[" * 100000,
+                                   '{"index":0,"kind":"bring","object_name":"cup","place":"table","start_time":0,'
+                                   '"end_time":1,"start_stamp_ns":' + "9" * 5000 + ',"end_stamp_ns":1}'])
+def test_bad_ground_truth_in_a_bag_is_reported_not_a_traceback(tmp_path: Path, truth: str,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    from std_msgs.msg import String
+
+    from robocap_data.bags.io import read_messages
+
+    bag = make_bag(tmp_path / "demo")
+    messages = [(m.topic, m.log_ns, m.msg) for m in read_messages(bag, list(TOPIC_TYPES))]
+    messages.append((topics.GROUND_TRUTH, T0 + 5, String(data=truth)))
+    bad = write_bag(tmp_path / "bad", messages)
+    frames = load_bag_frames(bad)
+    assert frames.truths == [] and any("ground truth not used" in p.problem for p in frames.problems)
+    assert main(["--bag", str(bad), "--list"]) == 0
+    assert "Traceback" not in capsys.readouterr().err

@@ -19,7 +19,6 @@ import csv
 import dataclasses
 import hashlib
 import io
-import json
 import math
 import os
 import re
@@ -27,7 +26,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Final
+from typing import Final
 
 import numpy as np
 
@@ -56,8 +55,10 @@ from robocap_msgs_py.conversions import (
     stamp_to_ns,
     twist_to_array,
 )
+from robocap_msgs_py.diagnostics import cap
 from robocap_msgs_py.files import sha256_file
 from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, OBSERVATION_PERIOD_S
+from robocap_msgs_py.wire import ActionRecord
 
 CSV_COLUMNS: Final[tuple[str, ...]] = ("bag", "start", "end", "caption")
 SLOT_COLUMNS: Final[tuple[str, ...]] = ("kind", "object_name", "place")
@@ -211,7 +212,7 @@ class BagFrames:
     """Stamp of the bag's first joint state: time 0 of the CSV's start/end."""
     actions: list[ActionSegment] = field(default_factory=list)
     """Actions the ActionSegmenter found (with the bag's boundary hints, as the live segmenter would)."""
-    truths: list[dict[str, Any]] = field(default_factory=list)
+    truths: list[ActionRecord] = field(default_factory=list)
     partial_actions: dict[str, int] = field(default_factory=dict)
     """Actions the segmenter saw only in part and did not list, by reason (e.g. the bag starts mid-action)."""
     problems: list[FrameProblem] = field(default_factory=list)
@@ -281,15 +282,14 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
             elif message.topic == topics.ACTION_BOUNDARY:
                 out.actions.extend(segmenter.boundary(stamp_to_ns(msg.stamp), msg.frame_id))
             elif message.topic == topics.GROUND_TRUTH:
-                truth = json.loads(msg.data)
-                if isinstance(truth, dict) and {"start_stamp_ns", "end_stamp_ns", "kind", "place"} <= set(truth):
-                    out.truths.append(truth)
+                try:
+                    out.truths.append(ActionRecord.from_msg(msg))
+                except MessageRejected as exc:  # ground truth is optional; a bad one is reported, not used
+                    reject(stamp, message.topic, f"ground truth not used ({cap(str(exc))})")
         except UnknownJoints as exc:
             reject(stamp, message.topic, f"unknown joint names: {exc}; pass --joint-map YOURS:=MODEL_JOINT")
         except MessageRejected as exc:
-            reject(stamp, message.topic, f"message rejected ({exc})")
-        except json.JSONDecodeError:
-            continue  # ground truth is optional; an unreadable one is as good as none
+            reject(stamp, message.topic, f"message rejected ({cap(str(exc))})")
     take(assembler.flush())
     out.actions.extend(segmenter.flush())
     out.partial_actions = dict(segmenter.lost)
@@ -329,6 +329,10 @@ def _span_ns(row: CaptionRow, bag: BagFrames) -> tuple[int, int]:
         return (bag.t0_ns + round(row.span[0] * 1e9), bag.t0_ns + round(row.span[1] * 1e9))
     found = ", ".join(f"auto:{i} = {bag.seconds(a.start_stamp_ns):.2f}-{bag.seconds(a.end_stamp_ns):.2f} s"
                       for i, a in enumerate(bag.actions)) or "none"
+    if not bag.frames and bag.problems:  # nothing to segment: say why, not just "0 actions"
+        first = bag.problems[0]
+        raise ValueError(f"the bag gave no frames to find actions in; {len(bag.problems)} unusable messages, the "
+                         f"first: {first.topic}: {first.problem}")
     if row.span is None:
         if len(bag.actions) != 1:
             raise ValueError(f"'auto' needs a bag with exactly one action, the segmenter found {len(bag.actions)} "
@@ -344,13 +348,10 @@ def _span_ns(row: CaptionRow, bag: BagFrames) -> tuple[int, int]:
 def _truth_slots(bag: BagFrames, start_ns: int, end_ns: int) -> tuple[str, str | None, str] | None:
     best, best_overlap = None, 0
     for truth in bag.truths:
-        overlap = min(end_ns, int(truth["end_stamp_ns"])) - max(start_ns, int(truth["start_stamp_ns"]))
+        overlap = truth.overlap_ns(start_ns, end_ns)
         if overlap > best_overlap:
             best, best_overlap = truth, overlap
-    if best is None:
-        return None
-    obj = best.get("object_name")
-    return (str(best["kind"]), None if obj is None else str(obj), str(best["place"]))
+    return None if best is None else best.slots
 
 
 def build_episodes(rows: Sequence[CaptionRow], bags: Mapping[str, BagFrames],
@@ -510,8 +511,8 @@ def describe_bag(bag: BagFrames) -> list[str]:
         lines.append(f"  not listed, seen only in part: {bag.partial_actions} (the segmenter is in sync once the "
                      "robot was still for hold_time_s, or at a boundary hint; before that it may be mid-action)")
     for t in bag.truths:
-        lines.append(f"  truth  {bag.seconds(int(t['start_stamp_ns'])):8.2f} {bag.seconds(int(t['end_stamp_ns'])):8.2f}"
-                     f" s  {t['kind']} {t.get('object_name')} {t['place']}")
+        lines.append(f"  truth  {bag.seconds(t.start_stamp_ns):8.2f} {bag.seconds(t.end_stamp_ns):8.2f}"
+                     f" s  {t.kind} {t.object_name} {t.place}")
     if bag.problems:
         lines.append(f"  {len(bag.problems)} unusable message(s), first: {bag.problems[0].topic}: "
                      f"{bag.problems[0].problem}")
