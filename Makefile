@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live params clean
 
 setup: $(VENV)/.installed
 
@@ -86,6 +86,12 @@ bench-live: build
 	scripts/ros2run robocap_captioner bench_live
 
 bench: bench-generator bench-live
+
+# The params YAML files and README/BAGS.md parameter tables, generated from the config dataclasses (a test checks
+# that they are up to date).
+params: build
+	$(ENV)
+	scripts/generate_params
 
 clean:
 	rm -rf build install log

@@ -1,27 +1,59 @@
-# Parameters of the robocap graph; used by launch/robocap.launch.py, or per node with
-#   ros2 run robocap_captioner node --ros-args --params-file robocap_params.yaml
+# Generated from the config classes by: python -m robocap_msgs_py.parameters yaml robocap_segmenter.node:SegmenterNodeConfig@robocap_segmenter robocap_captioner.node:CaptionerNodeConfig@robocap_captioner
+# Edit the settings in the code, not this file (then: make params).
 robocap_segmenter:
   ros__parameters:
-    model: ""                    # empty: share/robocap_captioner/models/default
-    use_boundary_topic: true     # close actions on /robot/executive/action_done when published
-    hold_time_s: 3.0             # else: the robot still this long ends an action
-    joint_tolerance: 0.002
-    twist_tolerance: 0.005
-    min_action_frames: 3
-    max_action_s: 180.0
-    boundary_fallback_factor: 4.0
-    max_frame_gap_s: 2.0         # frames further apart (stamp time): the stream broke, the open action is lost
-    reorder_window_s: 1.0
-    clock_jump_s: 10.0
-    clock_reset_frames: 3        # consecutive increasing stale stamps: the publisher restarted
+    # Model bundle directory; empty = the default bundle shipped with robocap_captioner; give the captioner the same
+    # one; start-up only
+    model: ""
+    # Close actions on the executive's boundary hints (/robot/executive/action_done) when they are published;
+    # start-up only
+    use_boundary_topic: true
+    # Period of /diagnostics reports [s]; in [0.05, 60]; start-up only
     diagnostics_period_s: 1.0
+    # Least time between two warnings about rejected messages [s]; in [0, 3600]; start-up only
     warn_throttle_s: 5.0
-    stall_timeout_s: 2.0         # no frame this long (wall): the sensor stream is reported stalled
-    caption_timeout_s: 15.0      # a closed action not captioned this long after (wall) is reported lost
+    # No frame for this long (wall time) while frames were flowing: the sensor stream is reported stalled [s]; in
+    # (0, 3600]; start-up only
+    stall_timeout_s: 2.0
+    # A closed action with no caption detail this long (wall time) after it was published is reported lost [s]; in
+    # (0, 3600]; start-up only
+    caption_timeout_s: 15.0
+    # A frame missing its image or joints this long (stamp time) after newer stamps arrived is dropped [s]; in
+    # (0, 60]; start-up only
+    reorder_window_s: 1.0
+    # A stamp this far behind the newest one means the publisher's clock restarted: start afresh [s]; > 0; start-up
+    # only
+    clock_jump_s: 10.0
+    # This many consecutive increasing JointState stamps behind the last frame also mean a clock restart
+    # (a publisher whose clock went back by less than clock_jump_s); >= 2; start-up only
+    clock_reset_frames: 3
+    # Still this long (stamp time) after the last motion: the action has ended; must exceed the pauses inside an
+    # action [s]; in [0.1, 60]; live
+    hold_time_s: 3.0
+    # Largest per-frame joint change that counts as still [rad or m]; > 0; live
+    joint_tolerance: 0.002
+    # Largest base speed component that counts as still [m/s, rad/s]; > 0; live
+    twist_tolerance: 0.005
+    # Moving bursts shorter than this many frames are jitter, not actions; >= 1; live
+    min_action_frames: 3
+    # An action still open after this long is closed anyway [s]; > 0; start-up only
+    max_action_s: 180.0
+    # With executive boundary hints present, stillness closes an action only after hold_time_s times this; >= 1;
+    # live
+    boundary_fallback_factor: 4.0
+    # Consecutive frames further apart than this (stamp time): the stream was interrupted, an open action is dropped
+    # as lost and the segmenter re-synchronises [s]; in (0, 600]; start-up only
+    max_frame_gap_s: 2.0
 robocap_captioner:
   ros__parameters:
-    model: ""                    # must be the same bundle as the segmenter's
+    # Model bundle directory; empty = the default bundle shipped with robocap_captioner; must be the same bundle as
+    # the segmenter's; start-up only
+    model: ""
+    # Beam width of caption decoding (1 = greedy); in [1, 20]; live
     beam_size: 5
+    # Beam ranking: sum of log-probabilities / length ** length_penalty (0 favours short captions); in [0, 5]; live
     length_penalty: 1.0
+    # Period of /diagnostics reports [s]; in [0.05, 60]; start-up only
     diagnostics_period_s: 1.0
+    # Least time between two warnings about rejected messages [s]; in [0, 3600]; start-up only
     warn_throttle_s: 5.0

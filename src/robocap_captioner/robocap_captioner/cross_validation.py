@@ -6,6 +6,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robocap_msgs_py.config import setting, validate
+
+
+@dataclass(frozen=True)
+class FoldConfig:
+    """How the episodes are dealt into cross-validation folds (paper: 10 folds of 40/5/5)."""
+
+    n_folds: int = setting(10, "Cross-validation folds (paper: 10)", range=(3, 1000))
+    fold_seed: int = setting(0, "Seed of the stratified fold assignment", range=(0, 2**32 - 1))
+
+    def __post_init__(self) -> None:
+        validate(self)
+
 
 @dataclass(frozen=True)
 class Fold:

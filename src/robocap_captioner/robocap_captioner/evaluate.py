@@ -27,6 +27,17 @@ from typing import Any
 import torch
 from tqdm import tqdm
 
+from robocap_captioner.cli_common import (
+    DEFAULT_FRESH_SEED,
+    CliError,
+    add_dataset_options,
+    add_experiment_options,
+    generate_dataset,
+    load_dataset_dir,
+    manifest_sha256,
+    sigterm_as_interrupt,
+    summary_line,
+)
 from robocap_captioner.cross_validation import Fold
 from robocap_captioner.experiment import (
     CaptionedSet,
@@ -37,24 +48,14 @@ from robocap_captioner.experiment import (
     elbow_k,
     make_folds,
     pool_results,
+    read_experiment_config,
     run_fold,
     with_k,
 )
 from robocap_captioner.seq2seq import VARIANTS
-from robocap_captioner.train import (
-    DEFAULT_FRESH_SEED,
-    CliError,
-    add_dataset_options,
-    add_experiment_options,
-    experiment_config,
-    generate_dataset,
-    load_dataset_dir,
-    manifest_sha256,
-    sigterm_as_interrupt,
-    summary_line,
-)
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
+from robocap_msgs_py.config import OptionTable, to_dict
 
 # ----------------------------------------------------------------------------------------------------------
 # Worker processes (spawn): each loads the dataset once and runs folds with one torch thread.
@@ -73,13 +74,13 @@ def _init_worker(dataset_path: str, threads: int) -> None:
 
 def _fold_task(fold: dict[str, Any], config: dict[str, Any], k: int | None, with_elbow: bool) -> dict[str, Any]:
     f = Fold(int(fold["index"]), tuple(fold["train"]), tuple(fold["validation"]), tuple(fold["test"]))
-    result = run_fold(_WORKER_DATASET, f, ExperimentConfig.from_dict(config), k=k, with_elbow=with_elbow)
+    result = run_fold(_WORKER_DATASET, f, read_experiment_config(config), k=k, with_elbow=with_elbow)
     return result.to_dict()
 
 
 def _elbow_task(fold: dict[str, Any], config: dict[str, Any]) -> dict[str, Any]:
     f = Fold(int(fold["index"]), tuple(fold["train"]), tuple(fold["validation"]), tuple(fold["test"]))
-    return elbow_k(_WORKER_DATASET, f, ExperimentConfig.from_dict(config)).to_dict()
+    return elbow_k(_WORKER_DATASET, f, read_experiment_config(config)).to_dict()
 
 
 def _fold_dict(f: Fold) -> dict[str, Any]:
@@ -94,27 +95,29 @@ def run_cross_validation(dataset: Any, config: ExperimentConfig, workers: int, f
     is not run) and the k used.
     """
     folds = list(folds) if folds is not None else make_folds(dataset, config)
-    cfg = config.to_dict()
+    cfg = to_dict(config)
+    configured_k = config.encoder.kmeans.k
     has_fold0 = any(f.index == 0 for f in folds)
     fold0 = next((f for f in folds if f.index == 0), folds[0])
     elbow: ElbowResult | None = None
     results: list[FoldResult] = []
-    bar = tqdm(total=len(folds) + (config.k is None), desc="cross-validation", unit="fold", disable=not progress)
+    bar = tqdm(total=len(folds) + (configured_k is None), desc="cross-validation", unit="fold",
+               disable=not progress)
     if workers <= 1:
-        k = config.k
+        k = configured_k
         if k is None:
             elbow = elbow_k(dataset, fold0, config)
             k = elbow.chosen_k
             bar.update(1)
         for f in folds:
-            r = run_fold(dataset, f, config, k=k, with_elbow=(config.k is not None and f.index == 0))
+            r = run_fold(dataset, f, config, k=k, with_elbow=(configured_k is not None and f.index == 0))
             results.append(r)
             bar.update(1)
     else:
         ctx = get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                                  initargs=(str(dataset.path), 1)) as pool:
-            k = config.k
+            k = configured_k
             if k is None:
                 elbow = ElbowResult.from_dict(pool.submit(_elbow_task, _fold_dict(fold0), cfg).result())
                 k = elbow.chosen_k
@@ -122,7 +125,8 @@ def run_cross_validation(dataset: Any, config: ExperimentConfig, workers: int, f
             # Fold 0 first: it also computes the elbow curve, so it is the longest.
             ordered = sorted(folds, key=lambda f: (f.index != 0, f.index))
             futures: list[Future[dict[str, Any]]] = [
-                pool.submit(_fold_task, _fold_dict(f), cfg, k, config.k is not None and f.index == 0) for f in ordered]
+                pool.submit(_fold_task, _fold_dict(f), cfg, k, configured_k is not None and f.index == 0)
+                for f in ordered]
             try:
                 for fut in as_completed(futures):
                     r = FoldResult.from_dict(fut.result())
@@ -156,14 +160,13 @@ def score_bundle_on(bundle_path: Path, dataset: Any, beam_size: int) -> tuple[Ca
 # CLI
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
+    """The parser, and the table of its ExperimentConfig options."""
     p = Parser(prog="evaluate", description=(__doc__ or "").split("\n\n")[0],
                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     add_dataset_options(p)
     p.add_argument("--out", default="out/eval", metavar="DIR", help="report folder (created or updated)")
     p.add_argument("--variant", choices=[*VARIANTS, "all"], default="all", help="variants to cross-validate")
-    p.add_argument("--folds", type=int_option(3), default=10, help="number of folds")
-    p.add_argument("--fold-seed", type=int_option(0), default=0, help="seed of the stratified fold assignment")
     p.add_argument("--only-folds", metavar="I,J", default=None,
                    help="run only these fold indices (quick checks; the report then covers only them)")
     p.add_argument("--workers", type=int_option(0), default=2, help="fold processes (0 or 1: no subprocesses)")
@@ -175,8 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fresh-dataset", metavar="DIR", default=None, help="use this dataset as the fresh set")
     p.add_argument("--no-fresh", action="store_true", help="skip the fresh-seed test set")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    add_experiment_options(p)
-    return p
+    return p, add_experiment_options(p, folds=True)
 
 
 def _only_folds(text: str | None, n_folds: int) -> list[int] | None:
@@ -196,11 +198,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     from robocap_captioner.report import write_report
     from robocap_data.bundle import default_bundle_path
 
-    args = build_parser().parse_args(argv)
+    parser, table = build_parser()
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
     start = time.perf_counter()
-    variants = list(VARIANTS) if args.variant == "all" else [args.variant]
-    config = experiment_config(args, variants, n_folds=args.folds, fold_seed=args.fold_seed)
+    variants = tuple(VARIANTS) if args.variant == "all" else (args.variant,)
+    config = table.build(ExperimentConfig, args, ExperimentConfig(variants=variants))
+    n_folds = config.folds.n_folds
     out = Path(args.out)
     progress = not args.quiet
     timing: dict[str, float] = {}
@@ -214,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not args.no_fresh and not (bundle_path / "manifest.json").is_file():
                 raise CliError("--bundle", f"{bundle_path} is not a model bundle; train one with `train --dataset "
                                            "DIR --out DIR`, pass --bundle DIR, or --no-fresh")
-            only = _only_folds(args.only_folds, args.folds)
+            only = _only_folds(args.only_folds, n_folds)
             t = time.perf_counter()
             if args.dataset is not None:
                 dataset = load_dataset_dir(args.dataset)
@@ -222,8 +226,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 dataset = generate_dataset(out / "dataset", args.generate, args.dataset_seed, progress)
             else:
                 raise CliError("--dataset", "required (or --generate N); e.g. --dataset data/dataset")
-            if len(dataset.episodes) < args.folds:
-                raise CliError("--folds", f"{args.folds} folds need at least as many episodes; the dataset has "
+            if len(dataset.episodes) < n_folds:
+                raise CliError("--folds", f"{n_folds} folds need at least as many episodes; the dataset has "
                                           f"{len(dataset.episodes)}")
             timing["dataset_s"] = time.perf_counter() - t
             folds = make_folds(dataset, config)
@@ -232,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             t = time.perf_counter()
             results, elbow, k = run_cross_validation(dataset, config, args.workers, folds, progress)
             timing["cross_validation_s"] = time.perf_counter() - t
-            pooled = {v: pool_results(dataset, results, v) for v in variants}
+            pooled = {v: pool_results(dataset, results, v) for v in config.variants}
             fresh: dict[str, Any] | None = None
             fresh_ds: Any = None
             if not args.no_fresh:
@@ -244,7 +248,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 timing["fresh_dataset_s"] = time.perf_counter() - t
                 t = time.perf_counter()
                 try:
-                    scored, info = score_bundle_on(bundle_path, fresh_ds, config.beam_size)
+                    scored, info = score_bundle_on(bundle_path, fresh_ds, config.decode.beam_size)
                 except Exception as e:  # a broken bundle: BundleError names the file and field
                     raise CliError("--bundle", f"{e}") from None
                 timing["fresh_scoring_s"] = time.perf_counter() - t

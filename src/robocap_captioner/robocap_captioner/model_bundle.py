@@ -33,6 +33,7 @@ from torch import Tensor
 from robocap_captioner.seq2seq import CaptionModel, Decoded, Seq2SeqConfig, beam_search, greedy_decode
 from robocap_captioner.vocabulary import WordVocabulary
 from robocap_data.bundle import BundleError, BundleReader, open_bundle, write_bundle
+from robocap_msgs_py.config import from_dict, to_dict
 from robocap_msgs_py.frame_layout import FrameLayout
 from robocap_msgs_py.jsonable import to_jsonable
 from robocap_msgs_py.provenance import library_versions
@@ -133,7 +134,7 @@ def save_bundle(
     sections = {
         **encoder_sections,
         "variant": config.variant,
-        "model_config": config.to_dict(),
+        "model_config": to_dict(config),
         "word_vocabulary": vocab.to_dict(),
         "provenance": to_jsonable(provenance, where="provenance"),
         "metrics": to_jsonable(metrics, where="metrics"),
@@ -187,7 +188,7 @@ def load_bundle(path: str | os.PathLike[str], *, frame_encoder_loader: FrameEnco
     mpath = bundle.manifest_path
     _check_provenance(bundle)
     try:
-        config = Seq2SeqConfig.from_dict(bundle.manifest["model_config"])
+        config = from_dict(Seq2SeqConfig, bundle.manifest["model_config"])
     except (ValueError, TypeError) as e:
         raise BundleError(mpath, str(e), "model_config") from None
     if bundle.manifest["variant"] != config.variant:

@@ -17,44 +17,31 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from robocap_captioner.model_bundle import ModelBundle, load_bundle
-from robocap_captioner.seq2seq import Decoded, check_input_sequence
+from robocap_captioner.seq2seq import DecodeConfig, Decoded, check_input_sequence
 from robocap_data.bundle import BundleError, default_bundle_path
 from robocap_msgs_py import topics
+from robocap_msgs_py.config import group, setting, validate
 from robocap_msgs_py.conversions import MessageRejected
 from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
 from robocap_msgs_py.node_main import run_node
-from robocap_msgs_py.parameters import declare_config
+from robocap_msgs_py.parameters import LiveParameters
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS
 from robocap_msgs_py.wire import CaptionDetail, ClosedAction
 
 
 @dataclass(frozen=True)
 class CaptionerNodeConfig:
-    """Decoding and reporting settings of the captioner node."""
+    """The captioner node's parameters: decoding (live: `ros2 param set`) and reporting (start-up only)."""
 
-    model: str = ""
-    """Model bundle directory; empty = the default bundle shipped with robocap_captioner."""
-    beam_size: int = 5
-    length_penalty: float = 1.0
-    diagnostics_period_s: float = 1.0
-    warn_throttle_s: float = 5.0
+    model: str = setting("", "Model bundle directory; empty = the default bundle shipped with robocap_captioner; "
+                             "must be the same bundle as the segmenter's")
+    decode: DecodeConfig = group(DecodeConfig, "Caption decoding", flatten=True)
+    diagnostics_period_s: float = setting(1.0, "Period of /diagnostics reports", unit="s", range=(0.05, 60.0))
+    warn_throttle_s: float = setting(5.0, "Least time between two warnings about rejected messages", unit="s",
+                                     range=(0.0, 3600.0))
 
     def __post_init__(self) -> None:
-        if not 1 <= self.beam_size <= 20:
-            raise ValueError(f"beam_size must be in [1, 20], got {self.beam_size}")
-        if not 0.0 <= self.length_penalty <= 5.0:
-            raise ValueError(f"length_penalty must be in [0, 5], got {self.length_penalty}")
-        if not 0.05 <= self.diagnostics_period_s <= 60.0:
-            raise ValueError(f"diagnostics_period_s must be in [0.05, 60], got {self.diagnostics_period_s}")
-
-
-PARAMETERS = {
-    "model": "Model bundle directory (empty: the default bundle shipped with robocap_captioner).",
-    "beam_size": "Beam width of caption decoding (1 = greedy).",
-    "length_penalty": "Beam ranking: sum of log-probabilities / length ** length_penalty.",
-    "diagnostics_period_s": "Period of /diagnostics reports (s).",
-    "warn_throttle_s": "Minimum time between two warnings about rejected messages (s).",
-}
+        validate(self)
 
 
 def attention_summary(decoded: Decoded, num_inputs: int) -> list[dict[str, object]] | None:
@@ -72,7 +59,8 @@ def attention_summary(decoded: Decoded, num_inputs: int) -> list[dict[str, objec
 class CaptionerNode(Node):
     def __init__(self) -> None:
         super().__init__("robocap_captioner")
-        self.config = declare_config(self, CaptionerNodeConfig(), PARAMETERS)
+        self._live = LiveParameters.declare(self, CaptionerNodeConfig(), self._reconfigure)
+        self.config = self._live.config
         path = self.config.model or str(default_bundle_path())
         self.bundle: ModelBundle = load_bundle(path)
         self._encoder_sha256 = self.bundle.encoder_sha256
@@ -84,10 +72,16 @@ class CaptionerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_subscription(String, topics.CLOSED_ACTION, self._on_action, ACTION_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
-        warm_up_ms = self.bundle.warm_up(self.config.beam_size, self.config.length_penalty)
+        warm_up_ms = self.bundle.warm_up(self.config.decode.beam_size, self.config.decode.length_penalty)
         self.get_logger().info(
             f"captioner ready: {self.bundle.config.variant} bundle {path} (warm-up caption {warm_up_ms:.0f} ms)"
         )
+
+    def _reconfigure(self, config: CaptionerNodeConfig) -> None:
+        """A live parameter change was accepted (LiveParameters validated it): the next caption uses it."""
+        self.config = config
+        self.get_logger().info(f"decoding now: beam_size {config.decode.beam_size}, "
+                               f"length_penalty {config.decode.length_penalty}")
 
     def _inputs(self, action: ClosedAction) -> npt.NDArray[np.generic]:
         if action.encoder_sha256 != self._encoder_sha256:
@@ -122,8 +116,8 @@ class CaptionerNode(Node):
         self._counter.accept(topics.CLOSED_ACTION)
         started = time.thread_time()
         wall = time.perf_counter()
-        decoded = self.bundle.caption(inputs, beam_size=self.config.beam_size,
-                                      length_penalty=self.config.length_penalty)
+        decode = self.config.decode
+        decoded = self.bundle.caption(inputs, beam_size=decode.beam_size, length_penalty=decode.length_penalty)
         caption_ms = 1000 * (time.perf_counter() - wall)
         self._caption_cpu_s += time.thread_time() - started
         self._captioned += 1
@@ -133,7 +127,7 @@ class CaptionerNode(Node):
         self._detail_pub.publish(CaptionDetail(
             session=action.session, action_id=action.action_id, start_stamp_ns=action.start_stamp_ns,
             end_stamp_ns=action.end_stamp_ns, closed_by=action.closed_by, caption=text,
-            variant=self.bundle.config.variant, beam_size=self.config.beam_size, score=decoded.score,
+            variant=self.bundle.config.variant, beam_size=decode.beam_size, score=decoded.score,
             finished=decoded.finished, num_frames=action.num_frames, tokens=action.tokens,
             attention=None if attention is None else tuple(attention), caption_ms=caption_ms,
         ).to_msg())

@@ -32,7 +32,15 @@ from typing import Any, Final
 
 import numpy as np
 
-from robocap_captioner.experiment import ElbowResult, ExperimentConfig, FoldResult, PooledResult, pool_results
+from robocap_captioner.experiment import (
+    ElbowResult,
+    ExperimentConfig,
+    FoldResult,
+    PooledResult,
+    pool_results,
+    read_experiment_config,
+)
+from robocap_msgs_py.config import to_dict
 
 RESULTS_FORMAT: Final[str] = "robocap-eval-results/1"
 
@@ -257,16 +265,18 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
                     fresh_dataset: Any, timing: Mapping[str, float], plots: Sequence[tuple[str, str]]) -> str:
     variants = list(pooled)
     n_tested = len(next(iter(pooled.values())).episodes)
-    k_used = folds[0].k if folds else config.k
+    enc, cap, tr = config.encoder, config.captioner, config.train
+    k_used = folds[0].k if folds else enc.kmeans.k
     f0 = folds[0]
     split = f"{len(f0.train)}/{len(f0.validation)}/{len(f0.test)}"
     lines = ["# robocap offline evaluation", ""]
     lines += [
         f"Dataset `{dataset.path}`: {len(dataset.episodes)} episodes, generator seed {dataset.manifest.seed}, "
-        f"{sum(ep.frames for ep in dataset.episodes)} frames. Protocol: {config.n_folds}-fold cross-validation "
-        f"(stratified {split} train/validation/test, fold seed {config.fold_seed}; {len(folds)} fold(s) run, "
+        f"{sum(ep.frames for ep in dataset.episodes)} frames. Protocol: {config.folds.n_folds}-fold "
+        f"cross-validation (stratified {split} train/validation/test, fold seed {config.folds.fold_seed}; "
+        f"{len(folds)} fold(s) run, "
         f"{n_tested} test episodes pooled, each tested once); every fold fits its own frame encoder on its training "
-        f"episodes only and trains all variants on the same split; beam search {config.beam_size}.",
+        f"episodes only and trains all variants on the same split; beam search {config.decode.beam_size}.",
         "",
         f"**Total wall time: {_f(timing.get('total_s', float('nan')) / 60.0, 1)} min** "
         f"({_f(timing.get('total_s'), 0)} s; cross-validation {_f(timing.get('cross_validation_s'), 0)} s).",
@@ -370,20 +380,22 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
     if elbow is not None:
         lines += [f"Elbow method on fold {elbow.fold}'s training frames (k = {elbow.ks[0]}..{elbow.ks[-1]}): "
                   f"kneedle choice k = {elbow.chosen_k}; the folds used k = {k_used} "
-                  f"({'the elbow choice' if config.k is None else 'fixed by the config; the paper reports 150'}).", ""]
+                  f"({'the elbow choice' if enc.kmeans.k is None else 'fixed by the config; the paper reports 150'})"
+                  ".", ""]
     # Plots and notes.
     lines += ["## Plots", ""]
     for file, caption in plots:
         lines += [f"### {caption}", "", f"![{caption}]({file})", ""]
     lines += ["## How these numbers were made", "",
-              f"- Frame encoder per fold, on that fold's training episodes only: CAE trained for {config.cae_epochs} "
-              f"epochs on a seeded subsample of at most {config.cae_max_train_images} training images "
-              f"(colour-histogram weight {config.cae_histogram_weight}); standardizer, K-means (k = {k_used}, "
-              f"{config.kmeans_n_init} restarts) and BPE ({config.bpe_merges} merges) on the training frames.",
-              f"- Captioners: one-layer LSTM {config.hidden_size} units, dropout {config.dropout}, Adam "
-              f"{config.learning_rate}, weight decay {config.weight_decay}, batch {config.batch_size}, at most "
-              f"{config.max_epochs} epochs, early stopping on the validation loss (patience {config.patience}), "
-              f"batches of whole actions: {config.group_references}.",
+              f"- Frame encoder per fold, on that fold's training episodes only: CAE trained for {enc.cae.epochs} "
+              f"epochs on a seeded subsample of at most {enc.cae.max_train_images} training images "
+              f"(colour-histogram weight {enc.cae.histogram_weight}); standardizer, K-means (k = {k_used}, "
+              f"{enc.kmeans.n_init} restarts) and BPE ({enc.bpe.num_merges} merges) on the training frames.",
+              f"- Captioners: {'one' if cap.num_layers == 1 else cap.num_layers}-layer LSTM {cap.hidden_size} units, "
+              f"dropout {cap.dropout}, Adam "
+              f"{tr.learning_rate}, weight decay {tr.weight_decay}, batch {tr.batch_size}, at most "
+              f"{tr.max_epochs} epochs, early stopping on the validation loss (patience {tr.patience}), "
+              f"batches of whole actions: {tr.group_references}.",
               "- The references are the simulated crowd's grammar captions and the grades are automatic, so Tables 1 "
               "and 2 are comparable in shape, not in absolute value, to the paper's (Japanese crowd captions, human "
               "judges).", ""]
@@ -433,7 +445,7 @@ def write_report(out: str | os.PathLike[str], *, dataset: Any, config: Experimen
     best = best_variant(pooled)
     results = {
         "format": RESULTS_FORMAT,
-        "config": config.to_dict(),
+        "config": to_dict(config),
         "k_used": k_used,
         "dataset": {"path": str(dataset.path), "seed": dataset.manifest.seed, "episodes": len(dataset.episodes),
                     "frames": sum(e.frames for e in dataset.episodes)},
@@ -483,7 +495,7 @@ def rerender(out: str | os.PathLike[str], dataset_path: str | os.PathLike[str] |
     fresh = results.get("fresh")
     if fresh is not None and "num_episodes" not in fresh:
         fresh = {**fresh, "num_episodes": len(fresh["episodes"])}
-    return write_report(root, dataset=dataset, config=ExperimentConfig.from_dict(results["config"]), folds=folds,
+    return write_report(root, dataset=dataset, config=read_experiment_config(results["config"]), folds=folds,
                         pooled=pooled, elbow=elbow, fresh=fresh, timing=results.get("timing", {}))
 
 

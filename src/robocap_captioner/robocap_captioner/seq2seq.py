@@ -23,8 +23,8 @@ Decoding (`greedy_decode`, `beam_search`) never emits <pad> or <bos>; it stops a
 
 import contextlib
 import math
-from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import asdict, dataclass, fields
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, fields
 from typing import Any, Final, NamedTuple
 
 import numpy as np
@@ -34,6 +34,7 @@ from torch import Tensor, nn
 from torch.nn.utils.rnn import pack_padded_sequence, pad_packed_sequence
 
 from robocap_captioner.vocabulary import BOS_ID, EOS_ID, PAD_ID, SPECIAL_TOKENS, WordVocabulary
+from robocap_msgs_py.config import REQUIRED, ConfigError, check_value, fields_of, setting, validate
 
 VARIANTS: Final[tuple[str, ...]] = ("vanilla", "explicit", "implicit", "hybrid")
 TOKEN_VARIANTS: Final[frozenset[str]] = frozenset({"explicit", "hybrid"})
@@ -44,55 +45,57 @@ ATTENTION_VARIANTS: Final[frozenset[str]] = frozenset({"implicit", "hybrid"})
 LSTMState = tuple[Tensor, Tensor]
 
 
-def _check_int(name: str, value: object, low: int, high: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
-        raise ValueError(f"{name}: must be an integer in [{low}, {high}], got {value!r}")
-
-
 @dataclass(frozen=True)
-class Seq2SeqConfig:
-    """Architecture of one captioner; defaults are the paper's (one layer, 160 units, dropout 0.5).
+class ArchitectureConfig:
+    """The seq2seq hyper-parameters a user chooses; defaults are the paper's (one layer, 160 units, dropout 0.5).
 
     The embedding sizes are not given in the paper; they default to the hidden size, as in Chainer's seq2seq
     example that uses a single `n_units` for embeddings and LSTM.
     """
 
-    variant: str
-    """One of VARIANTS."""
-    word_vocab_size: int
-    """Size of the caption word vocabulary, special tokens included."""
-    token_vocab_size: int = 0
-    """Number of BPE token ids (K-means k + merges); required (> 0) for the explicit and hybrid variants."""
-    input_dim: int = 22
-    """Width of a raw frame vector (9 joints + 3 base twist + 10 CAE features); used by vanilla and implicit."""
-    hidden_size: int = 160
-    num_layers: int = 1
-    dropout: float = 0.5
-    word_embedding_dim: int = 160
-    token_embedding_dim: int = 160
-    max_caption_length: int = 30
-    """Most words in a caption, in training data and in decoding (<eos> not counted)."""
+    hidden_size: int = setting(160, "LSTM units of encoder and decoder (paper: 160)", range=(1, 100_000))
+    num_layers: int = setting(1, "Stacked LSTM layers (paper: 1)", range=(1, 16))
+    dropout: float = setting(0.5, "Dropout probability (paper: 0.5)", range=(0.0, 1.0), open=(False, True))
+    word_embedding_dim: int = setting(160, "Caption word embedding size", range=(1, 100_000))
+    token_embedding_dim: int = setting(160, "BPE token embedding size (explicit, hybrid)", range=(1, 100_000))
+    max_caption_length: int = setting(30, "Most words in a caption, in training data and in decoding (<eos> not "
+                                          "counted)", range=(1, 10_000))
 
     def __post_init__(self) -> None:
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant: must be one of {list(VARIANTS)}, got {self.variant!r}")
-        _check_int("word_vocab_size", self.word_vocab_size, len(SPECIAL_TOKENS) + 1, 10_000_000)
-        if self.variant in TOKEN_VARIANTS:
-            _check_int("token_vocab_size", self.token_vocab_size, 1, 10_000_000)
-        else:
-            _check_int("token_vocab_size", self.token_vocab_size, 0, 10_000_000)
-        _check_int("input_dim", self.input_dim, 1, 100_000)
-        _check_int("hidden_size", self.hidden_size, 1, 100_000)
-        _check_int("num_layers", self.num_layers, 1, 16)
-        _check_int("word_embedding_dim", self.word_embedding_dim, 1, 100_000)
-        _check_int("token_embedding_dim", self.token_embedding_dim, 1, 100_000)
-        _check_int("max_caption_length", self.max_caption_length, 1, 10_000)
-        if (
-            not isinstance(self.dropout, int | float)
-            or isinstance(self.dropout, bool)
-            or not 0.0 <= float(self.dropout) < 1.0
-        ):
-            raise ValueError(f"dropout: must be a number in [0, 1), got {self.dropout!r}")
+        validate(self)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Seq2SeqConfig(ArchitectureConfig):
+    """Architecture of one captioner: its hyper-parameters and the sizes that come from the data (a model
+    bundle's `model_config`, one flat object)."""
+
+    variant: str = setting(REQUIRED, "Seq2seq variant", choices=VARIANTS, derived=True)
+    word_vocab_size: int = setting(REQUIRED, "Size of the caption word vocabulary, special tokens included",
+                                   range=(len(SPECIAL_TOKENS) + 1, 10_000_000), derived=True)
+    token_vocab_size: int = setting(0, "Number of BPE token ids (K-means k + merges); > 0 for the explicit and "
+                                       "hybrid variants", range=(0, 10_000_000), derived=True)
+    input_dim: int = setting(22, "Width of a raw frame vector (9 joints + 3 base twist + 10 CAE features); used by "
+                                 "vanilla and implicit", range=(1, 100_000), derived=True)
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.variant in TOKEN_VARIANTS and self.token_vocab_size < 1:
+            raise ConfigError("token_vocab_size", f"must be >= 1 for the {self.variant} variant (it reads BPE "
+                                                  f"tokens), got {self.token_vocab_size}")
+
+    @classmethod
+    def of(cls, architecture: ArchitectureConfig, *, variant: str, word_vocab_size: int, token_vocab_size: int = 0,
+           input_dim: int = 22) -> "Seq2SeqConfig":
+        """The config of a `variant` model with these hyper-parameters and data sizes."""
+        hyper = {f.name: getattr(architecture, f.name) for f in fields(ArchitectureConfig)}
+        return cls(**hyper, variant=variant, word_vocab_size=word_vocab_size, token_vocab_size=token_vocab_size,
+                   input_dim=input_dim)
+
+    @property
+    def architecture(self) -> ArchitectureConfig:
+        """Its hyper-parameters alone."""
+        return ArchitectureConfig(**{f.name: getattr(self, f.name) for f in fields(ArchitectureConfig)})
 
     @property
     def uses_tokens(self) -> bool:
@@ -104,23 +107,20 @@ class Seq2SeqConfig:
         """True for the implicit and hybrid variants."""
         return self.variant in ATTENTION_VARIANTS
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-able form (see `from_dict`)."""
-        return asdict(self)
 
-    @staticmethod
-    def from_dict(data: Mapping[str, Any]) -> "Seq2SeqConfig":
-        """Inverse of `to_dict`; unknown or missing keys raise ValueError naming the key."""
-        if not isinstance(data, Mapping):
-            raise ValueError(f"expected an object, got {type(data).__name__}")
-        names = {f.name for f in fields(Seq2SeqConfig)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"{unknown[0]}: unknown field (known: {sorted(names)})")
-        for required in ("variant", "word_vocab_size"):
-            if required not in data:
-                raise ValueError(f"{required}: missing")
-        return Seq2SeqConfig(**dict(data))
+@dataclass(frozen=True)
+class DecodeConfig:
+    """How captions are decoded: beam width and length penalty (a running captioner may change both)."""
+
+    beam_size: int = setting(5, "Beam width of caption decoding (1 = greedy)", range=(1, 20), live=True)
+    length_penalty: float = setting(1.0, "Beam ranking: sum of log-probabilities / length ** length_penalty (0 "
+                                         "favours short captions)", range=(0.0, 5.0), live=True)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+_MAX_LENGTH = next(i for i in fields_of(ArchitectureConfig) if i.attr == "max_caption_length")
 
 
 class Encoded(NamedTuple):
@@ -316,8 +316,7 @@ def _step_log_probs(logits: Tensor) -> Tensor:
 
 def _resolve_max_length(model: CaptionModel, max_length: int | None) -> int:
     limit = model.config.max_caption_length if max_length is None else max_length
-    _check_int("max_length", limit, 1, 10_000)
-    return limit
+    return int(check_value("max_length", limit, int, _MAX_LENGTH.spec))
 
 
 def _encode_one(model: CaptionModel, inputs: npt.NDArray[Any]) -> Encoded:
@@ -397,11 +396,8 @@ def beam_search(
     the greedy caption.
     """
     _check_vocab(model, vocab)
-    _check_int("beam_size", beam_size, 1, 1000)
-    if not isinstance(length_penalty, int | float) or not 0.0 <= float(length_penalty) <= 10.0:
-        raise ValueError(f"length_penalty: must be a number in [0, 10], got {length_penalty!r}")
+    penalty = DecodeConfig(beam_size=beam_size, length_penalty=length_penalty).length_penalty
     limit = _resolve_max_length(model, max_length)
-    penalty = float(length_penalty)
     with _eval_mode(model):
         encoded = _encode_one(model, inputs)
         live = [_Hypothesis([], 0.0, 0, [], False)]

@@ -12,7 +12,7 @@ identical weights on the same machine and thread count.
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from robocap_captioner.seq2seq import CaptionModel, Encoded, Seq2SeqConfig, check_input_sequence, pad_inputs
 from robocap_captioner.vocabulary import BOS_ID, EOS_ID, PAD_ID, UNK_ID, WordVocabulary
+from robocap_msgs_py.config import setting, validate
 
 
 @dataclass(frozen=True)
@@ -54,58 +55,30 @@ def expand_examples(
 class TrainConfig:
     """Optimisation settings; defaults follow the paper where it gives them."""
 
-    batch_size: int = 64
-    learning_rate: float = 1e-3
-    weight_decay: float = 1e-6
-    """L2 penalty added to the gradient (torch Adam `weight_decay`, like Chainer's WeightDecay hook)."""
-    max_epochs: int = 60
-    patience: int = 10
-    """Stop after this many epochs without a validation-loss improvement larger than `min_delta`."""
-    min_delta: float = 0.0
-    grad_clip_norm: float = 5.0
-    """Clip the global gradient norm to this value; 0 disables clipping (not specified in the paper)."""
-    seed: int = 0
-    share_encoder: bool = True
-    """Encode each distinct action input once per batch and share it among its reference captions.
-    Same loss and gradients as separate passes, except that those copies share one encoder-input dropout
-    mask; about twice as fast with 20 references per action. False: one encoder pass per example."""
-    group_references: bool = False
-    """Form batches of whole actions: all reference captions of an action (examples sharing one `inputs`
-    array, see `expand_examples`) go into the same batch, batch_size // references actions per batch (at
-    least one), action order and caption order reshuffled every epoch. With `share_encoder` the encoder then
-    runs once per action per epoch instead of once per action per batch (about 10x faster with 20 references
-    and batch 64). False (the paper's plain minibatches): examples shuffled independently."""
+    batch_size: int = setting(64, "Examples per batch (paper: 64)", range=(1, 1_000_000))
+    learning_rate: float = setting(1e-3, "Adam learning rate (paper: 0.001)", range=(0.0, 10.0), open=(True, False))
+    weight_decay: float = setting(1e-6, "L2 penalty added to the gradient (torch Adam weight_decay, like Chainer's "
+                                        "WeightDecay hook; paper: 1e-6)", range=(0.0, 1.0))
+    max_epochs: int = setting(60, "Most training epochs", range=(1, 100_000))
+    patience: int = setting(10, "Early stopping: stop after this many epochs without a validation-loss "
+                                "improvement larger than min_delta", range=(1, 100_000))
+    min_delta: float = setting(0.0, "Smallest validation-loss decrease that counts as an improvement",
+                               range=(0.0, 1e6))
+    grad_clip_norm: float = setting(5.0, "Clip the global gradient norm to this (0 disables clipping; not in the "
+                                         "paper)", range=(0.0, 1e6))
+    seed: int = setting(0, "Seed of the initialisation, dropout masks and batch order", range=(0, 2**63 - 1),
+                        derived=True)
+    share_encoder: bool = setting(
+        True, "Encode each distinct action input once per batch and share it among its reference captions (same "
+              "loss and gradients, except that the copies share one encoder-input dropout mask; about twice as "
+              "fast with 20 references per action); false: one encoder pass per example")
+    group_references: bool = setting(
+        False, "Batches of whole actions: all reference captions of an action in the same batch, batch_size // "
+               "references actions per batch, reshuffled every epoch (with share_encoder about 10x faster with 20 "
+               "references and batch 64); false: the paper's plain minibatches of independently shuffled examples")
 
     def __post_init__(self) -> None:
-        def check_int(name: str, value: object, low: int, high: int) -> None:
-            if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
-                raise ValueError(f"{name}: must be an integer in [{low}, {high}], got {value!r}")
-
-        def check_float(name: str, value: object, low: float, high: float, low_open: bool) -> None:
-            ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(float(value))
-            if ok:
-                v = float(value)  # type: ignore[arg-type]
-                ok = (low < v if low_open else low <= v) and v <= high
-            if not ok:
-                bracket = "(" if low_open else "["
-                raise ValueError(f"{name}: must be a number in {bracket}{low}, {high}], got {value!r}")
-
-        check_int("batch_size", self.batch_size, 1, 1_000_000)
-        check_float("learning_rate", self.learning_rate, 0.0, 10.0, low_open=True)
-        check_float("weight_decay", self.weight_decay, 0.0, 1.0, low_open=False)
-        check_int("max_epochs", self.max_epochs, 1, 100_000)
-        check_int("patience", self.patience, 1, 100_000)
-        check_float("min_delta", self.min_delta, 0.0, 1e6, low_open=False)
-        check_float("grad_clip_norm", self.grad_clip_norm, 0.0, 1e6, low_open=False)
-        check_int("seed", self.seed, 0, 2**63 - 1)
-        if not isinstance(self.share_encoder, bool):
-            raise ValueError(f"share_encoder: must be a bool, got {self.share_encoder!r}")
-        if not isinstance(self.group_references, bool):
-            raise ValueError(f"group_references: must be a bool, got {self.group_references!r}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-able form."""
-        return asdict(self)
+        validate(self)
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from robocap_msgs_py.cli import OneLineParser, fail
+from robocap_msgs_py.config import ConfigError
+from robocap_msgs_py.provenance import cpu_model
 
 EXACT_METRICS = ("fully_correct", "action_accuracy", "object_accuracy", "place_accuracy")
 BLEU_METRICS = ("paper_bleu4", "corpus_bleu4")
@@ -44,15 +46,19 @@ class MetricCheck:
 
 
 def recipe_arguments(provenance: dict[str, Any]) -> list[str]:
-    """The `train` options that rebuild a bundle from its provenance (everything but the data and --out)."""
-    cfg = provenance["experiment_config"]
+    """The `train` options that rebuild a bundle from its provenance (everything but the data and --out): its
+    experiment config (either layout, see read_experiment_config) as every option of `train`, the split and the
+    fresh set. ConfigError when the recorded config is not one `train` can be given."""
+    from robocap_captioner import train
+    from robocap_captioner.experiment import read_experiment_config
+
+    config = read_experiment_config(provenance["experiment_config"])
+    if len(config.variants) != 1:
+        raise ConfigError("variants", f"a bundle holds one variant, its recipe names {list(config.variants)}")
     split = provenance["split"]
-    args = ["--variant", cfg["variants"][0], "--seed", str(provenance["train_seed"]),
-            "--split-seed", str(split["split_seed"]), "--val-group", str(split["val_group"]), "--k", str(cfg["k"]),
-            "--bpe-merges", str(cfg["bpe_merges"]), "--cae-epochs", str(cfg["cae_epochs"]),
-            "--cae-images", str(cfg["cae_max_train_images"]), "--hidden-size", str(cfg["hidden_size"]),
-            "--max-epochs", str(cfg["max_epochs"]), "--patience", str(cfg["patience"]),
-            "--beam-size", str(cfg["beam_size"])]
+    _, table = train.build_parser()
+    args = ["--variant", config.variants[0], "--split-seed", str(split["split_seed"]),
+            "--val-group", str(split["val_group"]), *table.argv(config)]
     fresh = provenance.get("fresh")
     if fresh:
         args += ["--fresh", str(fresh["num_episodes"]), "--fresh-seed", str(fresh["dataset_seed"])]
@@ -90,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """0: every metric reproduced; 1: a mismatch; 2: bad arguments or bundle."""
     from robocap_captioner import train
+    from robocap_captioner.cli_common import CliError, load_dataset_dir
     from robocap_captioner.model_bundle import SEQ2SEQ_FILE, load_bundle
     from robocap_data.bundle import BundleError, default_bundle_path
     from robocap_data.dataset import episodes_sha256
@@ -104,13 +111,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     for key in ("experiment_config", "split", "dataset_episodes", "dataset_episodes_sha256"):
         if key not in prov:
             fail(f"--bundle: {bundle_path} has no provenance.{key}; it was not written by `train` and has no recipe")
+    try:
+        recipe = recipe_arguments(prov)
+    except ConfigError as e:
+        fail(f"--bundle: {bundle_path}: provenance.experiment_config.{e}; it is not a recipe `train` can replay")
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="robocap-verify-") as tmp:
         data_args = ["--generate", str(prov["dataset_episodes"]), "--dataset-seed", str(prov["dataset_seed"])]
         if args.dataset:
             try:
-                digest = episodes_sha256(train.load_dataset_dir(args.dataset).manifest)
-            except train.CliError as e:
+                digest = episodes_sha256(load_dataset_dir(args.dataset).manifest)
+            except CliError as e:
                 fail(f"--dataset: {e.message}")
             if digest != prov["dataset_episodes_sha256"]:
                 fail(f"--dataset: {args.dataset} holds other episodes than the bundle was trained on "
@@ -118,7 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                      "to regenerate them")
             data_args = ["--dataset", args.dataset]
         out = Path(tmp) / "retrained"
-        command = [*data_args, "--out", str(out), *recipe_arguments(prov), *(["--quiet"] if args.quiet else [])]
+        command = [*data_args, "--out", str(out), *recipe, *(["--quiet"] if args.quiet else [])]
         print("retraining: train " + " ".join(command), flush=True)
         status = train.main(command)
         if status != 0:
@@ -138,7 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{'yes' if same_weights else 'no'}; {seconds:.0f} s")
     if not same_data:
         print(f"the simulator made other episodes than the bundle was trained on: the simulator changed, or this CPU "
-              f"({train.cpu_model()}) differs from the bundle's ({recorded_cpu}) and its floating point gives other "
+              f"({cpu_model()}) differs from the bundle's ({recorded_cpu}) and its floating point gives other "
               "bits; retrain the bundle (`make train`) and ship it")
     ok = same_data and bool(checks) and all(c.ok for c in checks)
     if args.json:

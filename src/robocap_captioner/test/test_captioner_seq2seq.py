@@ -14,6 +14,7 @@ from robocap_captioner.seq2seq import (
     pad_inputs,
 )
 from robocap_captioner.vocabulary import BOS_ID, WordVocabulary
+from robocap_msgs_py.config import from_dict, to_dict
 from robocap_testing.captioner import tiny_config, tiny_inputs, tiny_vocab
 
 
@@ -26,7 +27,8 @@ def test_config_defaults_follow_the_paper_and_validate() -> None:
     cfg = Seq2SeqConfig(variant="hybrid", word_vocab_size=50, token_vocab_size=350)
     assert (cfg.hidden_size, cfg.num_layers, cfg.dropout, cfg.input_dim) == (160, 1, 0.5, 22)
     assert cfg.uses_tokens and cfg.uses_attention
-    assert Seq2SeqConfig.from_dict(cfg.to_dict()) == cfg
+    assert from_dict(Seq2SeqConfig, to_dict(cfg)) == cfg
+    assert Seq2SeqConfig.of(cfg.architecture, variant="hybrid", word_vocab_size=50, token_vocab_size=350) == cfg
     vanilla = Seq2SeqConfig(variant="vanilla", word_vocab_size=50)
     assert not vanilla.uses_tokens and not vanilla.uses_attention
     with pytest.raises(ValueError, match="variant"):
@@ -38,9 +40,9 @@ def test_config_defaults_follow_the_paper_and_validate() -> None:
     with pytest.raises(ValueError, match="hidden_size"):
         Seq2SeqConfig(variant="vanilla", word_vocab_size=50, hidden_size=0)
     with pytest.raises(ValueError, match="colour: unknown field"):
-        Seq2SeqConfig.from_dict({**cfg.to_dict(), "colour": 1})
+        from_dict(Seq2SeqConfig, {**to_dict(cfg), "colour": 1})
     with pytest.raises(ValueError, match="word_vocab_size: missing"):
-        Seq2SeqConfig.from_dict({"variant": "vanilla"})
+        from_dict(Seq2SeqConfig, {"variant": "vanilla"})
 
 
 @pytest.mark.parametrize("variant", VARIANTS)

@@ -1,5 +1,7 @@
 """Training: every variant overfits a tiny dataset; training is deterministic; bad examples are named."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -33,7 +35,7 @@ def test_same_seed_gives_identical_weights_and_other_seed_differs() -> None:
     outside = torch.rand(1)
     a, hist_a = train_caption_model(examples, examples[:2], config, short, progress=False)
     b, hist_b = train_caption_model(examples, examples[:2], config, short, progress=False)
-    c, _ = train_caption_model(examples, examples[:2], config, TrainConfig(**{**short.to_dict(), "seed": 12}), False)
+    c, _ = train_caption_model(examples, examples[:2], config, replace(short, seed=12), False)
     sa, sb, sc = a.state_dict(), b.state_dict(), c.state_dict()
     assert all(torch.equal(sa[k], sb[k]) for k in sa)
     assert hist_a == hist_b
@@ -52,7 +54,7 @@ def test_shared_encoder_pass_trains_like_separate_passes_without_dropout() -> No
     cfg = TrainConfig(batch_size=7, max_epochs=2, patience=2, seed=5)
     shared, h1 = train_caption_model(examples, examples, config, cfg, progress=False)
     separate, h2 = train_caption_model(
-        examples, examples, config, TrainConfig(**{**cfg.to_dict(), "share_encoder": False}), progress=False
+        examples, examples, config, replace(cfg, share_encoder=False), progress=False
     )
     for name, t in shared.state_dict().items():
         torch.testing.assert_close(t, separate.state_dict()[name], rtol=1e-4, atol=1e-5)

@@ -6,6 +6,7 @@ its own joint pattern, each place its own base turn, and the arm camera shows th
 """
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from robocap_captioner.experiment import (
     golden_caption,
     make_folds,
     pool_results,
+    read_experiment_config,
     run_fold,
     train_validation_split,
 )
@@ -25,11 +27,16 @@ from robocap_captioner.model_bundle import check_bundle, load_bundle
 from robocap_captioner.seq2seq import VARIANTS
 from robocap_captioner.training import CaptionExample, TrainConfig, _epoch_batches
 from robocap_data.dataset import load_dataset
+from robocap_msgs_py.config import replace_path, to_dict
+from robocap_segmenter.cae import CAEConfig
 from robocap_testing.captioner import TINY_OPTIONS
 from robocap_testing.episodes import write_synthetic_dataset
 
-TINY_CONFIG = ExperimentConfig(n_folds=3, k=8, bpe_merges=10, cae_epochs=1, cae_max_train_images=64, hidden_size=16,
-                               embedding_dim=16, max_epochs=2, patience=1, beam_size=2, max_caption_length=20)
+TINY_CONFIG = replace_path(ExperimentConfig(), {
+    "folds.n_folds": 3, "encoder.kmeans.k": 8, "encoder.bpe.num_merges": 10, "encoder.cae.epochs": 1,
+    "encoder.cae.max_train_images": 64, "captioner.hidden_size": 16, "captioner.word_embedding_dim": 16,
+    "captioner.token_embedding_dim": 16, "captioner.max_caption_length": 20, "train.max_epochs": 2,
+    "train.patience": 1, "decode.beam_size": 2})
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +76,7 @@ def test_run_fold_trains_scores_and_round_trips_through_json(tiny: Path) -> None
 
 def test_run_fold_is_deterministic_for_a_seed(tiny: Path) -> None:
     ds = load_dataset(tiny)
-    config = ExperimentConfig(**{**TINY_CONFIG.to_dict(), "variants": ("explicit",)})
+    config = replace(TINY_CONFIG, variants=("explicit",))
     fold = make_folds(ds, config)[1]
     a, b = run_fold(ds, fold, config), run_fold(ds, fold, config)
     assert a.variants["explicit"].captions == b.variants["explicit"].captions
@@ -77,16 +84,19 @@ def test_run_fold_is_deterministic_for_a_seed(tiny: Path) -> None:
 
 
 def test_experiment_config_validation_names_the_field() -> None:
-    with pytest.raises(ValueError, match="variants"):
+    with pytest.raises(ValueError, match=r"^variants\[0\]: must be one of"):
         ExperimentConfig(variants=("bogus",))
-    with pytest.raises(ValueError, match="n_folds"):
-        ExperimentConfig(n_folds=2)
-    with pytest.raises(ValueError, match="dropout"):
-        ExperimentConfig(dropout=1.5)
+    with pytest.raises(ValueError, match=r"^folds\.n_folds: must be an integer in \[3, 1000\], got 2$"):
+        replace_path(ExperimentConfig(), {"folds.n_folds": 2})
+    with pytest.raises(ValueError, match=r"^captioner\.dropout: must be a number in \[0, 1\), got 1\.5$"):
+        replace_path(ExperimentConfig(), {"captioner.dropout": 1.5})
     d = ExperimentConfig()
-    assert (d.hidden_size, d.batch_size, d.dropout, d.learning_rate, d.weight_decay, d.k, d.bpe_merges) == (
-        160, 64, 0.5, 1e-3, 1e-6, 150, 200)
-    assert ExperimentConfig.from_dict(d.to_dict()) == d
+    assert (d.captioner.hidden_size, d.train.batch_size, d.captioner.dropout, d.train.learning_rate,
+            d.train.weight_decay, d.encoder.kmeans.k, d.encoder.bpe.num_merges) == (160, 64, 0.5, 1e-3, 1e-6, 150, 200)
+    # The experiment's own values, set where it composes the component configs:
+    assert (d.encoder.cae.epochs, d.encoder.cae.max_train_images, d.train.group_references) == (8, 1500, True)
+    assert (CAEConfig().epochs, CAEConfig().max_train_images, TrainConfig().group_references) == (20, 10_000, False)
+    assert read_experiment_config(to_dict(d)) == d
 
 
 def test_grouped_batches_hold_whole_actions() -> None:
@@ -182,7 +192,7 @@ def test_bad_numbers_are_reported_under_their_option(tmp_path: Path, capsys: pyt
     with pytest.raises(SystemExit) as e:
         train.main(["--dataset", str(tmp_path), "--out", str(tmp_path / "o"), "--max-epochs", "0"])
     assert e.value.code == 2
-    assert _error_line(capsys).startswith("error: --max-epochs: must be >= 1")
+    assert _error_line(capsys) == "error: --max-epochs: must be an integer in [1, 100000], got 0"
     with pytest.raises(SystemExit) as e:
         evaluate.main(["--dataset", str(tmp_path), "--bundle", str(tmp_path / "none")])
     assert e.value.code == 2

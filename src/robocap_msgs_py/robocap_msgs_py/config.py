@@ -729,12 +729,19 @@ def add_options(
     aliases: Mapping[str, Sequence[str]] | None = None,
     only: Collection[str] | None = None,
     title: str | None = None,
+    defaults: object | None = None,
 ) -> OptionTable:
     """Add an option per field of `cls` (`--hold-time-s`, nested `--cae-epochs`; `prefix` is put before the
     name) with help from its setting; `aliases` maps an option to the fields it sets (several: one option sets
     them all, e.g. `{"--hidden-size": ["captioner.hidden_size", "captioner.word_embedding_dim"]}`); `only`
-    keeps the fields under these paths. Options not given leave the base config's values (OptionTable.build)."""
+    keeps the fields under these paths. Options not given leave the base config's values (OptionTable.build);
+    `defaults`, an instance of `cls`, is the base the program builds on, whose values the help shows (default:
+    the class defaults)."""
     infos = {i.path: i for i in fields_of(cls)}
+    if defaults is not None:
+        if not isinstance(defaults, cls):
+            raise TypeError(f"defaults: expected a {cls.__name__}, got {type(defaults).__name__}")
+        infos = {p: dataclasses.replace(i, default=get_path(defaults, p)) for p, i in infos.items()}
     aliases = dict(aliases or {})
     aliased: set[str] = set()
     for flag, paths in aliases.items():

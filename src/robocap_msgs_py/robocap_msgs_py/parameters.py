@@ -14,8 +14,11 @@ and the params YAML / README table generated from the same declarations.
   "Trying to set a read-only parameter: model."
 
     python -m robocap_msgs_py.parameters yaml robocap_segmenter.node:SegmenterNodeConfig@robocap_segmenter \\
-        [--check src/robocap_captioner/config/robocap_params.yaml]
-    python -m robocap_msgs_py.parameters markdown robocap_captioner.node:CaptionerNodeConfig [--check FILE]
+        [--check src/robocap_captioner/config/robocap_params.yaml | --write FILE]
+    python -m robocap_msgs_py.parameters markdown robocap_captioner.node:CaptionerNodeConfig \\
+        [--check README.md --block captioner-parameters]
+
+(`make params` regenerates the shipped params files and the README tables.)
 """
 
 import dataclasses
@@ -55,6 +58,7 @@ from robocap_msgs_py.config import (
     replace_path,
     wrap,
 )
+from robocap_msgs_py.files import atomic_write_text
 
 ConfigT = TypeVar("ConfigT")
 
@@ -233,16 +237,10 @@ def _renamed(exc: ConfigError, names: Mapping[str, str]) -> ConfigError:
     return exc if where is None else ConfigError(where, exc.problem)
 
 
-def declare_config(node: Node, config: ConfigT, descriptions: Mapping[str, str] | None = None, *,
-                   prefix: str = "") -> ConfigT:
+def declare_config(node: Node, config: ConfigT, *, prefix: str = "") -> ConfigT:
     """Declare every ros=True field of `config` as a parameter (`prefix` + its name; its value in `config` as
     default, descriptor from its setting) and return the config built from the parameters' values. Bad values
-    and rclpy's refusals raise ConfigError naming the parameter.
-
-    `descriptions` is the old interface, for configs not yet declared with setting(): only the fields it names
-    are declared, writable and unchecked. It goes once every node is migrated."""
-    if descriptions is not None:
-        return _declare_described(node, config, descriptions, prefix)
+    and rclpy's refusals raise ConfigError naming the parameter."""
     _coerce_integers(node)
     parameters = ros_parameters(type(config), prefix=prefix)
     changes: dict[str, Any] = {}
@@ -301,7 +299,7 @@ class LiveParameters(Generic[ConfigT]):
     def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
         try:
             self.propose(parameters)
-        except ValueError as exc:  # ConfigError, or a plain ValueError of a config not yet migrated
+        except ValueError as exc:  # ConfigError; any other ValueError of a __post_init__ is a refusal too
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
@@ -427,81 +425,87 @@ def _load(spec: str, need_node: bool) -> tuple[str, object]:
         fail(f"{spec}: {class_name}() needs arguments or is invalid: {exc}")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m robocap_msgs_py.parameters yaml|markdown MODULE:CLASS[@node] ... [--check FILE]`."""
-    from robocap_msgs_py.cli import OneLineParser, fail
+BLOCK_BEGIN = "<!-- BEGIN generated {name}: make params -->"
+BLOCK_END = "<!-- END generated {name} -->"
+"""The markers around a generated block in a Markdown file (`--block NAME`); the lines between them are replaced."""
 
-    parser = OneLineParser(prog="python -m robocap_msgs_py.parameters",
-                           description="Print (or --check) the params YAML or README table of config classes.")
-    parser.add_argument("format", choices=("yaml", "markdown", "text"))
-    parser.add_argument("configs", nargs="+", metavar="MODULE:CLASS[@NODE]",
-                        help="config dataclasses; yaml needs the node name of each (configs of one node are merged)")
-    parser.add_argument("--check", metavar="FILE", type=Path, default=None,
-                        help="compare with FILE instead of printing: exit 1 with a diff when it is out of date")
-    args = parser.parse_args(argv)
-    loaded = [_load(spec, args.format == "yaml") for spec in args.configs]
-    if args.format == "yaml":
+
+def replace_block(document: str, name: str, text: str) -> str:
+    """`document` with the lines between the markers of block `name` replaced by `text`; ValueError when the
+    markers are missing or out of order."""
+    begin, end = BLOCK_BEGIN.format(name=name), BLOCK_END.format(name=name)
+    lines = document.splitlines(True)
+    starts = [i for i, line in enumerate(lines) if line.strip() == begin]
+    ends = [i for i, line in enumerate(lines) if line.strip() == end]
+    if len(starts) != 1 or len(ends) != 1 or ends[0] < starts[0]:
+        raise ValueError(f"needs one line {begin!r} and, after it, one line {end!r}")
+    return "".join([*lines[: starts[0] + 1], text, *lines[ends[0]:]])
+
+
+def render(fmt: str, specs: Sequence[str]) -> str:
+    """The text of `python -m robocap_msgs_py.parameters FMT SPEC...` (yaml, markdown or text)."""
+    loaded = [_load(spec, fmt == "yaml") for spec in specs]
+    if fmt == "yaml":
         nodes: dict[str, list[object]] = {}
         for node_name, config in loaded:
             nodes.setdefault(node_name, []).append(config)
-        command = " ".join(["python -m robocap_msgs_py.parameters yaml", *args.configs])
-        text = parameters_yaml(nodes, header=f"Generated from the config classes by: {command}\n"
-                                              "Edit the settings in the code, not this file.")
-    elif args.format == "markdown":
-        text = parameters_markdown([config for _, config in loaded])
-    else:
-        text = parameters_text([config for _, config in loaded])
-    if args.check is None:
+        command = " ".join(["python -m robocap_msgs_py.parameters yaml", *specs])
+        return parameters_yaml(nodes, header=f"Generated from the config classes by: {command}\n"
+                                             "Edit the settings in the code, not this file (then: make params).")
+    if fmt == "markdown":
+        return parameters_markdown([config for _, config in loaded])
+    return parameters_text([config for _, config in loaded])
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m robocap_msgs_py.parameters yaml|markdown|text MODULE:CLASS[@node] ... [--check FILE | --write
+    FILE] [--block NAME]`."""
+    from robocap_msgs_py.cli import OneLineParser, fail
+
+    parser = OneLineParser(prog="python -m robocap_msgs_py.parameters",
+                           description="Print, --check or --write the params YAML or README table of config classes.")
+    parser.add_argument("format", choices=("yaml", "markdown", "text"))
+    parser.add_argument("configs", nargs="+", metavar="MODULE:CLASS[@NODE]",
+                        help="config dataclasses; yaml needs the node name of each (configs of one node are merged)")
+    target = parser.add_mutually_exclusive_group()
+    target.add_argument("--check", metavar="FILE", type=Path, default=None,
+                        help="compare with FILE instead of printing: exit 1 with a diff when it is out of date")
+    target.add_argument("--write", metavar="FILE", type=Path, default=None, help="write FILE instead of printing")
+    parser.add_argument("--block", metavar="NAME", default=None,
+                        help=f"with --check/--write: only the lines of FILE between {BLOCK_BEGIN!r} and "
+                             f"{BLOCK_END!r}")
+    args = parser.parse_args(argv)
+    text = render(args.format, args.configs)
+    path: Path | None = args.check or args.write
+    if path is None:
+        if args.block:
+            fail("--block: needs --check FILE or --write FILE")
         sys.stdout.write(text)
         return 0
     try:
-        current = args.check.read_text(encoding="utf-8")
+        current = path.read_text(encoding="utf-8") if path.exists() or args.check or args.block else ""
     except OSError as exc:
-        fail(f"{args.check}: cannot read it: {exc.strerror}")
-    if current == text:
+        fail(f"{path}: cannot read it: {exc.strerror}")
+    wanted = text
+    if args.block:
+        try:
+            wanted = replace_block(current, args.block, text)
+        except ValueError as exc:
+            fail(f"{path}: block {args.block}: {exc}")
+    if args.write is not None:
+        if wanted != current:
+            try:
+                atomic_write_text(path, wanted)
+            except OSError as exc:
+                fail(f"{path}: cannot write it: {exc.strerror}")
         return 0
-    sys.stderr.writelines(difflib.unified_diff(current.splitlines(True), text.splitlines(True),
-                                               str(args.check), "generated"))
-    print(f"error: {args.check}: out of date; regenerate it with the same command without --check", file=sys.stderr)
+    if current == wanted:
+        return 0
+    sys.stderr.writelines(difflib.unified_diff(current.splitlines(True), wanted.splitlines(True),
+                                               str(path), "generated"))
+    print(f"error: {path}: out of date; regenerate it with `make params` (or this command with --write instead of "
+          "--check)", file=sys.stderr)
     return 1
-
-
-# The old interface (configs without setting()); removed once the nodes are migrated -----------------------
-
-
-def _legacy_type(annotation: Any) -> int | None:
-    if annotation in _SCALAR_TYPES:
-        return _SCALAR_TYPES[annotation]
-    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
-    if origin is tuple and args and all(a in (float, int) or a is Ellipsis for a in args):
-        return ParameterType.PARAMETER_DOUBLE_ARRAY
-    if origin is tuple and args and all(a is str or a is Ellipsis for a in args):
-        return ParameterType.PARAMETER_STRING_ARRAY
-    return None
-
-
-def _declare_described(node: Node, config: ConfigT, descriptions: Mapping[str, str], prefix: str) -> ConfigT:
-    hints = typing.get_type_hints(type(config))
-    overrides: dict[str, Any] = {}
-    for field in dataclasses.fields(config):  # type: ignore[arg-type]
-        if field.name not in descriptions:
-            continue
-        ptype = _legacy_type(hints[field.name])
-        if ptype is None:
-            raise TypeError(f"{type(config).__name__}.{field.name}: type {hints[field.name]} has no ROS type")
-        default = getattr(config, field.name)
-        if ptype == ParameterType.PARAMETER_DOUBLE_ARRAY:
-            default = [float(v) for v in default]
-        elif ptype == ParameterType.PARAMETER_STRING_ARRAY:
-            default = [str(v) for v in default] or Parameter.Type.STRING_ARRAY
-        elif ptype == ParameterType.PARAMETER_DOUBLE:
-            default = float(default)
-        d = ParameterDescriptor(description=descriptions[field.name], type=ptype)
-        value = node.declare_parameter(prefix + field.name, default, d).value
-        if ptype in (ParameterType.PARAMETER_DOUBLE_ARRAY, ParameterType.PARAMETER_STRING_ARRAY):
-            value = tuple(value or ())
-        overrides[field.name] = value
-    return dataclasses.replace(config, **overrides)  # type: ignore[type-var]
 
 
 if __name__ == "__main__":

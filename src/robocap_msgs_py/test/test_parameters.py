@@ -395,7 +395,22 @@ def test_the_command_line_prints_and_checks_generated_files(tmp_path: Path,
     assert main(["yaml", spec, "config_samples:SimNodeSample@robocap_sim", "--check", str(shipped)]) == 1
     err = capsys.readouterr().err
     assert "-    hold_time_s: 2.0\n+    hold_time_s: 3.0\n" in err
-    assert err.endswith(f"error: {shipped}: out of date; regenerate it with the same command without --check\n")
+    assert err.endswith(f"error: {shipped}: out of date; regenerate it with `make params` (or this command with "
+                        "--write instead of --check)\n")
+    assert main(["yaml", spec, "config_samples:SimNodeSample@robocap_sim", "--write", str(shipped)]) == 0
+    assert shipped.read_text(encoding="utf-8") == text
+    readme = tmp_path / "README.md"
+    readme.write_text("# x\n<!-- BEGIN generated seg: make params -->\nold\n<!-- END generated seg -->\nrest\n")
+    block = ["markdown", "config_samples:SegmenterNodeSample", "--block", "seg"]
+    assert main([*block, "--check", str(readme)]) == 1
+    capsys.readouterr()
+    assert main([*block, "--write", str(readme)]) == 0
+    assert readme.read_text() == ("# x\n<!-- BEGIN generated seg: make params -->\n"
+                                  f"{parameters_markdown(SegmenterNodeSample())}<!-- END generated seg -->\nrest\n")
+    assert main([*block, "--check", str(readme)]) == 0
+    with pytest.raises(SystemExit):
+        main(["markdown", "config_samples:SegmenterNodeSample", "--block", "other", "--check", str(readme)])
+    assert "block other: needs one line" in capsys.readouterr().err
     assert main(["markdown", "config_samples:SegmenterNodeSample"]) == 0
     assert capsys.readouterr().out == parameters_markdown(SegmenterNodeSample())
     for argv, line in [

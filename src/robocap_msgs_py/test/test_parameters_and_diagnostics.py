@@ -29,19 +29,6 @@ class _Config:
         validate(self)
 
 
-@dataclass(frozen=True)
-class _Undeclared:
-    """A config not yet declared with setting(): the old interface, until every node is migrated."""
-
-    rate: float = 0.3
-    count: int = 2
-    hidden: int = 7
-
-    def __post_init__(self) -> None:
-        if self.count < 0:
-            raise ValueError(f"count must be >= 0, got {self.count}")
-
-
 @pytest.fixture
 def node() -> Iterator[Node]:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -68,11 +55,6 @@ def test_declare_config_validation_error_names_the_field(node: Node) -> None:
             declare_config(bad, _Config())
     finally:
         bad.destroy_node()
-
-
-def test_declare_config_with_descriptions_still_serves_undeclared_configs(node: Node) -> None:
-    assert declare_config(node, _Undeclared(), {"rate": "r", "count": "c"}) == _Undeclared(count=5)
-    assert node.describe_parameter("count").description == "c" and not node.has_parameter("hidden")
 
 
 def test_rejection_counter_reports_counts_and_level() -> None:

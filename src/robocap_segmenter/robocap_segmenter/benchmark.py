@@ -1,6 +1,7 @@
 """Segmenter benchmark: per-frame latency of the live path and CAE quality on synthetic coloured shapes.
 
     python -m robocap_segmenter.benchmark --out segmenter_bench.json [--train-images 1500 --epochs 30 --threads 1]
+        [--cae-histogram-weight 16 ...: any CAEConfig field]
 
 Prints a table and writes the same numbers as JSON (atomically). Quality: reconstruction MSE of the downsampled target
 (pixel values in [0, 1]) and how well the 10-d embedding keeps the object's colour (8 classes + "no object"): accuracy
@@ -9,13 +10,12 @@ of a logistic-regression probe and of a 5-nearest-neighbour probe on standardise
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,8 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.preprocessing import StandardScaler
 
+from robocap_msgs_py.cli import OneLineParser, int_option
+from robocap_msgs_py.config import add_options, to_dict
 from robocap_segmenter.bpe import BPEConfig, IncrementalBPEEncoder, learn_bpe
 from robocap_segmenter.cae import CAEConfig, ConvAutoencoder, embed_images, reconstruction_mse, train_cae
 from robocap_segmenter.frame_features import Standardizer, build_frame_vectors
@@ -69,6 +71,10 @@ def latency(model: ConvAutoencoder, seed: int = 0) -> dict[str, float]:
     }
 
 
+BENCHMARK_CAE = CAEConfig(epochs=30)
+"""The CAE the benchmark trains unless options change it (the cae.py docstring's figures: 30 epochs)."""
+
+
 def quality(config: CAEConfig, train_images: int, seed: int,
             progress: bool) -> tuple[ConvAutoencoder, dict[str, object]]:
     """Train on synthetic shapes and measure reconstruction error and colour probes on held-out images."""
@@ -87,21 +93,18 @@ def quality(config: CAEConfig, train_images: int, seed: int,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("segmenter_bench.json"))
-    parser.add_argument("--train-images", type=int, default=1500)
-    parser.add_argument("--epochs", type=int, default=30)
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--train-images", type=int_option(1), default=1500, help="synthetic training images")
+    parser.add_argument("--threads", type=int_option(1), default=1)
+    parser.add_argument("--seed", type=int_option(0), default=0, help="seed of the images and the CAE")
     parser.add_argument("--skip-quality", action="store_true", help="latency only (untrained CAE)")
+    options = add_options(parser, CAEConfig, prefix="cae.", aliases={"--epochs": ["epochs"]}, defaults=BENCHMARK_CAE,
+                          title="the CAE (its config)")
     args = parser.parse_args(argv)
-    for name in ("train_images", "epochs", "threads"):
-        if getattr(args, name) < 1:
-            print(f"error: --{name.replace('_', '-')}: must be >= 1; pass a positive number", file=sys.stderr)
-            return 2
     torch.set_num_threads(args.threads)
-    config = CAEConfig(epochs=args.epochs, seed=args.seed)
-    result: dict[str, object] = {"threads": args.threads, "cae_config": config.to_dict()}
+    config = options.build(CAEConfig, args, replace(BENCHMARK_CAE, seed=args.seed))
+    result: dict[str, object] = {"threads": args.threads, "cae_config": to_dict(config)}
     if args.skip_quality:
         model = ConvAutoencoder(config).eval()
     else:

@@ -24,6 +24,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from itertools import pairwise
 
+from robocap_msgs_py.config import setting, validate
 from robocap_segmenter.errors import SegmenterInputError, SegmenterStateError
 
 BPE_FORMAT = "robocap-bpe/1"
@@ -34,24 +35,13 @@ _INF = 1 << 62
 class BPEConfig:
     """How many chunks to learn. Defaults follow the paper (BPE vocabulary size 200, read as 200 merges)."""
 
-    num_merges: int = 200
-    """Maximum number of merge operations (subword-nmt ``--symbols``)."""
-    min_frequency: int = 2
-    """Stop when the most frequent pair occurs fewer times than this (subword-nmt ``--min-frequency``)."""
+    num_merges: int = setting(200, "Most BPE merge operations (paper: vocabulary size 200; subword-nmt --symbols)",
+                              range=(0, 100_000))
+    min_frequency: int = setting(2, "Stop when the most frequent pair occurs fewer times than this (subword-nmt "
+                                    "--min-frequency)", range=(1, 100_000))
 
     def __post_init__(self) -> None:
-        if not isinstance(self.num_merges, int) or self.num_merges < 0:
-            raise ValueError(f"BPEConfig.num_merges must be an int >= 0, got {self.num_merges!r}")
-        if not isinstance(self.min_frequency, int) or self.min_frequency < 1:
-            raise ValueError(f"BPEConfig.min_frequency must be an int >= 1, got {self.min_frequency!r}")
-
-    def to_dict(self) -> dict[str, int]:
-        return {"num_merges": self.num_merges, "min_frequency": self.min_frequency}
-
-    @staticmethod
-    def from_dict(data: dict[str, object]) -> BPEConfig:
-        return BPEConfig(num_merges=int(data["num_merges"]),  # type: ignore[call-overload]
-                         min_frequency=int(data["min_frequency"]))  # type: ignore[call-overload]
+        validate(self)
 
 
 def _merge_pass(tokens: Sequence[int], left: int, right: int, new: int) -> list[int]:

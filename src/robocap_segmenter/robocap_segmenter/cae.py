@@ -32,6 +32,7 @@ import torch.nn.functional as F  # noqa: N812
 from torch import nn
 from tqdm import tqdm
 
+from robocap_msgs_py.config import ConfigError, setting, validate
 from robocap_msgs_py.frame_layout import IMAGE_CHANNELS, IMAGE_HEIGHT, IMAGE_WIDTH
 from robocap_segmenter.errors import SegmenterInputError
 
@@ -40,79 +41,36 @@ from robocap_segmenter.errors import SegmenterInputError
 class CAEConfig:
     """Convolutional autoencoder and its training. ``embedding_dim`` = 10 as in the paper (section 2.2)."""
 
-    embedding_dim: int = 10
-    channels: tuple[int, ...] = (16, 32, 64)
-    """Output channels of the strided encoder convolutions (each halves height and width)."""
-    input_downsample: int = 2
-    """Average-pool factor applied to the 120x160 image before the encoder (1, 2, 4 or 8)."""
-    target_downsample: int = 4
-    """Average-pool factor of the reconstruction target (must be >= input_downsample and divide 120 and 160)."""
-    chroma_weight: float = 0.0
-    """Extra weight of saturated target pixels in the reconstruction loss (0 = plain MSE)."""
-    histogram_bins: int = 4
-    """Bins per RGB channel of the colour-histogram target (``histogram_bins ** 3`` bins in all)."""
-    histogram_weight: float = 16.0
-    """Weight of the colour-histogram loss (0 disables it and its head)."""
-    epochs: int = 20
-    batch_size: int = 64
-    learning_rate: float = 1e-3
-    weight_decay: float = 0.0
-    seed: int = 0
-    max_train_images: int = 10000
-    """Train on at most this many images (a seeded random subset of all training frames)."""
+    embedding_dim: int = setting(10, "Width of the image embedding (paper: 10)", range=(1, 4096))
+    channels: tuple[int, ...] = setting((16, 32, 64), "Output channels of the strided encoder convolutions (each "
+                                                      "halves height and width), 1 to 5 of them", range=(1, 512))
+    input_downsample: int = setting(2, "Average-pool factor of the 120x160 image before the encoder",
+                                    choices=(1, 2, 4, 8))
+    target_downsample: int = setting(4, "Average-pool factor of the reconstruction target (>= input_downsample, "
+                                        "divides 120 and 160)", range=(1, IMAGE_HEIGHT))
+    chroma_weight: float = setting(0.0, "Extra weight of saturated target pixels in the reconstruction loss "
+                                        "(0 = plain MSE)", range=(0.0, 100.0))
+    histogram_bins: int = setting(4, "Bins per RGB channel of the colour-histogram target (bins ** 3 in all)",
+                                  range=(2, 8))
+    histogram_weight: float = setting(16.0, "Weight of the colour-histogram loss (0 disables it and its head)",
+                                      range=(0.0, 100.0))
+    epochs: int = setting(20, "CAE training epochs", range=(1, 10_000))
+    batch_size: int = setting(64, "CAE training images per batch", range=(1, 100_000))
+    learning_rate: float = setting(1e-3, "Adam learning rate of the CAE", range=(0.0, 1.0), open=(True, False))
+    weight_decay: float = setting(0.0, "Adam weight decay of the CAE", range=(0.0, 1.0), open=(False, True))
+    seed: int = setting(0, "Seed of the CAE's initialisation, batch order and training subset", range=(0, 2**32 - 1),
+                        derived=True)
+    max_train_images: int = setting(10_000, "Train on at most this many images (a seeded random subset of all "
+                                            "training frames)", range=(1, 10_000_000))
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "channels", tuple(self.channels))
-        if not isinstance(self.embedding_dim, int) or self.embedding_dim < 1:
-            raise ValueError(f"CAEConfig.embedding_dim must be an int >= 1, got {self.embedding_dim!r}")
-        if (not 1 <= len(self.channels) <= 5
-                or not all(isinstance(c, int) and 1 <= c <= 512 for c in self.channels)):
-            raise ValueError(f"CAEConfig.channels must be 1 to 5 ints in [1, 512], got {self.channels!r}")
-        if self.input_downsample not in (1, 2, 4, 8):
-            raise ValueError(f"CAEConfig.input_downsample must be 1, 2, 4 or 8, got {self.input_downsample!r}")
-        if (not isinstance(self.target_downsample, int) or self.target_downsample < self.input_downsample
-                or IMAGE_HEIGHT % self.target_downsample or IMAGE_WIDTH % self.target_downsample):
-            raise ValueError(
-                f"CAEConfig.target_downsample must be an int >= input_downsample ({self.input_downsample}) that "
-                f"divides {IMAGE_HEIGHT} and {IMAGE_WIDTH}, got {self.target_downsample!r}")
-        if not 0.0 <= float(self.chroma_weight) <= 100.0:
-            raise ValueError(f"CAEConfig.chroma_weight must be in [0, 100], got {self.chroma_weight!r}")
-        if not isinstance(self.histogram_bins, int) or not 2 <= self.histogram_bins <= 8:
-            raise ValueError(f"CAEConfig.histogram_bins must be an int in [2, 8], got {self.histogram_bins!r}")
-        if not 0.0 <= float(self.histogram_weight) <= 100.0:
-            raise ValueError(f"CAEConfig.histogram_weight must be in [0, 100], got {self.histogram_weight!r}")
-        if not isinstance(self.epochs, int) or self.epochs < 1:
-            raise ValueError(f"CAEConfig.epochs must be an int >= 1, got {self.epochs!r}")
-        if not isinstance(self.batch_size, int) or self.batch_size < 1:
-            raise ValueError(f"CAEConfig.batch_size must be an int >= 1, got {self.batch_size!r}")
-        if not 0.0 < float(self.learning_rate) <= 1.0:
-            raise ValueError(f"CAEConfig.learning_rate must be in (0, 1], got {self.learning_rate!r}")
-        if not 0.0 <= float(self.weight_decay) < 1.0:
-            raise ValueError(f"CAEConfig.weight_decay must be in [0, 1), got {self.weight_decay!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"CAEConfig.seed must be an int >= 0, got {self.seed!r}")
-        if not isinstance(self.max_train_images, int) or self.max_train_images < 1:
-            raise ValueError(f"CAEConfig.max_train_images must be an int >= 1, got {self.max_train_images!r}")
-
-    def to_dict(self) -> dict[str, object]:
-        return {"embedding_dim": self.embedding_dim, "channels": list(self.channels),
-                "input_downsample": self.input_downsample, "target_downsample": self.target_downsample,
-                "chroma_weight": float(self.chroma_weight), "histogram_bins": self.histogram_bins,
-                "histogram_weight": float(self.histogram_weight), "epochs": self.epochs, "batch_size": self.batch_size,
-                "learning_rate": float(self.learning_rate), "weight_decay": float(self.weight_decay),
-                "seed": self.seed, "max_train_images": self.max_train_images}
-
-    @staticmethod
-    def from_dict(data: dict[str, object]) -> CAEConfig:
-        known = set(CAEConfig.__dataclass_fields__)
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"CAEConfig: unknown fields {sorted(unknown)}")
-        kwargs: dict[str, object] = dict(data)
-        channels = kwargs.get("channels")
-        if isinstance(channels, list | tuple):
-            kwargs["channels"] = tuple(channels)
-        return CAEConfig(**kwargs)  # type: ignore[arg-type]
+        validate(self)
+        if not 1 <= len(self.channels) <= 5:
+            raise ConfigError("channels", f"must be 1 to 5 channel counts, got {len(self.channels)}")
+        if (self.target_downsample < self.input_downsample or IMAGE_HEIGHT % self.target_downsample
+                or IMAGE_WIDTH % self.target_downsample):
+            raise ConfigError("target_downsample", f"must be >= input_downsample ({self.input_downsample}) and divide "
+                                                   f"{IMAGE_HEIGHT} and {IMAGE_WIDTH}, got {self.target_downsample}")
 
 
 def _conv_out(n: int) -> int:

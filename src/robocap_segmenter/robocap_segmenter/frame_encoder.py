@@ -17,6 +17,7 @@ import safetensors.torch
 import torch
 
 from robocap_data.bundle import BundleError, BundleReader
+from robocap_msgs_py.config import from_dict, group, to_dict, validate
 from robocap_msgs_py.frame_layout import IMAGE_CHANNELS, IMAGE_HEIGHT, IMAGE_WIDTH
 from robocap_msgs_py.jsonable import to_jsonable
 from robocap_segmenter.bpe import BPEConfig, BPEModel, IncrementalBPEEncoder, learn_bpe
@@ -42,6 +43,18 @@ CENTROIDS = "kmeans.centroids"
 
 Episode = tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.uint8]]
 """(joints [T,9], twist [T,3], images [T,120,160,3] uint8) of one action."""
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """How a frame encoder is fitted: its CAE, K-means and BPE, each with its own config."""
+
+    cae: CAEConfig = group(CAEConfig, "Convolutional autoencoder of the hand-camera images")
+    kmeans: KMeansConfig = group(KMeansConfig, "K-means quantisation of the standardised frames")
+    bpe: BPEConfig = group(BPEConfig, "Byte-pair encoding of the cluster-id sequences")
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 class FrameEncoder:
@@ -108,7 +121,7 @@ class FrameEncoder:
 
     def config_dict(self) -> dict[str, object]:
         """JSON-able configuration: format tag, CAE config, frame size, k, BPE (base vocabulary and merges)."""
-        return {"format": FRAME_ENCODER_FORMAT, "cae": self.cae.config.to_dict(), "frame_dim": self.frame_dim,
+        return {"format": FRAME_ENCODER_FORMAT, "cae": to_dict(self.cae.config), "frame_dim": self.frame_dim,
                 "k": self.k, "vocab_size": self.vocab_size, "bpe": self.bpe.to_dict()}
 
     def artifact(self) -> tuple[dict[str, bytes], dict[str, Any]]:
@@ -148,7 +161,7 @@ class FrameEncoder:
         if not isinstance(cae_cfg, dict) or not isinstance(bpe_cfg, dict):
             raise SegmenterStateError("config: 'cae' and 'bpe' must be objects")
         try:
-            cae = ConvAutoencoder(CAEConfig.from_dict(cae_cfg))
+            cae = ConvAutoencoder(from_dict(CAEConfig, cae_cfg))
         except (TypeError, ValueError) as exc:
             raise SegmenterStateError(f"config.cae: {exc}") from exc
         for name in (SCALER_MEAN, SCALER_STD, CENTROIDS):
@@ -191,8 +204,8 @@ class FitReport:
                 "elbow_inertias": list(self.elbow_inertias), "k": self.k, "num_merges": self.num_merges,
                 "num_frames": self.num_frames, "num_episodes": self.num_episodes,
                 "mean_frames_per_episode": self.num_frames / max(1, self.num_episodes),
-                "mean_tokens_per_episode": self.mean_tokens_per_episode, "cae_config": self.cae_config.to_dict(),
-                "kmeans_config": self.kmeans_config.to_dict(), "bpe_config": self.bpe_config.to_dict()}
+                "mean_tokens_per_episode": self.mean_tokens_per_episode, "cae_config": to_dict(self.cae_config),
+                "kmeans_config": to_dict(self.kmeans_config), "bpe_config": to_dict(self.bpe_config)}
 
 
 def _check_episode(i: int, ep: object) -> int:

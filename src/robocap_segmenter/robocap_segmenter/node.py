@@ -27,6 +27,7 @@ from robocap_data.bundle import BundleError, default_bundle_path, open_bundle
 from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
 from robocap_data.stream.frames import AssemblyConfig, Frame, FrameAssembler
 from robocap_msgs_py import topics
+from robocap_msgs_py.config import group, setting, to_dict, validate
 from robocap_msgs_py.conversions import (
     MessageRejected,
     image_to_array,
@@ -36,7 +37,7 @@ from robocap_msgs_py.conversions import (
 )
 from robocap_msgs_py.diagnostics import RejectionCounter, diagnostic_array
 from robocap_msgs_py.node_main import run_node
-from robocap_msgs_py.parameters import declare_config
+from robocap_msgs_py.parameters import LiveParameters
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_QOS
 from robocap_msgs_py.wire import CaptionDetail, ClosedAction, FrameTokens
 from robocap_segmenter.frame_encoder import FRAME_ENCODER_FILE, FrameEncoder
@@ -46,49 +47,30 @@ MsgT = TypeVar("MsgT")
 
 @dataclass(frozen=True)
 class SegmenterNodeConfig:
-    """What the node adds around the cores."""
+    """The segmenter node's parameters: what the node adds around the cores, and the cores' configs (flattened:
+    their parameters keep their plain names, `hold_time_s`, `reorder_window_s`). The boundary thresholds are
+    live (`ros2 param set`), the rest start-up only."""
 
-    model: str = ""
-    """Model bundle directory; empty = the default bundle shipped with robocap_captioner."""
-    use_boundary_topic: bool = True
-    diagnostics_period_s: float = 1.0
-    warn_throttle_s: float = 5.0
-    stall_timeout_s: float = 2.0
-    """No frame for this long (wall time) after frames were flowing: the sensor stream is reported stalled."""
-    caption_timeout_s: float = 15.0
-    """A closed action with no caption detail this long (wall time) after it was published is reported lost."""
+    model: str = setting("", "Model bundle directory; empty = the default bundle shipped with robocap_captioner; "
+                             "give the captioner the same one")
+    use_boundary_topic: bool = setting(True, "Close actions on the executive's boundary hints "
+                                             "(/robot/executive/action_done) when they are published")
+    diagnostics_period_s: float = setting(1.0, "Period of /diagnostics reports", unit="s", range=(0.05, 60.0))
+    warn_throttle_s: float = setting(5.0, "Least time between two warnings about rejected messages", unit="s",
+                                     range=(0.0, 3600.0))
+    stall_timeout_s: float = setting(2.0, "No frame for this long (wall time) while frames were flowing: the sensor "
+                                          "stream is reported stalled", unit="s", range=(0.0, 3600.0),
+                                     open=(True, False))
+    caption_timeout_s: float = setting(15.0, "A closed action with no caption detail this long (wall time) after it "
+                                             "was published is reported lost", unit="s", range=(0.0, 3600.0),
+                                       open=(True, False))
+    assembly: AssemblyConfig = group(AssemblyConfig, "Pairing joint states, twists and images into frames",
+                                     flatten=True)
+    boundary: BoundaryConfig = group(BoundaryConfig, "Closing actions by stillness or boundary hints",
+                                     flatten=True)
 
     def __post_init__(self) -> None:
-        if self.stall_timeout_s <= 0 or self.caption_timeout_s <= 0:
-            raise ValueError("stall_timeout_s and caption_timeout_s must be > 0")
-        if not 0.05 <= self.diagnostics_period_s <= 60.0:
-            raise ValueError(f"diagnostics_period_s must be in [0.05, 60], got {self.diagnostics_period_s}")
-        if self.warn_throttle_s < 0:
-            raise ValueError(f"warn_throttle_s must be >= 0, got {self.warn_throttle_s}")
-
-
-NODE_PARAMETERS = {
-    "model": "Model bundle directory (empty: the default bundle shipped with robocap_captioner).",
-    "use_boundary_topic": "Close actions on the executive's boundary hints when they are published.",
-    "diagnostics_period_s": "Period of /diagnostics reports (s).",
-    "warn_throttle_s": "Minimum time between two warnings about rejected messages (s).",
-    "stall_timeout_s": "No frame for this long (wall time) while the stream was flowing: reported as a stall (s).",
-    "caption_timeout_s": "A closed action not captioned within this time (wall) is reported lost (s).",
-}
-ASSEMBLY_PARAMETERS = {
-    "reorder_window_s": "Stamp time to wait for the other half (joints/image) of a frame before dropping it.",
-    "clock_jump_s": "A stamp this far behind the newest one means the publisher restarted.",
-    "clock_reset_frames": "This many consecutive increasing stale JointState stamps also mean a restarted publisher.",
-}
-BOUNDARY_PARAMETERS = {
-    "hold_time_s": "The robot still this long (stamp time) means the action ended.",
-    "joint_tolerance": "Largest per-frame joint change counted as still (rad or m).",
-    "twist_tolerance": "Largest base speed counted as still (m/s, rad/s).",
-    "min_action_frames": "Moving bursts shorter than this many frames are ignored.",
-    "max_action_s": "An action open this long is closed anyway (s).",
-    "boundary_fallback_factor": "With boundary hints present, stillness closes only after hold_time_s times this.",
-    "max_frame_gap_s": "Frames further apart than this (stamp time): the stream broke, the open action is lost.",
-}
+        validate(self)
 
 
 MAX_ABS_VALUE = 1e6
@@ -105,9 +87,9 @@ def _in_range(values: npt.NDArray[np.float64], reason: str, what: str) -> npt.ND
 class SegmenterNode(Node):
     def __init__(self) -> None:
         super().__init__("robocap_segmenter")
-        self.config = declare_config(self, SegmenterNodeConfig(), NODE_PARAMETERS)
-        assembly = declare_config(self, AssemblyConfig(), ASSEMBLY_PARAMETERS)
-        boundary = declare_config(self, BoundaryConfig(), BOUNDARY_PARAMETERS)
+        self._live = LiveParameters.declare(self, SegmenterNodeConfig(), self._reconfigure)
+        self.config = self._live.config
+        assembly, boundary = self.config.assembly, self.config.boundary
         bundle_path = self.config.model or str(default_bundle_path())
         bundle = open_bundle(bundle_path, {"variant": str})
         self.encoder: FrameEncoder = FrameEncoder.from_bundle(bundle)
@@ -148,6 +130,12 @@ class SegmenterNode(Node):
             f"segmenter ready: bundle {bundle_path} ({bundle.manifest['variant']}), k={self.encoder.k}, "
             f"{self.encoder.vocab_size} tokens, hold {boundary.hold_time_s} s"
         )
+
+    def _reconfigure(self, config: SegmenterNodeConfig) -> None:
+        """A live parameter change was accepted (LiveParameters validated it): the next frame uses it."""
+        self.config = config
+        self._segmenter.reconfigure(config.boundary)
+        self.get_logger().info(f"boundary thresholds now: {to_dict(config.boundary)}")
 
     # --- message intake -------------------------------------------------------------------------------------
 

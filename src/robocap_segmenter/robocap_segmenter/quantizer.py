@@ -16,6 +16,7 @@ import numpy.typing as npt
 from sklearn.cluster import KMeans
 from tqdm import tqdm
 
+from robocap_msgs_py.config import ConfigError, setting, validate
 from robocap_segmenter.errors import SegmenterInputError, SegmenterStateError
 
 DEFAULT_K_RANGE: tuple[int, ...] = tuple(range(10, 301, 10))
@@ -25,32 +26,17 @@ DEFAULT_K_RANGE: tuple[int, ...] = tuple(range(10, 301, 10))
 class KMeansConfig:
     """Number of clusters (paper: 150) or None to choose it by the elbow method over ``k_range``."""
 
-    k: int | None = 150
-    k_range: tuple[int, ...] = DEFAULT_K_RANGE
-    """Candidates for the elbow method, strictly increasing, at least 3."""
-    n_init: int = 4
-    """K-means++ restarts; the run with the lowest inertia is kept."""
-    max_iter: int = 300
-    seed: int = 0
+    k: int | None = setting(150, "K-means classes (paper: 150)", range=(2, 100_000), none_means="elbow", ros=False)
+    k_range: tuple[int, ...] = setting(DEFAULT_K_RANGE, "Candidates of the elbow method, at least 3, strictly "
+                                                        "increasing", range=(1, None))
+    n_init: int = setting(4, "K-means++ restarts; the run with the lowest inertia is kept", range=(1, 100))
+    max_iter: int = setting(300, "Most Lloyd iterations per restart", range=(1, 100_000))
+    seed: int = setting(0, "Seed of the K-means++ initialisation", range=(0, 2**32 - 1), derived=True)
 
     def __post_init__(self) -> None:
-        if self.k is not None and (not isinstance(self.k, int) or self.k < 1):
-            raise ValueError(f"KMeansConfig.k must be None or an int >= 1, got {self.k!r}")
-        ks = tuple(self.k_range)
-        object.__setattr__(self, "k_range", ks)
-        if (len(ks) < 3 or not all(isinstance(k, int) and k >= 1 for k in ks)
-                or any(b <= a for a, b in pairwise(ks))):
-            raise ValueError(f"KMeansConfig.k_range must be >= 3 strictly increasing ints >= 1, got {ks!r}")
-        if not isinstance(self.n_init, int) or self.n_init < 1:
-            raise ValueError(f"KMeansConfig.n_init must be an int >= 1, got {self.n_init!r}")
-        if not isinstance(self.max_iter, int) or self.max_iter < 1:
-            raise ValueError(f"KMeansConfig.max_iter must be an int >= 1, got {self.max_iter!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"KMeansConfig.seed must be an int >= 0, got {self.seed!r}")
-
-    def to_dict(self) -> dict[str, object]:
-        return {"k": self.k, "k_range": list(self.k_range), "n_init": self.n_init, "max_iter": self.max_iter,
-                "seed": self.seed}
+        validate(self)
+        if len(self.k_range) < 3 or any(b <= a for a, b in pairwise(self.k_range)):
+            raise ConfigError("k_range", f"must be >= 3 strictly increasing integers, got {list(self.k_range)}")
 
 
 def _check_x(x: npt.ArrayLike, dim: int | None = None) -> npt.NDArray[np.float64]:

@@ -1,9 +1,12 @@
 """Convolutional autoencoder: shapes, deterministic training, decreasing loss, batch-invariant embeddings."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 
+from robocap_msgs_py.config import from_dict, to_dict
 from robocap_segmenter.cae import (
     CAEConfig,
     ConvAutoencoder,
@@ -48,7 +51,7 @@ def test_training_is_deterministic_and_the_loss_decreases() -> None:
         assert k1 == k2 and torch.equal(v1, v2), k1
     assert len(losses1) == TINY.epochs
     assert losses1[-1] < losses1[0]
-    _, losses3 = train_cae(images, CAEConfig(**{**TINY.to_dict(), "seed": 8}), progress=False)  # type: ignore[arg-type]
+    _, losses3 = train_cae(images, replace(TINY, seed=8), progress=False)
     assert losses3 != losses1
     assert reconstruction_mse(m1, images) < 0.1
     assert not m1.training
@@ -56,7 +59,7 @@ def test_training_is_deterministic_and_the_loss_decreases() -> None:
 
 def test_subsampling_caps_the_training_set() -> None:
     images, _ = coloured_shapes(12, seed=2)
-    cfg = CAEConfig(**{**TINY.to_dict(), "epochs": 1, "max_train_images": 5})  # type: ignore[arg-type]
+    cfg = replace(TINY, epochs=1, max_train_images=5)
     _, losses = train_cae(images, cfg, progress=False)
     assert len(losses) == 1
 
@@ -85,12 +88,12 @@ def test_bad_images_are_rejected_clearly() -> None:
 
 def test_config_validation() -> None:
     assert CAEConfig().embedding_dim == 10
-    assert CAEConfig.from_dict(CAEConfig().to_dict()) == CAEConfig()
+    assert from_dict(CAEConfig, to_dict(CAEConfig())) == CAEConfig()
     with pytest.raises(ValueError, match="embedding_dim"):
         CAEConfig(embedding_dim=0)
     with pytest.raises(ValueError, match="target_downsample"):
         CAEConfig(input_downsample=4, target_downsample=2)
     with pytest.raises(ValueError, match="channels"):
         CAEConfig(channels=())
-    with pytest.raises(ValueError, match="unknown fields"):
-        CAEConfig.from_dict({"bogus": 1})
+    with pytest.raises(ValueError, match="bogus: unknown field of CAEConfig"):
+        from_dict(CAEConfig, {"bogus": 1})

@@ -96,7 +96,7 @@ def test_choose_k_rule_on_hand_curves() -> None:
 def test_kmeans_config_validation() -> None:
     assert KMeansConfig().k == 150
     assert KMeansConfig(k=None).k is None
-    with pytest.raises(ValueError, match=r"KMeansConfig\.k "):
+    with pytest.raises(ValueError, match=r"^k: must be an integer in \[2, 100000\], or None \('elbow'\), got 0$"):
         KMeansConfig(k=0)
     with pytest.raises(ValueError, match="k_range"):
         KMeansConfig(k_range=(10, 5, 20))

@@ -1,11 +1,26 @@
-# Parameters of `ros2 run robocap_sim node --ros-args --params-file sim_params.yaml`.
+# Generated from the config classes by: python -m robocap_msgs_py.parameters yaml robocap_sim.node:SimNodeConfig@robocap_sim
+# Edit the settings in the code, not this file (then: make params).
 robocap_sim:
   ros__parameters:
+    # Seed of the world layout and of every action drawn; in [0, 2147483647]; start-up only
     seed: 0
-    num_actions: 0          # 0 = endless
-    speed_factor: 1.0       # simulated seconds per wall second
-    frame_id: hand_camera_frame
+    # Actions to perform, then stop (0 = endless); >= 0; start-up only
+    num_actions: 0
+    # Simulated seconds per wall second (> 1 runs faster than real time); in [0.01, 1000]; live
+    speed_factor: 1.0
+    # frame_id of the camera image and joint state headers; start-up only
+    frame_id: "hand_camera_frame"
+    # Exit the process once num_actions are done; start-up only
     exit_when_done: true
-    period_s: 0.3           # paper: observations every 0.3 s
-    action_mix: [1.0, 1.0, 1.0, 1.0, 1.0]   # bring, put, pick_up, drop, go_to_see
+    # Start simulating only once this many nodes subscribe to the joint states and images; >= 0; start-up only
+    wait_for_subscribers: 0
+    # With wait_for_subscribers: wall seconds to wait after they appear, before the first tick
+    # (so that their side of discovery completes too) [s]; in [0, 60]; start-up only
+    settle_s: 1.0
+    # Observation period in simulated seconds (paper: 0.3) [s]; in (0, 10]; start-up only
+    period_s: 0.3
+    # Relative weights of bring, put, pick_up, drop, go_to_see (one at least > 0); >= 0; start-up only
+    action_mix: [1.0, 1.0, 1.0, 1.0, 1.0]
+    # Simulated seconds the robot holds still between two actions in endless use; longer than the segmenter's
+    # hold_time_s (3 s), so that stillness alone separates actions [s]; in [0, 600]; live
     idle_between_actions_s: 4.0

@@ -18,8 +18,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from robocap_msgs_py.cli import OneLineParser, int_option
-from robocap_sim.generate_dataset import GenerationReport, GeneratorConfig, generate, option_error
+from robocap_msgs_py.cli import OneLineParser
+from robocap_msgs_py.config import add_options
+from robocap_sim.generate_dataset import GenerationReport, GeneratorConfig, generate
 
 TARGET_REAL_TIME_FACTOR = 20.0
 """Sim seconds per wall second the generator should reach on a 2-core machine with 2 workers."""
@@ -43,17 +44,11 @@ def report_rows(report: GenerationReport) -> dict[str, Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark; returns 0 (the target is reported, not enforced)."""
     p = OneLineParser(prog="bench_generator", description=__doc__.split("\n\n")[0])
-    p.add_argument("--episodes", type=int_option(0), default=50, help="episodes, a multiple of 5 (default 50)")
-    p.add_argument("--workers", type=int_option(0), default=0, help="processes (default 0 = all cores)")
-    p.add_argument("--seed", type=int_option(0), default=0)
-    p.add_argument("--video", action="store_true", help="also encode the third-person videos")
     p.add_argument("--json", default="out/bench/generator.json", help="where to write the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    options = add_options(p, GeneratorConfig, title="what to simulate")
     args = p.parse_args(argv)
-    try:
-        config = GeneratorConfig(episodes=args.episodes, seed=args.seed, workers=args.workers, video=args.video)
-    except ValueError as e:
-        option_error(e)
+    config = options.build(GeneratorConfig, args)
     json_path = Path(args.json)
     try:
         json_path.parent.mkdir(parents=True, exist_ok=True)
@@ -69,7 +64,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         **rows,
         "target_real_time_factor": TARGET_REAL_TIME_FACTOR,
         "meets_target": rows["real_time_factor"] >= TARGET_REAL_TIME_FACTOR,
-        "video": args.video,
+        "video": config.video,
         "cpu_count": os.cpu_count(),
         "machine": platform.machine(),
         "python": platform.python_version(),

@@ -21,9 +21,8 @@ inflections and verbs so that it also reads captions a model generates); it is t
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
@@ -32,6 +31,7 @@ from robocap_data.domain import ActionKind, GroundTruth
 from robocap_data.language.parser import ParsedCaption
 from robocap_data.language.tokens import normalize_caption
 from robocap_data.language.vocabulary import DEFAULT_VOCABULARY, VocabularyError
+from robocap_msgs_py.config import ConfigError, fmt, setting, validate
 
 
 class CaptionError(ValueError):
@@ -45,54 +45,27 @@ class CaptionError(ValueError):
 class CaptionConfig:
     """How the simulated crowd writes captions. Rates are per-caption probabilities."""
 
-    captions_per_episode: int = 20
-    """Distinct captions per episode (paper: 20 per video). 1..200."""
-    vague_place_rate: float = 0.10
-    """Place named by a vague phrase ("the kitchen" for the kitchen counter)."""
-    missing_place_rate: float = 0.10
-    """Place left out ("Pick up the cup."). Never applied to go_to_see, whose only slot is the place."""
-    object_synonym_rate: float = 0.10
-    """Object named by a non-canonical catalog phrase ("mug" for the cup)."""
-    place_synonym_rate: float = 0.20
-    """Among precisely named places: a non-canonical catalog phrase ("counter" for "kitchen counter")."""
-    descriptive_rate: float = 0.35
-    """Past-tense description ("The robot picked up ...") instead of an imperative ("Pick up ...")."""
-    first_person_rate: float = 0.25
-    """Among descriptions: told by the robot itself ("I brought you ...")."""
-    polite_rate: float = 0.15
-    """Among imperatives: with "please" (before or after)."""
+    captions_per_episode: int = setting(20, "Distinct grammar captions per episode (paper: 20 per video)",
+                                        range=(1, 200))
+    vague_place_rate: float = setting(0.10, "Place named by a vague phrase ('the kitchen' for the kitchen counter)",
+                                      range=(0.0, 1.0))
+    missing_place_rate: float = setting(0.10, "Place left out ('Pick up the cup.'); never for go_to_see, whose only "
+                                              "slot is the place", range=(0.0, 1.0))
+    object_synonym_rate: float = setting(0.10, "Object named by a non-canonical catalog phrase ('mug' for the cup)",
+                                         range=(0.0, 1.0))
+    place_synonym_rate: float = setting(0.20, "Among precisely named places: a non-canonical catalog phrase "
+                                              "('counter' for 'kitchen counter')", range=(0.0, 1.0))
+    descriptive_rate: float = setting(0.35, "Past-tense description ('The robot picked up ...') instead of an "
+                                            "imperative ('Pick up ...')", range=(0.0, 1.0))
+    first_person_rate: float = setting(0.25, "Among descriptions: told by the robot itself ('I brought you ...')",
+                                       range=(0.0, 1.0))
+    polite_rate: float = setting(0.15, "Among imperatives: with 'please' (before or after)", range=(0.0, 1.0))
 
     def __post_init__(self) -> None:
-        if isinstance(self.captions_per_episode, bool) or not isinstance(self.captions_per_episode, int):
-            raise ValueError(f"captions_per_episode: must be an int, got {self.captions_per_episode!r}")
-        if not 1 <= self.captions_per_episode <= 200:
-            raise ValueError(f"captions_per_episode: must be in 1..200, got {self.captions_per_episode}")
-        for f in fields(self):
-            if f.name == "captions_per_episode":
-                continue
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"{f.name}: must be a finite number in [0, 1], got {value!r}")
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"{f.name}: must be in [0, 1], got {value}")
+        validate(self)
         if self.vague_place_rate + self.missing_place_rate > 1.0:
-            raise ValueError(
-                "vague_place_rate + missing_place_rate: must be <= 1, got "
-                f"{self.vague_place_rate} + {self.missing_place_rate}"
-            )
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready dict (the dataset manifest stores it)."""
-        return asdict(self)
-
-    @staticmethod
-    def from_dict(data: dict[str, object]) -> CaptionConfig:
-        """Inverse of :meth:`to_dict`; unknown keys raise ValueError naming them."""
-        known = {f.name for f in fields(CaptionConfig)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown caption config field(s): {', '.join(unknown)}")
-        return CaptionConfig(**data)  # type: ignore[arg-type]
+            raise ConfigError("missing_place_rate", f"vague_place_rate + missing_place_rate must be <= 1, got "
+                                                    f"{fmt(self.vague_place_rate)} + {fmt(self.missing_place_rate)}")
 
 
 # --------------------------------------------------------------------------------------------------- grammar

@@ -19,7 +19,7 @@ import sys
 import time
 from collections.abc import Generator, Sequence
 from contextlib import closing
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final, NoReturn
 
@@ -36,48 +36,47 @@ from robocap_data.dataset import (
     write_video,
 )
 from robocap_data.domain import ACTION_KINDS, ActionKind, EpisodeRecording
-from robocap_msgs_py.cli import OneLineParser, fail, int_option
+from robocap_msgs_py.cli import OneLineParser, fail
+from robocap_msgs_py.config import (
+    ConfigError,
+    OptionTable,
+    add_options,
+    locate,
+    replace_path,
+    setting,
+    to_dict,
+    validate,
+)
 from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, IMAGE_HEIGHT, IMAGE_WIDTH, OBSERVATION_PERIOD_S
 from robocap_msgs_py.jsonable import to_jsonable
 from robocap_sim.captions import CaptionConfig, CaptionError, generate_captions
 
 GENERATOR_NAME: Final[str] = "robocap_sim.generate_dataset"
+MAX_EPISODES: Final[int] = 100_000
+"""More is no dataset anyone can store (about 5 MB per episode)."""
 
 
 @dataclass(frozen=True)
 class GeneratorConfig:
     """What to generate. Paper defaults: 50 episodes, 10 per action."""
 
-    episodes: int = 50
-    """Number of episodes, a positive multiple of 5 (an equal number per action)."""
-    seed: int = 0
-    """Master seed; every episode's simulator and caption seeds derive from it (numpy SeedSequence)."""
-    workers: int = 0
-    """Simulation processes; 0 = one per CPU core. Does not change the output."""
-    video: bool = False
-    """Also write a third-person mp4 per episode (what the paper showed the crowd workers)."""
-    video_width: int = 320
-    video_height: int = 240
+    episodes: int = setting(50, "Number of episodes, a multiple of 5 (equal per action; paper: 50)",
+                            range=(1, MAX_EPISODES))
+    seed: int = setting(0, "Master seed; every episode's simulator and caption seeds derive from it (numpy "
+                           "SeedSequence)", range=(0, 2**63 - 1))
+    workers: int = setting(0, "Simulation processes (0 = one per CPU core); does not change the output",
+                           range=(0, 1024))
+    video: bool = setting(False, "Also write a third-person mp4 per episode (what the paper showed the crowd "
+                                 "workers)")
+    video_width: int = setting(320, "Width of the third-person video", unit="px", range=(16, 4096))
+    video_height: int = setting(240, "Height of the third-person video", unit="px", range=(16, 4096))
 
     def __post_init__(self) -> None:
-        for name in ("episodes", "seed", "workers", "video_width", "video_height"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ValueError(f"{name}: must be an integer, got {value!r}")
-        if self.episodes < len(ACTION_KINDS) or self.episodes % len(ACTION_KINDS):
-            raise ValueError(
-                f"episodes: must be a positive multiple of {len(ACTION_KINDS)} (the same number of episodes for "
-                f"each action; the paper uses 50), got {self.episodes}"
-            )
-        if not 0 <= self.seed < 2**63:
-            raise ValueError(f"seed: must be in 0..2**63-1, got {self.seed}")
-        if not 0 <= self.workers <= 1024:
-            raise ValueError(f"workers: must be in 0..1024 (0 = all cores), got {self.workers}")
-        if not isinstance(self.video, bool):
-            raise ValueError(f"video: must be a boolean, got {self.video!r}")
-        for name in ("video_width", "video_height"):
-            if not 16 <= getattr(self, name) <= 4096:
-                raise ValueError(f"{name}: must be in 16..4096, got {getattr(self, name)}")
+        validate(self)
+        if self.episodes % len(ACTION_KINDS):
+            raise ConfigError(
+                "episodes", f"must be a positive multiple of {len(ACTION_KINDS)} (the same number of episodes for "
+                            f"each action; the paper uses 50), got {self.episodes}")
 
     def resolved_workers(self) -> int:
         """Number of processes to use: ``workers``, or the CPU count when it is 0, at most ``episodes``."""
@@ -218,7 +217,7 @@ def generate(out: str | os.PathLike[str], config: GeneratorConfig | None = None,
     workers = config.resolved_workers()
     generator_info: dict[str, Any] = {
         "name": GENERATOR_NAME,
-        "config": {f.name: getattr(config, f.name) for f in fields(config) if f.name != "workers"},
+        "config": {k: v for k, v in to_dict(config).items() if k != "workers"},
     }
     if captions_csv is not None:
         generator_info["captions_csv_sha256"] = hashlib.sha256(Path(captions_csv).read_bytes()).hexdigest()
@@ -265,39 +264,31 @@ def _write_episodes(writer: DatasetWriter, tasks: list[_Task], plan: list[Planne
 # ------------------------------------------------------------------------------------------ CLI
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="generate_dataset", description=__doc__.split("\n\n")[0],
-                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--episodes", type=int_option(1), default=50,
-                   help="number of episodes, a multiple of 5 (equal per action)")
-    p.add_argument("--captions-per-episode", type=int_option(1), default=20,
-                   help="distinct grammar captions per episode")
-    p.add_argument("--seed", type=int_option(0), default=0, help="master seed")
+def build_parser() -> tuple[argparse.ArgumentParser, OptionTable, OptionTable]:
+    """The parser, and the option tables of GeneratorConfig and CaptionConfig."""
+    p = OneLineParser(prog="generate_dataset", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="dataset directory to create")
-    p.add_argument("--workers", type=int_option(0), default=0, help="simulation processes (0 = all cores)")
-    p.add_argument("--video", action="store_true", help="also write a third-person mp4 per episode")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
     p.add_argument("--captions-csv", metavar="FILE", default=None,
                    help="human captions (CSV 'episode,caption') replacing the grammar's for those episodes")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    return p
+    generator = add_options(p, GeneratorConfig, title="what to simulate")
+    captions = add_options(p, CaptionConfig, title="the simulated crowd's captions")
+    return p, generator, captions
 
 
-_OPTION_OF_FIELD: Final[dict[str, str]] = {
-    "episodes": "--episodes", "seed": "--seed", "workers": "--workers", "video": "--video",
-    "captions_per_episode": "--captions-per-episode",
-}
+_FIXES: Final[dict[str, str]] = {"--episodes": "pass e.g. --episodes 50", "--captions-per-episode": "pass e.g. 20"}
 
 
-def option_error(e: ValueError) -> NoReturn:
-    """Report a config ValueError ('field: problem') as 'error: --option: problem; fix' and exit 2."""
-    text = str(e)
-    field, _, rest = text.partition(": ")
-    option = _OPTION_OF_FIELD.get(field)
+def option_error(e: ValueError, *tables: OptionTable) -> NoReturn:
+    """Report a config error ('field: problem') as 'error: --option: problem; fix' and exit 2."""
+    path, problem = (e.path, e.problem) if isinstance(e, ConfigError) else (str(e).partition(": ")[0],
+                                                                            str(e).partition(": ")[2])
+    option = next((o for o in (locate(path, t.option_of) for t in tables) if o is not None), None)
     if option is None:
-        fail(text)
-    fix = {"--episodes": "pass e.g. --episodes 50", "--captions-per-episode": "pass e.g. 20"}.get(option, "")
-    fail(f"{option}: {rest}" + (f"; {fix}" if fix else ""))
+        fail(str(e))
+    fix = _FIXES.get(option, "")
+    fail(f"{option}: {problem}" + (f"; {fix}" if fix else ""))
 
 
 def _interrupt(signum: int, frame: Any) -> None:
@@ -306,12 +297,14 @@ def _interrupt(signum: int, frame: Any) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point; returns the exit status (0 ok, 2 usage or input error, 130 interrupted)."""
-    args = build_parser().parse_args(argv)
+    parser, generator_options, caption_options = build_parser()
+    args = parser.parse_args(argv)
+    tables = (generator_options, caption_options)
     try:
-        config = GeneratorConfig(episodes=args.episodes, seed=args.seed, workers=args.workers, video=args.video)
-        caption_config = CaptionConfig(captions_per_episode=args.captions_per_episode)
-    except ValueError as e:
-        option_error(e)
+        config = replace_path(GeneratorConfig(), generator_options.changes(args))
+        caption_config = replace_path(CaptionConfig(), caption_options.changes(args))
+    except ConfigError as e:
+        option_error(e, *tables)
     previous = signal.signal(signal.SIGTERM, _interrupt)  # clean up on kill too, not only on Ctrl-C
     try:
         report = generate(args.out, config, caption_config=caption_config, overwrite=args.overwrite,
@@ -323,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CaptionCsvError as e:
         fail(f"--captions-csv: {e}")
     except CaptionError as e:
-        option_error(e)
+        option_error(e, *tables)
     except KeyboardInterrupt:
         fail("interrupted; nothing was written", 130)
     finally:

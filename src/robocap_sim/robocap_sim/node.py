@@ -18,6 +18,7 @@ from std_msgs.msg import Header, String
 
 from robocap_data.domain import GroundTruth
 from robocap_msgs_py import topics
+from robocap_msgs_py.config import group, setting, validate
 from robocap_msgs_py.conversions import (
     array_to_image,
     array_to_joint_state,
@@ -26,65 +27,42 @@ from robocap_msgs_py.conversions import (
     seconds_to_ns,
 )
 from robocap_msgs_py.node_main import run_node
-from robocap_msgs_py.parameters import declare_config
+from robocap_msgs_py.parameters import LiveParameters
 from robocap_msgs_py.qos import EVENT_QOS, SENSOR_PUBLISHER_QOS
 from robocap_msgs_py.wire import ActionRecord
 from robocap_sim.config import SimConfig
 from robocap_sim.episode import Observation
 from robocap_sim.simulator import HomeSimulator
 
-SIM_PARAMETER_DESCRIPTIONS = {
-    "period_s": "Observation period in simulated seconds (paper: 0.3).",
-    "action_mix": "Relative weights of bring, put, pick_up, drop, go_to_see.",
-    "idle_between_actions_s": "Simulated seconds the robot holds still between two actions.",
-}
-
 
 @dataclass(frozen=True)
 class SimNodeConfig:
-    """What the node adds around the simulator."""
+    """The simulator node's parameters: what the node adds around the simulator, and the SimConfig fields it
+    exposes (flattened: period_s, action_mix, idle_between_actions_s). speed_factor and idle_between_actions_s
+    are live (`ros2 param set`), the rest start-up only."""
 
-    seed: int = 0
-    num_actions: int = 0
-    """Actions to perform before stopping; 0 = endless."""
-    speed_factor: float = 1.0
-    """Simulated seconds per wall second."""
-    frame_id: str = "hand_camera_frame"
-    exit_when_done: bool = True
-    wait_for_subscribers: int = 0
-    """Hold the simulation until this many subscribers listen to the joint states and images."""
-    settle_s: float = 1.0
-    """After those subscribers appear, wait this long (wall time) so that their side of discovery completes too."""
+    seed: int = setting(0, "Seed of the world layout and of every action drawn", range=(0, 2**31 - 1))
+    num_actions: int = setting(0, "Actions to perform, then stop (0 = endless)", range=(0, None))
+    speed_factor: float = setting(1.0, "Simulated seconds per wall second (> 1 runs faster than real time)",
+                                  range=(0.01, 1000.0), live=True)
+    frame_id: str = setting("hand_camera_frame", "frame_id of the camera image and joint state headers")
+    exit_when_done: bool = setting(True, "Exit the process once num_actions are done")
+    wait_for_subscribers: int = setting(0, "Start simulating only once this many nodes subscribe to the joint states "
+                                           "and images", range=(0, None))
+    settle_s: float = setting(1.0, "With wait_for_subscribers: wall seconds to wait after they appear, before the "
+                                   "first tick (so that their side of discovery completes too)", unit="s",
+                              range=(0.0, 60.0))
+    sim: SimConfig = group(SimConfig, "The simulated home and robot", flatten=True)
 
     def __post_init__(self) -> None:
-        if self.seed < 0:
-            raise ValueError(f"seed must be >= 0, got {self.seed}")
-        if self.num_actions < 0:
-            raise ValueError(f"num_actions must be >= 0 (0 = endless), got {self.num_actions}")
-        if not 0.01 <= self.speed_factor <= 1000.0:
-            raise ValueError(f"speed_factor must be in [0.01, 1000], got {self.speed_factor}")
-        if not 0.0 <= self.settle_s <= 60.0:
-            raise ValueError(f"settle_s must be in [0, 60], got {self.settle_s}")
-        if self.wait_for_subscribers < 0:
-            raise ValueError(f"wait_for_subscribers must be >= 0, got {self.wait_for_subscribers}")
-
-
-NODE_PARAMETER_DESCRIPTIONS = {
-    "seed": "Seed of the world layout and of every action drawn.",
-    "num_actions": "Number of actions to perform, then stop (0 = endless).",
-    "speed_factor": "Simulated seconds per wall second (>1 runs faster than real time).",
-    "frame_id": "frame_id of the camera image and joint state headers.",
-    "exit_when_done": "Exit the process once num_actions are done.",
-    "wait_for_subscribers": "Start simulating only once this many nodes subscribe to joint states and images.",
-    "settle_s": "With wait_for_subscribers: wall seconds to wait after they appear, before the first tick.",
-}
+        validate(self)
 
 
 class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("robocap_sim")
-        self.config = declare_config(self, SimNodeConfig(), NODE_PARAMETER_DESCRIPTIONS)
-        self.sim_config = declare_config(self, SimConfig(), SIM_PARAMETER_DESCRIPTIONS)
+        self._live = LiveParameters.declare(self, SimNodeConfig(), self._reconfigure)
+        self.config = self._live.config
         self._sim = HomeSimulator(self.sim_config, self.config.seed)
         self._t0_ns = self.get_clock().now().nanoseconds
         self._joints_pub = self.create_publisher(JointState, topics.JOINT_STATES, SENSOR_PUBLISHER_QOS)
@@ -97,18 +75,37 @@ class SimNode(Node):
         self._started = False
         self._ready_since: float | None = None
         self.done = False
-        self._timer = self.create_timer(self.sim_config.period_s / self.config.speed_factor, self._on_timer)
+        self._timer = self.create_timer(self._tick_period_s(), self._on_timer)
         self.get_logger().info(
             f"simulating seed={self.config.seed} actions={self.config.num_actions or 'endless'} "
             f"speed x{self.config.speed_factor} period {self.sim_config.period_s} s"
         )
 
+    @property
+    def sim_config(self) -> SimConfig:
+        return self.config.sim
+
+    def _tick_period_s(self) -> float:
+        """Wall seconds between two published observations."""
+        return self.config.sim.period_s / self.config.speed_factor
+
+    def _reconfigure(self, config: SimNodeConfig) -> None:
+        """A live parameter change was accepted (LiveParameters validated it): a new speed factor re-creates the
+        tick timer at once; a new idle time applies from the next pause between actions."""
+        old, self.config = self.config, config
+        if config.speed_factor != old.speed_factor and not self.done:
+            self._timer.cancel()
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(self._tick_period_s(), self._on_timer)
+        self.get_logger().info(f"speed x{config.speed_factor}, idle between actions "
+                               f"{config.sim.idle_between_actions_s} s")
+
     def _ticks(self) -> Iterator[tuple[Observation, GroundTruth | None]]:
-        """Observations in publication order, the last one of each action paired with its ground truth."""
-        idle_s = self.sim_config.idle_between_actions_s
+        """Observations in publication order, the last one of each action paired with its ground truth. The idle
+        time between actions is read at each pause (it may change live)."""
         count = 0
         while self.config.num_actions == 0 or count < self.config.num_actions:
-            for obs in self._sim.idle(idle_s):
+            for obs in self._sim.idle(self.config.sim.idle_between_actions_s):
                 yield obs, None
             previous: Observation | None = None
             for obs in self._sim.perform(self._sim.sample_action()):
@@ -119,7 +116,7 @@ class SimNode(Node):
                 yield previous, self._sim.last_ground_truth
             count += 1
         # A still tail so a hold-time segmenter can close the last action too.
-        for obs in self._sim.idle(idle_s):
+        for obs in self._sim.idle(self.config.sim.idle_between_actions_s):
             yield obs, None
 
     def _stamp_ns(self, sim_time: float) -> int:

@@ -9,6 +9,7 @@ from robocap_data.domain import ActionKind, GroundTruth
 from robocap_data.language.parser import ParsedCaption, parse_caption
 from robocap_data.language.tokens import normalize_caption
 from robocap_data.language.vocabulary import DEFAULT_VOCABULARY
+from robocap_msgs_py.config import from_dict, to_dict
 from robocap_sim.captions import (
     NOISE_MISSING_PLACE,
     NOISE_OBJECT_SYNONYM,
@@ -42,7 +43,7 @@ def test_config_validation_names_field() -> None:
         CaptionConfig(captions_per_episode=0)
     with pytest.raises(ValueError, match="missing_place_rate"):
         CaptionConfig(vague_place_rate=0.6, missing_place_rate=0.6)
-    assert CaptionConfig.from_dict(CaptionConfig().to_dict()) == CaptionConfig()
+    assert from_dict(CaptionConfig, to_dict(CaptionConfig())) == CaptionConfig()
 
 
 @pytest.mark.parametrize("kind", list(ActionKind))

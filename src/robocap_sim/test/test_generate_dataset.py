@@ -97,10 +97,13 @@ def test_cli_ok(tmp_path: Path, fake_sim: None, capsys: pytest.CaptureFixture[st
 
 @pytest.mark.parametrize(("argv", "needle"), [
     (["--episodes", "7"], "--episodes: must be a positive multiple of 5"),
-    (["--episodes", "0"], "--episodes: must be >= 1"),
-    (["--episodes", "ten"], "--episodes: expected an integer"),
-    (["--workers", "-1"], "--workers: must be >= 0"),
-    (["--captions-per-episode", "500"], "--captions-per-episode: must be in 1..200"),
+    (["--episodes", "0"], "--episodes: must be an integer in [1, 100000], got 0; pass e.g. --episodes 50"),
+    (["--episodes", "1000000000000"], "--episodes: must be an integer in [1, 100000]"),
+    (["--episodes", "ten"], "--episodes: must be an integer in [1, 100000], got 'ten'"),
+    (["--workers", "-1"], "--workers: must be an integer in [0, 1024], got -1"),
+    (["--captions-per-episode", "500"], "--captions-per-episode: must be an integer in [1, 200], got 500"),
+    (["--vague-place-rate", "0.7", "--missing-place-rate", "0.7"],
+     "--missing-place-rate: vague_place_rate + missing_place_rate must be <= 1, got 0.7 + 0.7"),
     (["--frobnicate"], "unrecognized arguments: --frobnicate"),
 ])
 def test_cli_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], needle: str) -> None:

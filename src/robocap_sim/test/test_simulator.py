@@ -308,7 +308,7 @@ def _other_place(sim: HomeSimulator, name: str) -> str:
     ({"control_substeps": 0}, "control_substeps"),
     ({"image_width": 4}, "image_width"),
     ({"action_mix": (1.0, 1.0)}, "action_mix"),
-    ({"action_mix": (1.0, -1.0, 1.0, 1.0, 1.0)}, "action_mix[put]"),
+    ({"action_mix": (1.0, -1.0, 1.0, 1.0, 1.0)}, "action_mix[1]"),
     ({"action_mix": (0.0, 0.0, 0.0, 0.0, 0.0)}, "action_mix"),
     ({"speed_range": (1.3, 0.7)}, "speed_range[1]"),
     ({"speed_range": (0.1, 1.0)}, "speed_range[0]"),

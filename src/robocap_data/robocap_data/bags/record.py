@@ -38,6 +38,7 @@ from robocap_data.bags.io import (
 )
 from robocap_msgs_py import topics
 from robocap_msgs_py.cli import OneLineParser, fail
+from robocap_msgs_py.config import REQUIRED, ConfigError, OptionTable, add_options, setting, validate
 from robocap_msgs_py.qos import EVENT_QOS
 
 
@@ -45,37 +46,28 @@ from robocap_msgs_py.qos import EVENT_QOS
 class RecordConfig:
     """What to record and when to stop."""
 
-    out: str
-    duration_s: float = 0.0
-    """Stop this many wall seconds after the first message (0 = no limit)."""
-    actions: int = 0
-    """Stop after this many action boundaries (0 = no limit)."""
-    tail_s: float = 1.0
-    """With `actions`: keep recording until joint states and images this many stamp seconds after the last
-    boundary have arrived (so a hold-time segmenter sees the robot still)."""
-    tail_timeout_s: float = 5.0
-    """With `actions`: stop anyway after this many wall seconds without sensor messages after the last boundary."""
-    storage: str = "mcap"
-    best_effort: bool = False
-    """Subscribe to the sensor topics best effort (to match a best-effort camera driver)."""
-    topics: tuple[str, ...] = tuple(TOPIC_TYPES)
+    out: str = setting(REQUIRED, "Bag directory to create (must not exist)", cli=False)
+    duration_s: float = setting(0.0, "Stop this many wall seconds after the first message (0 = until Ctrl-C)",
+                                unit="s", range=(0.0, None))
+    actions: int = setting(0, "Stop after this many action boundaries and --tail seconds after the last (0 = no "
+                              "limit)", range=(0, None))
+    tail_s: float = setting(1.0, "With actions: keep recording until joint states and images this many stamp "
+                                 "seconds after the last boundary have arrived (so a hold-time segmenter sees the "
+                                 "robot still)", unit="s", range=(0.0, None))
+    tail_timeout_s: float = setting(5.0, "With actions: stop anyway after this many wall seconds without sensor "
+                                         "messages after the last boundary", unit="s", range=(0.0, None),
+                                    open=(True, False))
+    storage: str = setting("mcap", "rosbag2 storage plugin", choices=sorted(STORAGES))
+    best_effort: bool = setting(False, "Subscribe to the sensor topics best effort (to match a best-effort camera "
+                                       "driver)")
+    topics: tuple[str, ...] = setting(tuple(TOPIC_TYPES), "Topics to record", choices=tuple(TOPIC_TYPES), cli=False)
 
     def __post_init__(self) -> None:
+        validate(self)
         if not self.out:
-            raise ValueError("out: required")
-        if self.duration_s < 0:
-            raise ValueError(f"duration_s: must be >= 0 (0 = no limit), got {self.duration_s}")
-        if self.actions < 0:
-            raise ValueError(f"actions: must be >= 0 (0 = no limit), got {self.actions}")
+            raise ConfigError("out", "required: the bag directory to create")
         if self.duration_s and self.actions:
-            raise ValueError("duration_s: give a duration or a number of actions, not both")
-        if self.tail_s < 0 or self.tail_timeout_s <= 0:
-            raise ValueError(f"tail_s: must be >= 0, got {self.tail_s}")
-        if self.storage not in STORAGES:
-            raise ValueError(f"storage: must be one of {sorted(STORAGES)}, got {self.storage!r}")
-        unknown = [t for t in self.topics if t not in TOPIC_TYPES]
-        if unknown:
-            raise ValueError(f"topics: {unknown} are not robocap topics")
+            raise ConfigError("duration_s", "give a duration or a number of actions, not both")
 
 
 @dataclass
@@ -162,24 +154,11 @@ class RecordNode(Node):
 # -------------------------------------------------------------------------------------------------- CLI
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="record", description=__doc__.split("\n\n")[0],
-                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
+    p = OneLineParser(prog="record", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="bag directory to create (must not exist)")
-    stop = p.add_mutually_exclusive_group()
-    stop.add_argument("--duration", type=float, default=0.0, metavar="S",
-                      help="stop S wall seconds after the first message (0 = until Ctrl-C)")
-    stop.add_argument("--actions", type=int, default=0, metavar="N",
-                      help="stop after N action boundaries (and --tail seconds after the last)")
-    p.add_argument("--tail", type=float, default=1.0, metavar="S",
-                   help="with --actions: stamp seconds to keep recording after the last boundary")
-    p.add_argument("--storage", choices=sorted(STORAGES), default="mcap", help="rosbag2 storage plugin")
-    p.add_argument("--best-effort", action="store_true", help="subscribe to the sensor topics best effort")
-    return p
-
-
-_OPTION = {"out": "--out", "duration_s": "--duration", "actions": "--actions", "tail_s": "--tail",
-           "storage": "--storage"}
+    options = add_options(p, RecordConfig, aliases={"--duration": ["duration_s"], "--tail": ["tail_s"]})
+    return p, options
 
 
 def _interrupt(signum: int, frame: Any) -> None:
@@ -189,13 +168,13 @@ def _interrupt(signum: int, frame: Any) -> None:
 def main(args: Sequence[str] | None = None) -> int:
     """Console entry point: 0 recorded (also after Ctrl-C), 1 nothing received, 2 bad arguments."""
     argv = list(sys.argv if args is None else args)
-    cli = build_parser().parse_args(remove_ros_args(argv)[1:])
+    parser, options = build_parser()
+    cli = parser.parse_args(remove_ros_args(argv)[1:])
     try:
-        config = RecordConfig(out=cli.out, duration_s=cli.duration, actions=cli.actions, tail_s=cli.tail,
-                              storage=cli.storage, best_effort=cli.best_effort)
-    except ValueError as exc:
-        name, _, problem = str(exc).partition(": ")
-        fail(f"{_OPTION.get(name, name)}: {problem}")
+        base = RecordConfig(out=cli.out)
+    except ConfigError as exc:
+        fail(f"--out: {exc.problem}")
+    config = options.build(RecordConfig, cli, base)
     try:
         writer = AtomicBagWriter(config.out, config.storage)
     except BagError as exc:

@@ -39,52 +39,40 @@ from robocap_data.bags.io import (
     remap_joint_state,
 )
 from robocap_msgs_py import topics
+from robocap_msgs_py.config import ConfigError, setting, validate
 from robocap_msgs_py.conversions import MessageRejected, joint_state_to_array
 from robocap_msgs_py.node_main import run_node
-from robocap_msgs_py.parameters import declare_config
+from robocap_msgs_py.parameters import declare_config, parameters_text
 
 
 @dataclass(frozen=True)
 class ReplayConfig:
-    bag: str = ""
-    rate: float = 1.0
-    """Playback speed: 2.0 publishes twice as fast as recorded."""
-    topic_map: tuple[str, ...] = ()
-    """'BAG_TOPIC:=ROBOCAP_TOPIC' entries."""
-    joint_map: tuple[str, ...] = ()
-    """'BAG_JOINT:=MODEL_JOINT' entries."""
-    exit_when_done: bool = True
-    wait_for_subscribers: int = 0
-    """Start only once this many nodes subscribe to the joint states and images."""
-    start_delay_s: float = 1.0
-    """Seconds between finding the subscribers and the first message: a publisher sees a subscriber before that
-    subscriber has matched it, and best-effort messages sent in between are lost."""
-    linger_s: float = 1.0
-    """Seconds to keep the publishers alive after the last message (so reliable deliveries complete)."""
+    """The replay node's parameters (all start-up only)."""
+
+    bag: str = setting("", "rosbag2 directory to replay (MCAP or sqlite3); required")
+    rate: float = setting(1.0, "Playback speed relative to the recording's log times (2.0: twice as fast)",
+                          range=(0.01, 100.0))
+    topic_map: tuple[str, ...] = setting((), "Bag topics renamed onto robocap's: "
+                                             "['/hsr/joint_states:=/robot/joint_states', ...]")
+    joint_map: tuple[str, ...] = setting((), "Bag joint names renamed onto the model's: "
+                                             "['my_arm_lift:=arm_lift_joint', ...]")
+    exit_when_done: bool = setting(True, "Exit once the whole bag is published")
+    wait_for_subscribers: int = setting(0, "Start publishing only once this many nodes subscribe to joint states "
+                                           "and images", range=(0, None))
+    start_delay_s: float = setting(1.0, "Seconds between finding the subscribers and the first message (a publisher "
+                                        "sees a subscriber before that subscriber has matched it, and best-effort "
+                                        "messages sent in between are lost)", unit="s", range=(0.0, 60.0))
+    linger_s: float = setting(1.0, "Seconds to stay up after the last message, so that reliable deliveries "
+                                   "complete", unit="s", range=(0.0, 60.0))
 
     def __post_init__(self) -> None:
-        if not 0.01 <= self.rate <= 100.0:
-            raise ValueError(f"rate: must be in [0.01, 100], got {self.rate}")
-        if self.wait_for_subscribers < 0:
-            raise ValueError(f"wait_for_subscribers: must be >= 0, got {self.wait_for_subscribers}")
-        if not 0.0 <= self.start_delay_s <= 60.0:
-            raise ValueError(f"start_delay_s: must be in [0, 60], got {self.start_delay_s}")
-        if not 0.0 <= self.linger_s <= 60.0:
-            raise ValueError(f"linger_s: must be in [0, 60], got {self.linger_s}")
-        parse_topic_map(self.topic_map)
-        parse_joint_map(self.joint_map)
-
-
-REPLAY_PARAMETERS = {
-    "bag": "rosbag2 directory to replay (MCAP or sqlite3).",
-    "rate": "Playback speed relative to the recording (log times), in [0.01, 100].",
-    "topic_map": "Bag topics renamed onto robocap's: ['/hsr/joint_states:=/robot/joint_states', ...].",
-    "joint_map": "Bag joint names renamed onto the model's: ['my_arm_lift:=arm_lift_joint', ...].",
-    "exit_when_done": "Exit once the whole bag is published.",
-    "wait_for_subscribers": "Start publishing only once this many nodes subscribe to joint states and images.",
-    "start_delay_s": "Seconds to wait after the subscribers are found before the first message is published.",
-    "linger_s": "Seconds to stay up after the last message so that reliable deliveries complete.",
-}
+        validate(self)
+        for name, parse in (("topic_map", parse_topic_map), ("joint_map", parse_joint_map)):
+            try:
+                parse(getattr(self, name), name)
+            except ValueError as exc:
+                path, _, problem = str(exc).partition(": ")
+                raise ConfigError(path, problem) from None
 
 
 @dataclass(frozen=True)
@@ -134,7 +122,7 @@ def schedule(messages: Iterator[BagMessage], rate: float) -> Iterator[tuple[floa
 class ReplayNode(Node):
     def __init__(self) -> None:
         super().__init__("robocap_replay")
-        self.config = declare_config(self, ReplayConfig(), REPLAY_PARAMETERS)
+        self.config = declare_config(self, ReplayConfig())
         if not self.config.bag:
             raise ValueError("bag: required; pass --ros-args -p bag:=PATH_TO_BAG")
         self.plan = plan_replay(self.config)
@@ -189,10 +177,7 @@ def run(node: ReplayNode) -> None:
 def usage() -> str:
     """`--help` text: the command line and every parameter."""
     lines = ["usage: " + __doc__.split("\n\n")[1].strip(), "", "parameters (--ros-args -p NAME:=VALUE):"]
-    defaults = ReplayConfig()
-    for name, text in REPLAY_PARAMETERS.items():
-        lines.append(f"  {name:22s} {text} (default: {getattr(defaults, name)!r})")
-    return "\n".join(lines)
+    return "\n".join(lines) + "\n" + parameters_text(ReplayConfig()).rstrip("\n")
 
 
 def _replay(node: "ReplayNode") -> None:

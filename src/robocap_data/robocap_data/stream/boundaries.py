@@ -17,42 +17,36 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robocap_data.stream.frames import Frame
+from robocap_msgs_py.config import ConfigError, fmt, setting, validate
 
 
 @dataclass(frozen=True)
 class BoundaryConfig:
-    """Stillness thresholds and hold times."""
+    """Stillness thresholds and hold times; the thresholds may change while a segmenter runs."""
 
-    hold_time_s: float = 3.0
-    """Still this long (stamp time) after the last motion: the action has ended. Must exceed in-action pauses."""
-    joint_tolerance: float = 2e-3
-    """Largest per-frame joint change (rad or m) that counts as still."""
-    twist_tolerance: float = 5e-3
-    """Largest base speed component (m/s, rad/s) that counts as still."""
-    min_action_frames: int = 3
-    """Moving bursts shorter than this are jitter, not actions."""
-    max_action_s: float = 180.0
-    """An action still open after this long is closed anyway."""
-    boundary_fallback_factor: float = 4.0
-    """With executive boundary hints present, stillness closes an action only after hold_time_s times this."""
-    max_frame_gap_s: float = 2.0
-    """Consecutive frames further apart than this (stamp time) mean the stream was interrupted (a restarted
-    publisher, lost frames): an open action is dropped as lost and the segmenter re-synchronises. A gap between
-    actions with the robot in the same pose on both sides (a paused publisher) loses nothing."""
+    hold_time_s: float = setting(3.0, "Still this long (stamp time) after the last motion: the action has ended; "
+                                      "must exceed the pauses inside an action", unit="s", range=(0.1, 60.0),
+                                 live=True)
+    joint_tolerance: float = setting(2e-3, "Largest per-frame joint change that counts as still", unit="rad or m",
+                                     range=(0.0, None), open=(True, False), live=True)
+    twist_tolerance: float = setting(5e-3, "Largest base speed component that counts as still", unit="m/s, rad/s",
+                                     range=(0.0, None), open=(True, False), live=True)
+    min_action_frames: int = setting(3, "Moving bursts shorter than this many frames are jitter, not actions",
+                                     range=(1, None), live=True)
+    max_action_s: float = setting(180.0, "An action still open after this long is closed anyway", unit="s",
+                                  range=(0.0, None), open=(True, False))
+    boundary_fallback_factor: float = setting(
+        4.0, "With executive boundary hints present, stillness closes an action only after hold_time_s times this",
+        range=(1.0, None), live=True)
+    max_frame_gap_s: float = setting(
+        2.0, "Consecutive frames further apart than this (stamp time): the stream was interrupted, an open action "
+             "is dropped as lost and the segmenter re-synchronises", unit="s", range=(0.0, 600.0), open=(True, False))
 
     def __post_init__(self) -> None:
-        if not 0.1 <= self.hold_time_s <= 60.0:
-            raise ValueError(f"hold_time_s must be in [0.1, 60], got {self.hold_time_s}")
-        if self.joint_tolerance <= 0 or self.twist_tolerance <= 0:
-            raise ValueError("joint_tolerance and twist_tolerance must be > 0")
-        if self.min_action_frames < 1:
-            raise ValueError(f"min_action_frames must be >= 1, got {self.min_action_frames}")
+        validate(self)
         if self.max_action_s <= self.hold_time_s:
-            raise ValueError(f"max_action_s ({self.max_action_s}) must exceed hold_time_s ({self.hold_time_s})")
-        if self.boundary_fallback_factor < 1.0:
-            raise ValueError(f"boundary_fallback_factor must be >= 1, got {self.boundary_fallback_factor}")
-        if not 0.0 < self.max_frame_gap_s <= 600.0:
-            raise ValueError(f"max_frame_gap_s must be in (0, 600], got {self.max_frame_gap_s}")
+            raise ConfigError("max_action_s", f"must exceed hold_time_s ({fmt(self.hold_time_s)}), "
+                                              f"got {fmt(self.max_action_s)}")
 
 
 @dataclass(frozen=True)
@@ -90,6 +84,7 @@ class ActionSegmenter:
     """Consumes frames in stamp order and yields closed actions."""
 
     config: BoundaryConfig = field(default_factory=BoundaryConfig)
+    """Read at every frame: `reconfigure` may swap it at any time (e.g. a live ROS parameter change)."""
 
     def __post_init__(self) -> None:
         self._previous: Frame | None = None
@@ -101,6 +96,11 @@ class ActionSegmenter:
         self.lost: Counter[str] = Counter()
         """Actions seen only in part and therefore not closed, by reason (partial_start, stream_gap, ...)."""
         self._unsynced()
+
+    def reconfigure(self, config: BoundaryConfig) -> None:
+        """Use `config` from the next frame on, keeping everything seen so far (the open action, sync state,
+        pending hints, counts)."""
+        self.config = config
 
     def _unsynced(self) -> None:
         self.synced = False

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from robocap_msgs_py.config import ConfigError, fmt, setting, validate
 from robocap_msgs_py.conversions import MessageRejected
 
 
@@ -18,23 +19,20 @@ from robocap_msgs_py.conversions import MessageRejected
 class AssemblyConfig:
     """How long to wait for the other half of a frame, and what counts as a clock jump."""
 
-    reorder_window_s: float = 1.0
-    """A frame missing its image or joints this long (in stamp time) after newer stamps arrived is dropped."""
-    clock_jump_s: float = 10.0
-    """A stamp this far behind the newest one means the publisher's clock restarted: start afresh."""
-    clock_reset_frames: int = 3
-    """This many consecutive, increasing JointState stamps behind the last frame used also mean a clock restart
-    (a restarted publisher whose clock went back by less than clock_jump_s)."""
+    reorder_window_s: float = setting(
+        1.0, "A frame missing its image or joints this long (stamp time) after newer stamps arrived is dropped",
+        unit="s", range=(0.0, 60.0), open=(True, False))
+    clock_jump_s: float = setting(10.0, "A stamp this far behind the newest one means the publisher's clock "
+                                        "restarted: start afresh", unit="s", range=(0.0, None), open=(True, False))
+    clock_reset_frames: int = setting(3, "This many consecutive increasing JointState stamps behind the last frame "
+                                         "also mean a clock restart (a publisher whose clock went back by less "
+                                         "than clock_jump_s)", range=(2, None))
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.reorder_window_s <= 60.0:
-            raise ValueError(f"reorder_window_s must be in (0, 60], got {self.reorder_window_s}")
+        validate(self)
         if self.clock_jump_s <= self.reorder_window_s:
-            raise ValueError(
-                f"clock_jump_s ({self.clock_jump_s}) must be larger than reorder_window_s ({self.reorder_window_s})"
-            )
-        if self.clock_reset_frames < 2:
-            raise ValueError(f"clock_reset_frames must be >= 2, got {self.clock_reset_frames}")
+            raise ConfigError("clock_jump_s", f"must be larger than reorder_window_s ({fmt(self.reorder_window_s)}), "
+                                              f"got {fmt(self.clock_jump_s)}")
 
 
 @dataclass(frozen=True)
