@@ -11,9 +11,15 @@ import numpy as np
 import pytest
 
 from robocap_captioner import train, verify_bundle
-from robocap_captioner.experiment import golden_caption
+from robocap_captioner.experiment import golden_caption, read_experiment_config
 from robocap_captioner.model_bundle import check_bundle, load_bundle, main
+from robocap_captioner.seq2seq import Seq2SeqConfig
+from robocap_captioner.training import TrainConfig
 from robocap_data.bundle import default_bundle_path
+from robocap_msgs_py.config import from_dict, to_dict
+from robocap_segmenter.bpe import BPEConfig
+from robocap_segmenter.cae import CAEConfig
+from robocap_segmenter.quantizer import KMeansConfig
 from robocap_testing.captioner import TINY_OPTIONS
 from robocap_testing.episodes import write_synthetic_dataset
 
@@ -50,6 +56,61 @@ def test_shipped_bundle_reproduces_its_golden_caption() -> None:
     same = np.mean(np.asarray(again["cluster_ids"]) == np.asarray(stored["cluster_ids"]))
     assert same >= 0.95
     assert again["feature_sum"] == pytest.approx(stored["feature_sum"], rel=1e-4)
+
+
+def test_the_shipped_recipe_maps_to_the_component_configs_it_was_trained_with() -> None:
+    """The bundle's provenance stores the flat experiment config of its day; read through the migration, it gives
+    exactly the CAE, training and seq2seq configs recorded beside it, and verify_bundle's replay of it builds it."""
+    manifest = json.loads((SHIPPED / "manifest.json").read_text())
+    prov = manifest["provenance"]
+    assert "cae_epochs" in prov["experiment_config"]  # the old, flat layout
+    config = read_experiment_config(prov["experiment_config"])
+    seed = prov["train_seed"]
+    assert config.cae_config(seed) == from_dict(CAEConfig, manifest["frame_encoder_config"]["cae"])
+    assert config.kmeans_config(seed) == from_dict(KMeansConfig, prov["segmenter_fit"]["kmeans_config"])
+    assert config.bpe_config() == from_dict(BPEConfig, prov["segmenter_fit"]["bpe_config"])
+    assert config.train_config(seed) == from_dict(TrainConfig, prov["train_config"])
+    assert from_dict(Seq2SeqConfig, manifest["model_config"]).architecture == config.captioner
+    assert (config.encoder.cae.epochs, config.encoder.cae.max_train_images, config.train.group_references) == \
+        (8, 1500, True)
+    assert config.decode.beam_size == prov["golden"]["beam_size"] == 5
+    # The new layout of the same config reads back the same.
+    assert read_experiment_config(to_dict(config)) == config
+
+    recipe = verify_bundle.recipe_arguments(prov)
+    assert recipe[:6] == ["--variant", "implicit", "--split-seed", "0", "--val-group", "0"]
+    assert recipe[-4:] == ["--fresh", "25", "--fresh-seed", "1000"]
+    for old_name in ("--k=150", "--bpe-merges=200", "--cae-epochs=8", "--cae-images=1500", "--hidden-size=160",
+                     "--max-epochs=60", "--patience=10", "--beam-size=5", "--seed=0"):
+        assert old_name in recipe
+    parser, table = train.build_parser()
+    args = parser.parse_args(["--dataset", "d", "--out", "o", *recipe])
+    assert train.experiment_config(table, args) == config
+
+
+def test_train_keeps_its_documented_options_and_says_which_one_is_wrong(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    parser, table = train.build_parser()
+    args = parser.parse_args(["--out", "o", "--k", "elbow", "--cae-epochs", "3", "--cae-images", "9",
+                              "--hidden-size", "32", "--bpe-merges", "7", "--max-epochs", "4", "--patience", "2",
+                              "--beam-size", "3", "--seed", "5", "--learning-rate", "0.01", "--no-group-references"])
+    config = train.experiment_config(table, args)
+    assert config.encoder.kmeans.k is None and config.encoder.cae.epochs == 3
+    assert config.encoder.cae.max_train_images == 9 and config.encoder.bpe.num_merges == 7
+    assert (config.captioner.hidden_size, config.captioner.word_embedding_dim,
+            config.captioner.token_embedding_dim) == (32, 32, 32)
+    assert (config.train.max_epochs, config.train.patience, config.train.learning_rate) == (4, 2, 0.01)
+    assert config.train.group_references is False and config.decode.beam_size == 3 and config.seed == 5
+    assert config.variants == (train.DEFAULT_VARIANT,)
+    for argv, line in ((["--cae-epochs", "0"], "error: --cae-epochs: must be an integer in [1, 10000], got 0"),
+                       (["--beam-size", "50"], "error: --beam-size: must be an integer in [1, 20], got 50"),
+                       (["--k", "1"], "error: --k: must be an integer in [2, 100000], or None ('elbow'), got 1"),
+                       (["--k", "elbow"], "error: --k: a deployment model needs a fixed k; pass the evaluation's "
+                                          "elbow choice or 150")):
+        with pytest.raises(SystemExit) as e:
+            train.main(["--dataset", str(tmp_path), "--out", str(tmp_path / "o"), *argv])
+        assert e.value.code == 2
+        assert capsys.readouterr().err.strip().splitlines() == [line]
 
 
 def _digest(path: Path) -> dict[str, str]:

@@ -115,6 +115,22 @@ def test_with_hints_a_long_pause_does_not_split_an_action() -> None:
     assert got == [(14, 25, "flush")]
 
 
+def test_a_new_config_applies_from_the_next_frame_and_keeps_the_open_action() -> None:
+    segmenter = ActionSegmenter(BoundaryConfig(hold_time_s=1.5))  # 5 still frames close an action
+    frames = _stream("......" + "mmmm" + "..." + "." * 6)
+    out = []
+    for frame in frames[:13]:  # synced, moved for 4 frames, 3 still frames: still open
+        out += segmenter.push(frame)
+    assert out == [] and segmenter.in_action and segmenter.synced
+    segmenter.reconfigure(BoundaryConfig(hold_time_s=0.9))  # 3 still frames now suffice
+    out += segmenter.push(frames[13])
+    assert [(s.start_stamp_ns // PERIOD, s.end_stamp_ns // PERIOD, s.closed_by) for s in out] == [(7, 10, "hold")]
+    assert len(out[0].frames) == 4 and segmenter.config.hold_time_s == 0.9
+    # A tolerance that takes the motion for stillness: no new action opens.
+    segmenter.reconfigure(BoundaryConfig(hold_time_s=0.9, joint_tolerance=1.0))
+    assert _segment(_stream("mmmm....", start=20), segmenter) == []
+
+
 def test_moving_span() -> None:
     assert moving_span(_stream("..mm.m.."), BoundaryConfig()) == (2, 5)
     assert moving_span(_stream("...."), BoundaryConfig()) is None
