@@ -252,8 +252,11 @@ def test_segmenter_thresholds_change_live_and_keep_the_open_action(
 def test_simulator_speed_and_idle_time_change_live(ros: Node, ros_domain: int, tmp_path: Path) -> None:
     arrivals: list[tuple[float, int]] = []
     truths: list[ActionRecord] = []
-    ros.create_subscription(JointState, topics.JOINT_STATES,
-                            lambda m: arrivals.append((time.monotonic(), stamp_to_ns(m.header.stamp))), SENSOR_QOS)
+
+    def on_joints(msg: JointState) -> None:
+        arrivals.append((time.monotonic(), stamp_to_ns(msg.header.stamp)))
+
+    ros.create_subscription(JointState, topics.JOINT_STATES, on_joints, SENSOR_QOS)
     ros.create_subscription(String, topics.GROUND_TRUTH, lambda m: truths.append(ActionRecord.from_msg(m)), EVENT_QOS)
     ros.create_subscription(Image, topics.HAND_CAMERA_IMAGE, lambda m: None, SENSOR_QOS)  # the sim waits for both
     # speed_factor:=1 is an INTEGER override of a float parameter.

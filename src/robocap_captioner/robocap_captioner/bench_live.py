@@ -6,18 +6,24 @@ captioner time per caption; CPU % and RSS of each node at real time; and the lar
 which no frame is lost and the captions stay those of the real-time run.
 """
 
-import argparse
 import json
 import os
 import statistics
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import psutil
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
+from robocap_msgs_py.cli import OneLineParser, fail, int_option
+from robocap_msgs_py.config import ConfigError, add_options
+
+BENCH = GraphConfig(actions=5, seed=5, record_frames=True)
+"""The benchmark's real-time runs unless options change them (the speed sweep runs --sweep-actions actions)."""
 
 
 def _percentiles(values: list[float]) -> dict[str, float]:
@@ -68,31 +74,35 @@ def _captions(record: GraphRecord) -> list[str | None]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bench_live", description=__doc__)
-    parser.add_argument("--actions", type=int, default=5, help="actions per real-time run (default 5)")
-    parser.add_argument("--sweep-actions", type=int, default=3, help="actions per speed-sweep run (default 3)")
+    parser = OneLineParser(prog="bench_live", description=__doc__)
+    parser.add_argument("--sweep-actions", type=int_option(1), default=3,
+                        help="actions per speed-sweep run (default 3)")
     parser.add_argument("--speeds", default="2,5,10,20", help="speed factors to sweep (default 2,5,10,20)")
-    parser.add_argument("--seed", type=int, default=5)
-    parser.add_argument("--model", default="", help="model bundle (default: the shipped one)")
     parser.add_argument("--json", default="out/bench/live.json", help="where to write the figures")
+    options = add_options(parser, GraphConfig, only=["actions", "seed", "model"], defaults=BENCH,
+                          title="the real-time runs (--actions) and every run (--seed, --model)")
     args = parser.parse_args(argv)
     try:
         speeds = [float(s) for s in args.speeds.split(",")]
     except ValueError:
-        parser.error(f"--speeds: expected comma-separated numbers, got {args.speeds!r}")
-    domain = int(os.environ.get("ROS_DOMAIN_ID", "21"))
+        fail(f"--speeds: expected comma-separated numbers, got {args.speeds!r}")
+    if not speeds or not all(0 < s <= 1000 for s in speeds):
+        fail(f"--speeds: each speed factor must be in (0, 1000], got {args.speeds!r}")
+    try:
+        base = replace(BENCH, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "21")))
+    except (ConfigError, ValueError) as exc:
+        fail(f"ROS_DOMAIN_ID: {exc}")
+    realtime_config = options.build(GraphConfig, args, base)
     log_dir = Path(tempfile.mkdtemp(prefix="robocap-bench-"))
 
-    def config(**kw: object) -> GraphConfig:
-        base: dict[str, object] = {"seed": args.seed, "model": args.model, "domain_id": domain,
-                                   "record_frames": True, "log_dir": log_dir}
-        base.update(kw)
-        return GraphConfig(**base)  # type: ignore[arg-type]
+    def config(**kw: Any) -> GraphConfig:
+        return replace(realtime_config, log_dir=log_dir, **kw)
 
-    print(f"real-time run: {args.actions} actions with executive boundary hints ...", flush=True)
-    realtime, usage = _run(config(actions=args.actions, speed_factor=1.0))
-    print(f"real-time run: {args.actions} actions, stillness only (no hints) ...", flush=True)
-    no_hints, _ = _run(config(actions=args.actions, speed_factor=1.0, use_boundary_topic=False))
+    actions = realtime_config.actions
+    print(f"real-time run: {actions} actions with executive boundary hints ...", flush=True)
+    realtime, usage = _run(config(speed_factor=1.0))
+    print(f"real-time run: {actions} actions, stillness only (no hints) ...", flush=True)
+    no_hints, _ = _run(config(speed_factor=1.0, use_boundary_topic=False))
     baseline = _captions(realtime)
     sweep = []
     for speed in speeds:

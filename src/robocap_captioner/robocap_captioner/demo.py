@@ -1,11 +1,13 @@
 """`make demo`: simulator, segmenter and captioner as three processes on loopback; captions beside the truth."""
 
-import argparse
 import os
 import statistics
 import sys
+from dataclasses import replace
 
 from robocap_captioner.live_graph import ActionOutcome, GraphConfig, LiveGraph
+from robocap_msgs_py.cli import OneLineParser, fail
+from robocap_msgs_py.config import ConfigError, add_options
 
 
 def _print_outcome(outcome: ActionOutcome) -> None:
@@ -17,18 +19,20 @@ def _print_outcome(outcome: ActionOutcome) -> None:
     print(f"[{truth.index:>2}] {mark} {text!r:<58} truth: {what:<36} {1000 * latency:6.0f} ms", flush=True)
 
 
+DEMO = GraphConfig(actions=10, speed_factor=3.0, seed=1)
+"""The demo's graph unless options change it."""
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="demo", description=__doc__)
-    parser.add_argument("--actions", type=int, default=10, help="actions the robot performs (default 10)")
-    parser.add_argument("--speed", type=float, default=3.0, help="simulated seconds per wall second (default 3)")
-    parser.add_argument("--seed", type=int, default=1, help="simulator seed (default 1)")
-    parser.add_argument("--model", default="", help="model bundle directory (default: the shipped bundle)")
+    parser = OneLineParser(prog="demo", description=__doc__)
+    options = add_options(parser, GraphConfig, only=["actions", "seed", "model"], aliases={"--speed": ["speed_factor"]},
+                          defaults=DEMO)
     args = parser.parse_args(argv)
     try:
-        config = GraphConfig(actions=args.actions, speed_factor=args.speed, seed=args.seed, model=args.model,
-                             domain_id=int(os.environ.get("ROS_DOMAIN_ID", "21")))
-    except ValueError as exc:
-        parser.error(f"--{str(exc).split()[0]}: {exc}")
+        base = replace(DEMO, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "21")))
+    except (ConfigError, ValueError) as exc:
+        fail(f"ROS_DOMAIN_ID: {exc}")
+    config = options.build(GraphConfig, args, base)
     print(f"robocap demo: {config.actions} actions at x{config.speed_factor}, seed {config.seed}, "
           f"ROS_DOMAIN_ID={config.domain_id} (loopback only)", flush=True)
     graph = LiveGraph(config, on_caption=_print_outcome)

@@ -28,6 +28,7 @@ from std_msgs.msg import String
 from robocap_data.language.grading import grade_caption
 from robocap_data.stream.frames import Frame, FrameAssembler
 from robocap_msgs_py import topics
+from robocap_msgs_py.config import attached, setting, validate
 from robocap_msgs_py.conversions import (
     MessageRejected,
     image_to_array,
@@ -42,32 +43,32 @@ from robocap_msgs_py.wire import ActionRecord, CaptionDetail, FrameTokens
 
 @dataclass(frozen=True)
 class GraphConfig:
-    """One run of the live graph."""
+    """One run of the live graph. The nodes validate what they are given (ranges live in their configs); this
+    checks what the harness itself needs."""
 
-    actions: int = 10
-    """Actions the simulator performs, then exits; 0 = endless (stop it with `stop_sim`)."""
-    speed_factor: float = 5.0
-    seed: int = 0
-    model: str = ""
-    """Bundle for segmenter and captioner; empty = the shipped default."""
-    beam_size: int = 5
-    use_boundary_topic: bool = True
-    domain_id: int = 21
-    log_dir: Path | None = None
-    record_frames: bool = False
-    """Also keep every frame the simulator published (reliable subscription), to check live against offline."""
-    startup_timeout_s: float = 300.0
-    """How long a node may take to start (about 3 s on a normal day, 10 s on a slow one): a deadline, not a wait."""
-    drain_timeout_s: float = 60.0
-    """After the simulator exits, how long to wait for the last captions."""
-    parameters: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
-    """Extra ROS parameters per node ("sim", "segmenter", "captioner"), e.g. for fault tests and soak runs."""
+    actions: int = setting(10, "Actions the simulator performs, then exits (0 = endless; stop it with stop_sim)",
+                           range=(0, None))
+    speed_factor: float = setting(5.0, "Simulated seconds per wall second (the simulator's speed_factor)",
+                                  range=(0.0, None), open=(True, False))
+    seed: int = setting(0, "Simulator seed", range=(0, None))
+    model: str = setting("", "Bundle for segmenter and captioner; empty = the shipped default")
+    beam_size: int = setting(5, "Beam width of the captioner", range=(1, None))
+    use_boundary_topic: bool = setting(True, "The segmenter closes actions on the simulator's boundary hints")
+    domain_id: int = setting(21, "ROS_DOMAIN_ID of the three nodes (discovery stays on loopback)", range=(0, 232))
+    log_dir: Path | None = attached(None, "Folder for the nodes' logs (<name>.log); None: not kept")
+    record_frames: bool = setting(False, "Also keep every frame the simulator published (reliable subscription), to "
+                                         "check live against offline")
+    startup_timeout_s: float = setting(300.0, "How long a node may take to start (about 3 s on a normal day, 10 s on "
+                                              "a slow one): a deadline, not a wait", unit="s", range=(0.0, None),
+                                       open=(True, False))
+    drain_timeout_s: float = setting(60.0, "After the simulator exits, how long to wait for the last captions",
+                                     unit="s", range=(0.0, None))
+    parameters: Mapping[str, Mapping[str, object]] = attached(
+        help="Extra ROS parameters per node ('sim', 'segmenter', 'captioner'), e.g. for fault tests and soak runs",
+        factory=dict)
 
     def __post_init__(self) -> None:
-        if self.actions < 0:
-            raise ValueError(f"actions must be >= 0 (0 = endless), got {self.actions}")
-        if not 0 <= self.domain_id <= 232:
-            raise ValueError(f"domain_id must be in [0, 232], got {self.domain_id}")
+        validate(self)
 
 
 @dataclass

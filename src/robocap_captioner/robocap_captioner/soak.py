@@ -19,10 +19,13 @@ import os
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
+from robocap_msgs_py.cli import OneLineParser, fail
+from robocap_msgs_py.config import ConfigError, add_options
 
 NODES = ("sim", "segmenter", "captioner")
 
@@ -152,9 +155,11 @@ def plot(summary: dict[str, Any], path: Path) -> None:
     os.replace(tmp, path)
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    config = GraphConfig(actions=100_000, speed_factor=args.speed, seed=args.seed, model=args.model,
-                         domain_id=args.domain, log_dir=args.log_dir, drain_timeout_s=20.0)
+SOAK = GraphConfig(actions=100_000, speed_factor=10.0, drain_timeout_s=20.0)
+"""The soak's graph unless options change it: endless in practice (100,000 actions), at x10."""
+
+
+def run(args: argparse.Namespace, config: GraphConfig) -> dict[str, Any]:
     if args.log_dir is not None:
         args.log_dir.mkdir(parents=True, exist_ok=True)
     graph = LiveGraph(config)
@@ -273,13 +278,14 @@ def _print(summary: dict[str, Any]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="soak", description=__doc__.split("\n")[0])
+    parser = OneLineParser(prog="soak", description=__doc__.split("\n")[0])
     parser.add_argument("--minutes", type=float, default=60.0, help="how long to run (default 60)")
-    parser.add_argument("--speed", type=float, default=10.0, help="simulated seconds per wall second (default 10)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--model", default="", help="bundle directory (default: the shipped one)")
-    parser.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "191")),
-                        help="ROS domain id (default: $ROS_DOMAIN_ID or 191)")
+    try:
+        soak = replace(SOAK, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "191")))
+    except (ConfigError, ValueError) as exc:
+        fail(f"ROS_DOMAIN_ID: {exc}")
+    options = add_options(parser, GraphConfig, only=["seed", "model"], defaults=soak,
+                          aliases={"--speed": ["speed_factor"], "--domain": ["domain_id"]})
     parser.add_argument("--window", type=int, default=10, help="actions per accuracy window (default 10)")
     parser.add_argument("--out", type=Path, default=Path("soak.json"), help="JSON report (default soak.json)")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs go here")
@@ -287,6 +293,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="when the 'warm' RSS is taken (default: a quarter of --minutes, at most 10)")
     parser.add_argument("--plot", type=Path, default=None, help="PNG of memory and accuracy (default: next to --out)")
     args = parser.parse_args(argv)
+    config = options.build(GraphConfig, args, replace(soak, log_dir=args.log_dir))
     if not args.minutes > 0:
         print("error: --minutes: must be > 0; e.g. --minutes 2", file=sys.stderr)
         return 2
@@ -299,16 +306,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.window < 1:
         print("error: --window: must be >= 1", file=sys.stderr)
         return 2
-    if not 0 <= args.domain <= 232:
-        print("error: --domain: must be in [0, 232]", file=sys.stderr)
-        return 2
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     try:
-        summary = run(args)
+        summary = run(args, config)
     except (RuntimeError, TimeoutError) as exc:
         print(f"error: the graph failed: {exc}", file=sys.stderr)
         return 1
-    summary["speed"] = args.speed
+    summary["speed"] = config.speed_factor
     summary["window"] = args.window
     _write_json(args.out, summary)
     png = args.plot or args.out.with_suffix(".png")

@@ -171,6 +171,27 @@ def setting(
     return typing.cast(T, field)
 
 
+@dataclass(frozen=True)
+class AttachedSpec:
+    """What `attached()` declares about a field that is not a setting."""
+
+    help: str
+
+
+def attached(default: Any = dataclasses.MISSING, help: str = "", *, factory: Callable[[], Any] | None = None) -> Any:
+    """A field that is not a setting but an object the code hands along with a config (a path, a mapping of extra
+    ROS parameters): no validation, no dict key, no option, no ROS parameter; replace_path and OptionTable.build
+    keep its value. Give `default` or `factory`."""
+    if not help.strip():
+        raise TypeError("attached(): help must say what the field holds")
+    if (default is dataclasses.MISSING) == (factory is None):
+        raise TypeError("attached(): give a default or a factory")
+    metadata = {_META: AttachedSpec(help=help)}
+    if factory is not None:
+        return dataclasses.field(default_factory=factory, metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
 def group(factory: Callable[[], T], help: str, *, flatten: bool = False) -> T:
     """A nested config field built by `factory` (the nested class, or a lambda giving other defaults)."""
     field: Any = dataclasses.field(default_factory=factory, metadata={_META: GroupSpec(help=help, flatten=flatten)})
@@ -250,6 +271,8 @@ def _read_entries(cls: type) -> tuple[_Entry, ...]:
             continue
         where = f"{cls.__name__}.{f.name}"
         spec = f.metadata.get(_META)
+        if isinstance(spec, AttachedSpec):
+            continue
         if isinstance(spec, GroupSpec):
             nested = hints[f.name]
             if not (isinstance(nested, type) and dataclasses.is_dataclass(nested)):
@@ -261,7 +284,8 @@ def _read_entries(cls: type) -> tuple[_Entry, ...]:
                 raise TypeError(f"{where}: none_means needs an Optional type (`X | None`)")
             entries.append(_Entry(f.name, spec, kind, None, hints[f.name], f))
         else:
-            raise TypeError(f"{where}: declare it with setting() or group() (help, range...), not a bare default")
+            raise TypeError(f"{where}: declare it with setting() or group() (help, range...), or attached() for an "
+                            "object that is not a setting, not a bare default")
     return tuple(entries)
 
 
@@ -512,7 +536,7 @@ def _from_dict(cls: type[T], data: Any, prefix: str, base: Any) -> T:
             value = _from_dict(e.group, value, f"{prefix}{e.name}.", nested)
         kwargs[e.name] = value
     if base is not None:
-        kwargs = {**{e.name: getattr(base, e.name) for e in entries}, **kwargs}
+        kwargs = {**_init_values(base), **kwargs}
     for e in entries:
         if e.name not in kwargs and e.field.default is dataclasses.MISSING \
                 and e.field.default_factory is dataclasses.MISSING:
@@ -587,9 +611,15 @@ def _replace(config: T, changes: Mapping[str, Any], prefix: str) -> T:
         direct[head] = _replace(getattr(config, head), sub, f"{prefix}{head}.")
     if not direct:
         return config
-    kwargs = {e.name: getattr(config, e.name) for e in entries.values()}
+    kwargs = _init_values(config)
     kwargs.update(direct)
     return _construct(type(config), kwargs, prefix)
+
+
+def _init_values(config: object) -> dict[str, Any]:
+    """Every constructor argument of `config` (settings, groups and attached fields) as it is."""
+    return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)  # type: ignore[arg-type]
+            if f.init}
 
 
 # Command line --------------------------------------------------------------------------------------------

@@ -31,6 +31,7 @@ from robocap_msgs_py.config import (
     ConfigError,
     OptionTable,
     add_options,
+    attached,
     fields_of,
     from_dict,
     get_path,
@@ -428,3 +429,29 @@ def test_only_prefix_and_bad_aliases() -> None:
     for aliases, match in bad:
         with pytest.raises(TypeError, match=match):
             add_options(argparse.ArgumentParser(), ExperimentSample, aliases=aliases)
+
+
+def test_attached_fields_travel_with_the_config_but_are_no_settings() -> None:
+    @dataclass(frozen=True)
+    class Run:
+        speed: float = setting(1.0, "Speed", range=(0.0, None), open=(True, False))
+        log_dir: Any = attached(None, "Where logs go")
+        extra: Any = attached(help="Extra parameters per node", factory=dict)
+
+        def __post_init__(self) -> None:
+            validate(self)
+
+    run = Run(log_dir="/tmp/x", extra={"sim": {"a": 1}})
+    assert [i.path for i in fields_of(Run)] == ["speed"]
+    assert to_dict(run) == {"speed": 1.0}
+    changed = replace_path(run, {"speed": 2})
+    assert (changed.speed, changed.log_dir, changed.extra) == (2.0, "/tmp/x", {"sim": {"a": 1}})
+    parser = argparse.ArgumentParser()
+    table = add_options(parser, Run)
+    assert [o.flag for o in table.options] == ["--speed"]
+    assert table.build(Run, parser.parse_args(["--speed", "3"]), run).log_dir == "/tmp/x"
+    assert from_dict(Run, {"speed": 4}).extra == {}
+    with pytest.raises(TypeError, match="a default or a factory"):
+        attached(help="nothing")
+    with pytest.raises(TypeError, match="help must say"):
+        attached(None)
