@@ -99,6 +99,28 @@ def test_experiment_config_validation_names_the_field() -> None:
     assert read_experiment_config(to_dict(d)) == d
 
 
+OLD_FLAT_DEFAULTS = {  # ExperimentConfig().to_dict() before the composed layout, as results.json stored it
+    "variants": ["vanilla", "explicit", "implicit", "hybrid"], "n_folds": 10, "fold_seed": 0, "seed": 0, "k": 150,
+    "elbow_k_range": list(range(10, 301, 10)), "kmeans_n_init": 4, "bpe_merges": 200, "bpe_min_frequency": 2,
+    "cae_epochs": 8, "cae_max_train_images": 1500, "cae_histogram_weight": 16.0, "hidden_size": 160,
+    "embedding_dim": 160, "dropout": 0.5, "batch_size": 64, "learning_rate": 0.001, "weight_decay": 1e-06,
+    "max_epochs": 60, "patience": 10, "grad_clip_norm": 5.0, "group_references": True, "max_caption_length": 30,
+    "beam_size": 5, "length_penalty": 1.0,
+}
+
+
+def test_old_flat_configs_of_reports_and_bundles_still_load() -> None:
+    assert read_experiment_config(OLD_FLAT_DEFAULTS) == ExperimentConfig()
+    old = {**OLD_FLAT_DEFAULTS, "n_folds": 5, "fold_seed": 3, "k": None, "embedding_dim": 96, "beam_size": 2,
+           "length_penalty": 0.5, "cae_histogram_weight": 0.0}
+    config = read_experiment_config(old)
+    assert (config.folds.n_folds, config.folds.fold_seed, config.encoder.kmeans.k) == (5, 3, None)
+    assert (config.captioner.word_embedding_dim, config.captioner.token_embedding_dim) == (96, 96)
+    assert (config.decode.beam_size, config.decode.length_penalty, config.encoder.cae.histogram_weight) == (2, 0.5, 0.0)
+    with pytest.raises(ValueError, match=r"^cae_epoch: unknown field of ExperimentConfig"):
+        read_experiment_config({**OLD_FLAT_DEFAULTS, "cae_epoch": 3})
+
+
 def test_grouped_batches_hold_whole_actions() -> None:
     inputs = [np.zeros((3, 22), np.float32) for _ in range(7)]
     examples = [CaptionExample(x, [4]) for x in inputs for _ in range(20)]
