@@ -269,7 +269,9 @@ class LiveGraph:
         elif name == "sim":
             params = {"seed": self.config.seed, "num_actions": self.config.actions,
                       "speed_factor": self.config.speed_factor,
-                      "wait_for_subscribers": 2 if self.config.record_frames else 1, **extra}
+                      "wait_for_subscribers": 2 if self.config.record_frames else 1,
+                      # the first action must be captioned too: the sim starts once a captioner listens, if one runs
+                      "wait_for_captioner": "captioner" in self.processes, **extra}
             package = "robocap_sim"
         else:
             raise ValueError(f"unknown node '{name}': expected segmenter, captioner or sim")

@@ -14,6 +14,9 @@ robocap_sim:
     exit_when_done: true
     # Start simulating only once this many nodes subscribe to the joint states and images; >= 0; start-up only
     wait_for_subscribers: 0
+    # Also hold the simulation until a captioner subscribes to the segmenter's closed actions
+    # (so the first action is captioned too); start-up only
+    wait_for_captioner: false
     # With wait_for_subscribers: wall seconds to wait after they appear, before the first tick
     # (so that their side of discovery completes too) [s]; in [0, 60]; start-up only
     settle_s: 1.0

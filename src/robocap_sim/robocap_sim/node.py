@@ -49,6 +49,8 @@ class SimNodeConfig:
     exit_when_done: bool = setting(True, "Exit the process once num_actions are done")
     wait_for_subscribers: int = setting(0, "Start simulating only once this many nodes subscribe to the joint states "
                                            "and images", range=(0, None))
+    wait_for_captioner: bool = setting(False, "Also hold the simulation until a captioner subscribes to the "
+                                              "segmenter's closed actions (so the first action is captioned too)")
     settle_s: float = setting(1.0, "With wait_for_subscribers: wall seconds to wait after they appear, before the "
                                    "first tick (so that their side of discovery completes too)", unit="s",
                               range=(0.0, 60.0))
@@ -124,9 +126,11 @@ class SimNode(Node):
 
     def _subscribers_ready(self) -> bool:
         wanted = self.config.wait_for_subscribers
-        return wanted == 0 or (
+        sensors = wanted == 0 or (
             self._joints_pub.get_subscription_count() >= wanted and self._image_pub.get_subscription_count() >= wanted
         )
+        return sensors and (not self.config.wait_for_captioner
+                            or self.count_subscribers(self.resolve_topic_name(topics.CLOSED_ACTION)) >= 1)
 
     def _on_timer(self) -> None:
         if not self._started:
@@ -134,7 +138,7 @@ class SimNode(Node):
                 self._ready_since = None
                 return
             now = time.monotonic()
-            if self.config.wait_for_subscribers and self._ready_since is None:
+            if (self.config.wait_for_subscribers or self.config.wait_for_captioner) and self._ready_since is None:
                 self._ready_since = now
             if self._ready_since is not None and now - self._ready_since < self.config.settle_s:
                 return
