@@ -55,6 +55,7 @@ from robocap_captioner.experiment import (
 from robocap_captioner.seq2seq import VARIANTS
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
+from robocap_msgs_py.files import writable_directory_problem
 from robocap_msgs_py.config import OptionTable, to_dict
 
 # ----------------------------------------------------------------------------------------------------------
@@ -210,8 +211,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     timing: dict[str, float] = {}
     try:
         with sigterm_as_interrupt():
-            if out.exists() and not out.is_dir():
-                raise CliError("--out", f"{out} exists and is not a directory; choose another path")
+            problem = writable_directory_problem(out)
+            if problem is not None:
+                raise CliError("--out", f"{out} {problem}; choose another path")
             if args.fresh % 5:
                 raise CliError("--fresh", f"must be a multiple of 5 (equal episodes per action), got {args.fresh}")
             bundle_path = Path(args.bundle) if args.bundle is not None else default_bundle_path()

@@ -53,6 +53,7 @@ from robocap_captioner.seq2seq import VARIANTS
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
 from robocap_msgs_py.config import OptionTable, to_dict
+from robocap_msgs_py.files import writable_directory_problem
 from robocap_msgs_py.provenance import cpu_model, git_commit
 
 DEFAULT_VARIANT: Final[str] = "implicit"
@@ -101,9 +102,18 @@ def _check_args(args: argparse.Namespace, config: ExperimentConfig) -> None:
         raise CliError("--val-group", f"must be in 0..9, got {args.val_group}")
     if config.encoder.kmeans.k is None:
         raise CliError("--k", "a deployment model needs a fixed k; pass the evaluation's elbow choice or 150")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise CliError("--out", f"{out} exists and is not a directory; choose another path")
+    from robocap_data.bundle import BundleError, check_writable
+
+    outs = [Path(args.out)] if args.variant != "all" else [Path(args.out) / v for v in config.variants]
+    try:
+        if args.variant == "all":
+            problem = writable_directory_problem(args.out)
+            if problem is not None:
+                raise CliError("--out", f"{args.out} {problem}; choose another path")
+        for out in outs:
+            check_writable(out)
+    except BundleError as exc:
+        raise CliError("--out", str(exc)) from None
 
 
 def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: Any, fresh: Any | None,

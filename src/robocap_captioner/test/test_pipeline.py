@@ -219,3 +219,28 @@ def test_bad_numbers_are_reported_under_their_option(tmp_path: Path, capsys: pyt
         evaluate.main(["--dataset", str(tmp_path), "--bundle", str(tmp_path / "none")])
     assert e.value.code == 2
     assert _error_line(capsys).startswith("error: --bundle: ")
+
+
+@pytest.mark.parametrize("case", ["non_bundle_dir", "file", "unwritable", "all_unwritable", "eval_file",
+                                  "eval_unwritable"])
+def test_a_bad_out_is_refused_before_any_work(case: str, tiny: Path, tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """`--out` is checked first: one line, exit 2, and no progress bar (nothing was trained or cross-validated)."""
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "mine.txt").write_text("keep me")
+    (tmp_path / "file").write_text("keep me")
+    unwritable = "/proc/robocap/out"  # nothing can create a folder in /proc, not even root
+    out = {"non_bundle_dir": str(tmp_path / "notes"), "file": str(tmp_path / "file"), "unwritable": unwritable,
+           "all_unwritable": unwritable, "eval_file": str(tmp_path / "file"), "eval_unwritable": unwritable}[case]
+    if case.startswith("eval"):
+        argv = ["--dataset", str(tiny), "--out", out, "--folds", "3", "--no-fresh", *TINY_OPTIONS]
+        cli = evaluate.main
+    else:
+        argv = ["--dataset", str(tiny), "--out", out, *TINY_OPTIONS, *(["--variant", "all"] if "all" in case else [])]
+        cli = train.main
+    with pytest.raises(SystemExit) as e:
+        cli(argv)
+    assert e.value.code == 2
+    line = _error_line(capsys)
+    assert line.startswith("error: --out: ") and "choose another path" in line, line
+    assert (tmp_path / "notes" / "mine.txt").read_text() == "keep me" and (tmp_path / "file").read_text() == "keep me"

@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any, Final
 
 from robocap_msgs_py.conversions import MessageRejected
-from robocap_msgs_py.files import replace_directory, sha256_bytes, temporary_sibling_directory
+from robocap_msgs_py.files import (replace_directory, sha256_bytes, temporary_sibling_directory,
+                                   writable_directory_problem)
 from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, FrameLayout
 from robocap_msgs_py.jsonable import json_text
 from robocap_msgs_py.wire import parse_json_object
@@ -232,16 +233,14 @@ def check_writable(path: str | os.PathLike[str]) -> Path:
     """Check, before any work is done, that a bundle can later be written at `path` (an existing bundle, an empty or
     missing directory in a writable parent); BundleError saying what is wrong otherwise."""
     dest = Path(path).expanduser().absolute()
-    if dest.exists() or dest.is_symlink():
-        if not dest.is_dir() or dest.is_symlink():
-            raise BundleError(dest, "exists and is not a bundle directory; remove it or choose another path")
-        if not (dest / MANIFEST_FILE).is_file() and any(dest.iterdir()):
-            raise BundleError(dest, f"non-empty directory without {MANIFEST_FILE}; choose another path")
-    parent = dest.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise BundleError(dest, f"cannot be written: no write permission in {parent}; choose another path")
+    problem = writable_directory_problem(dest)
+    if problem is None and dest.is_dir() and not (dest / MANIFEST_FILE).is_file() and any(dest.iterdir()):
+        problem = f"non-empty directory without {MANIFEST_FILE} (not a bundle); choose another path"
+    # a bundle is written beside its destination and swapped in, so the parent must be writable too
+    if problem is None and dest.exists():
+        problem = writable_directory_problem(dest.parent)
+    if problem is not None:
+        raise BundleError(dest, f"{problem}; choose another path" if "choose" not in problem else problem)
     return dest
 
 

@@ -63,6 +63,24 @@ def atomic_save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 110) -
     atomic_write_bytes(path, buf.getvalue())
 
 
+def writable_directory_problem(path: str | os.PathLike[str]) -> str | None:
+    """Why a directory could not later be created or written at `path` (a file there, no write permission in the
+    nearest existing folder), or None if it can; checked before long work so that the work is not lost."""
+    dest = Path(path).expanduser().absolute()
+    if dest.is_symlink() or (dest.exists() and not dest.is_dir()):
+        return "exists and is not a directory"
+    probe = dest
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"cannot be created: {probe} is not a directory"
+    try:  # a real try (os.access says yes to root even on read-only or virtual file systems)
+        os.rmdir(tempfile.mkdtemp(prefix=".robocap-write-check-", dir=probe))
+    except OSError as exc:
+        return f"cannot be written: creating a folder in {probe} failed ({exc.strerror or exc})"
+    return None
+
+
 def sha256_bytes(data: bytes) -> str:
     """Hex sha256 of `data`."""
     return hashlib.sha256(data).hexdigest()
