@@ -44,9 +44,9 @@ def test_the_installed_params_files_are_the_generated_ones_and_hold_every_parame
         source = ROOT / "src" / package / "config" / name
         assert installed.read_text() == source.read_text(), f"{installed}: stale; run `make build`"
         data = yaml.safe_load(installed.read_text())
-        assert set(data) == set(nodes)
+        assert set(data) == {f"/**/{node}" for node in nodes}  # any namespace (launch, -r __ns:=/robot2)
         for node, config in nodes.items():
-            values = data[node]["ros__parameters"]
+            values = data[f"/**/{node}"]["ros__parameters"]
             declared = ros_parameters(type(config))
             assert set(values) == set(declared), node
             for parameter, info in declared.items():

@@ -1,6 +1,6 @@
 # Generated from the config classes by: python -m robocap_msgs_py.parameters yaml robocap_segmenter.node:SegmenterNodeConfig@robocap_segmenter robocap_captioner.node:CaptionerNodeConfig@robocap_captioner
 # Edit the settings in the code, not this file (then: make params).
-robocap_segmenter:
+/**/robocap_segmenter:
   ros__parameters:
     # Model bundle directory; empty = the default bundle shipped with robocap_captioner; give the captioner the same
     # one; start-up only
@@ -44,7 +44,7 @@ robocap_segmenter:
     # Consecutive frames further apart than this (stamp time): the stream was interrupted, an open action is dropped
     # as lost and the segmenter re-synchronises [s]; in (0, 600]; start-up only
     max_frame_gap_s: 2.0
-robocap_captioner:
+/**/robocap_captioner:
   ros__parameters:
     # Model bundle directory; empty = the default bundle shipped with robocap_captioner; must be the same bundle as
     # the segmenter's; start-up only

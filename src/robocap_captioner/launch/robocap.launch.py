@@ -5,8 +5,9 @@
     ros2 launch robocap_captioner robocap.launch.py namespace:=/robot2 seed:=3 num_actions:=10 speed_factor:=3.0
     ros2 launch robocap_captioner robocap.launch.py --show-args
 
-The segmenter and captioner read the installed parameters file (share/robocap_captioner/config/robocap_params.yaml);
-the arguments below override it. The simulator holds still until the segmenter listens to its sensors and the
+The nodes read the installed parameters files (share/robocap_captioner/config/robocap_params.yaml,
+share/robocap_sim/config/sim_params.yaml; their `/**/node_name` keys apply in any namespace); the arguments below
+override them. The simulator holds still until the segmenter listens to its sensors and the
 captioner to the segmenter's closed actions (`wait_for_subscribers`, `wait_for_captioner`), so no action is lost
 while the nodes start. Each node ends within 2 s of SIGINT or SIGTERM, and also when this launch process dies.
 (launch is not installable from PyPI: tests/test_launch_file.py loads this file with a stand-in for the launch API
@@ -42,13 +43,14 @@ def _value(name: str, kind: type) -> ParameterValue:
 
 def generate_launch_description() -> LaunchDescription:
     params = os.path.join(get_package_share_directory("robocap_captioner"), "config", "robocap_params.yaml")
+    sim_params = os.path.join(get_package_share_directory("robocap_sim"), "config", "sim_params.yaml")
     namespace = LaunchConfiguration("namespace")
     return LaunchDescription([
         *(DeclareLaunchArgument(name, default_value=default, description=description)
           for name, default, description, _ in ARGUMENTS),
         Node(package="robocap_sim", executable="node", name="robocap_sim", namespace=namespace,
              condition=IfCondition(LaunchConfiguration("sim")), output="screen",
-             parameters=[{"seed": _value("seed", int), "num_actions": _value("num_actions", int),
+             parameters=[sim_params, {"seed": _value("seed", int), "num_actions": _value("num_actions", int),
                           "speed_factor": _value("speed_factor", float),
                           "wait_for_subscribers": 1, "wait_for_captioner": True}]),
         Node(package="robocap_segmenter", executable="node", name="robocap_segmenter", namespace=namespace,

@@ -55,8 +55,8 @@ from robocap_captioner.experiment import (
 from robocap_captioner.seq2seq import VARIANTS
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
-from robocap_msgs_py.files import writable_directory_problem
 from robocap_msgs_py.config import OptionTable, to_dict
+from robocap_msgs_py.files import writable_directory_problem
 
 # ----------------------------------------------------------------------------------------------------------
 # Worker processes (spawn): each loads the dataset once and runs folds with one torch thread.

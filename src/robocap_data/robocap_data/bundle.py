@@ -28,8 +28,12 @@ from pathlib import Path
 from typing import Any, Final
 
 from robocap_msgs_py.conversions import MessageRejected
-from robocap_msgs_py.files import (replace_directory, sha256_bytes, temporary_sibling_directory,
-                                   writable_directory_problem)
+from robocap_msgs_py.files import (
+    replace_directory,
+    sha256_bytes,
+    temporary_sibling_directory,
+    writable_directory_problem,
+)
 from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, FrameLayout
 from robocap_msgs_py.jsonable import json_text
 from robocap_msgs_py.wire import parse_json_object

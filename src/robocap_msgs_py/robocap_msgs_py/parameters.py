@@ -342,12 +342,14 @@ def _comment(info: FieldInfo) -> str:
 
 
 def parameters_yaml(nodes: Mapping[str, object], *, header: str = "", width: int = 116) -> str:
-    """A ROS params file (`node: ros__parameters: ...`) of each node's config (or list of configs), every
+    """A ROS params file (`/**/node: ros__parameters: ...`) of each node's config (or list of configs), every
     parameter under a comment with its help, unit, range and whether it is live; empty lists are commented
     out (ROS cannot type them)."""
     lines = [f"# {text}" for text in header.splitlines()]
     for node_name, value in nodes.items():
-        key = node_name if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", node_name) else json.dumps(node_name)
+        # a bare name matches only a node in the root namespace: `/**/name` matches it in any namespace
+        # (`ros2 run ... -r __ns:=/robot2`, a launch file's namespace)
+        key = f"/**/{node_name}" if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", node_name) else json.dumps(node_name)
         lines += [f"{key}:", "  ros__parameters:"]
         opened: list[str] = []
         for config in _configs(value):

@@ -337,7 +337,7 @@ def test_parameters_yaml_is_a_commented_params_file_that_ros_reads_back(make_nod
     text = parameters_yaml({names["seg"]: seg_config, names["sim"]: [sim_config], names["nested"]: nested},
                            header="Generated for a test.")
     lines = text.splitlines()
-    assert lines[:3] == ["# Generated for a test.", f"{names['seg']}:", "  ros__parameters:"]
+    assert lines[:3] == ["# Generated for a test.", f"/**/{names['seg']}:", "  ros__parameters:"]
     assert "    # Still this long (stamp time) after the last motion: the action has ended [s]; in [0.1, 60]; live" \
         in lines
     assert lines[lines.index("    hold_time_s: 3.0") - 1].endswith("; live")
@@ -350,17 +350,19 @@ def test_parameters_yaml_is_a_commented_params_file_that_ros_reads_back(make_nod
     assert "    # topic_map: []  (empty by default: ROS cannot type an empty list)" not in lines
     assert max(len(line) for line in lines) <= 120
     loaded = yaml.safe_load(text)  # launch and PyYAML read floats as floats (1e-06 alone would be a string)
-    assert loaded[names["nested"]]["ros__parameters"]["rate"] == 1e-6
-    assert loaded[names["sim"]]["ros__parameters"]["action_mix"][4] == 1e-7
+    assert loaded[f"/**/{names['nested']}"]["ros__parameters"]["rate"] == 1e-6
+    assert loaded[f"/**/{names['sim']}"]["ros__parameters"]["action_mix"][4] == 1e-7
 
     path = tmp_path / "params.yaml"
     path.write_text(text, encoding="utf-8")
     for key, config in (("seg", seg_config), ("sim", sim_config), ("nested", nested)):
-        node = Node(names[key], context=context, cli_args=["--ros-args", "--params-file", str(path)])
-        try:
-            assert declare_config(node, type(config)()) == config, key
-        finally:
-            node.destroy_node()
+        for namespace in ("/", "/robot2"):  # the file applies to the node in any namespace (launch, -r __ns:=)
+            node = Node(names[key], namespace=namespace, context=context,
+                        cli_args=["--ros-args", "--params-file", str(path)])
+            try:
+                assert declare_config(node, type(config)()) == config, (key, namespace)
+            finally:
+                node.destroy_node()
     assert "    # topic_map: []  (empty by default: ROS cannot type an empty list)" in \
         parameters_yaml({"sim": SimNodeSample()}).splitlines()
 
@@ -387,7 +389,7 @@ def test_the_command_line_prints_and_checks_generated_files(tmp_path: Path,
     text = capsys.readouterr().out
     assert text.startswith("# Generated from the config classes by: python -m robocap_msgs_py.parameters yaml "
                            f"{spec} config_samples:SimNodeSample@robocap_sim\n# Edit the settings in the code")
-    assert "robocap_segmenter:\n  ros__parameters:\n" in text and "robocap_sim:\n" in text
+    assert "\n/**/robocap_segmenter:\n  ros__parameters:\n" in text and "\n/**/robocap_sim:\n" in text
     shipped = tmp_path / "robocap_params.yaml"
     shipped.write_text(text, encoding="utf-8")
     assert main(["yaml", spec, "config_samples:SimNodeSample@robocap_sim", "--check", str(shipped)]) == 0

@@ -1,6 +1,6 @@
 # Generated from the config classes by: python -m robocap_msgs_py.parameters yaml robocap_sim.node:SimNodeConfig@robocap_sim
 # Edit the settings in the code, not this file (then: make params).
-robocap_sim:
+/**/robocap_sim:
   ros__parameters:
     # Seed of the world layout and of every action drawn; in [0, 2147483647]; start-up only
     seed: 0
