@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import sys
 import types
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,7 @@ from robocap_sim.node import SimNodeConfig
 
 CONFIGS: dict[str, type] = {"robocap_sim": SimNodeConfig, "robocap_segmenter": SegmenterNodeConfig,
                             "robocap_captioner": CaptionerNodeConfig}
-PARSE = {int: int, float: float, str: str, bool: lambda text: {"true": True, "false": False}[text.lower()]}
+PARSE: dict[type, Callable[[str], Any]] = {int: int, float: float, str: str, bool: lambda text: {"true": True, "false": False}[text.lower()]}
 
 
 @dataclass
