@@ -26,7 +26,8 @@ from robocap_sim.node import SimNodeConfig
 
 CONFIGS: dict[str, type] = {"robocap_sim": SimNodeConfig, "robocap_segmenter": SegmenterNodeConfig,
                             "robocap_captioner": CaptionerNodeConfig}
-PARSE: dict[type, Callable[[str], Any]] = {int: int, float: float, str: str, bool: lambda text: {"true": True, "false": False}[text.lower()]}
+PARSE: dict[type, Callable[[str], Any]] = {int: int, float: float, str: str,
+                                           bool: lambda text: {"true": True, "false": False}[text.lower()]}
 
 
 @dataclass
