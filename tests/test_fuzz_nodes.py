@@ -36,9 +36,10 @@ from robocap_msgs_py.conversions import (
     joint_state_to_array,
     twist_to_array,
 )
+from robocap_msgs_py.diagnostics import MAX_TEXT
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_PUBLISHER_QOS
-from robocap_msgs_py.wire import CaptionDetail, ClosedAction
+from robocap_msgs_py.wire import MAX_ACTION_FRAMES, CaptionDetail, ClosedAction
 from robocap_segmenter.node import MAX_ABS_VALUE
 from robocap_testing.plugin import node_logs
 
@@ -89,7 +90,9 @@ class Fuzzer:
         msg.header.stamp.sec, msg.header.stamp.nanosec = stamp // S, stamp % S
         names = list(JOINT_NAMES)
         r = self.rng.random()
-        if r < 0.1:
+        if r < 0.005:  # huge: its error must still be a capped line on /diagnostics
+            names = [f"joint_{i}" for i in range(100_000)]
+        elif r < 0.1:
             names = [f"joint_{i}" for i in range(self.rng.randint(0, 12))]
         elif r < 0.15:
             names[self.rng.randrange(9)] = names[0]
@@ -151,7 +154,7 @@ class Fuzzer:
             return String(data=rng.choice(["", "not json", "[1,2]", "{", "null", '{"a": NaN}', *HOSTILE_JSON]))
         if r < 0.2:
             return String(data=json.dumps(self._json_value()))
-        frames = rng.randint(0, 6)
+        frames = rng.randint(0, 6) if rng.random() > 0.01 else MAX_ACTION_FRAMES + 1  # rarely, beyond the bound
         record: dict[str, Any] = {
             "session": rng.choice([1, 2**64, "x", None]) if rng.random() < 0.1 else 7,
             "action_id": rng.randint(0, 10**6),
@@ -331,6 +334,9 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
             if topic == topics.CLOSED_ACTION:
                 assert rejected == invalid[topic], (topic, rejected, invalid[topic], cap)
         assert diagnostics_seen == sorted(set(diagnostics_seen))  # diagnostics kept coming
+        for name, values in (("segmenter", seg), ("captioner", cap)):
+            longest = max(values.values(), key=len)
+            assert len(longest) <= MAX_TEXT, f"{name}: a /diagnostics value of {len(longest)} characters"
         assert sum(lost.values()) <= 0.05 * sum(sent.values()), dict(lost)
         print(f"fuzzed {MESSAGES} messages per topic ({sum(sent.values())} in all) in {fuzz_s:.0f} s; "
               f"invalid in themselves {dict(invalid)}; lost in transport (best effort) {dict(lost)}; "

@@ -8,6 +8,7 @@ import math
 import os
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import Twist
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -21,7 +22,7 @@ from robocap_msgs_py.conversions import (
     twist_to_array,
 )
 from robocap_msgs_py.frame_layout import JOINT_NAMES
-from robocap_msgs_py.wire import ClosedAction, parse_json_object
+from robocap_msgs_py.wire import CaptionDetail, ClosedAction, parse_json_object
 
 FEATURE_DIM = 22
 EXAMPLES = int(os.environ.get("ROBOCAP_FUZZ_EXAMPLES", "200"))
@@ -101,7 +102,8 @@ def test_twist_conversion_never_fails_otherwise(values: list[float]) -> None:
 
 
 json_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-(2**70), 2**70) | st.floats() | st.text(max_size=8),
+    st.none() | st.booleans() | st.integers(-(2**70), 2**70) | st.sampled_from([10**400, -(10**400)]) | st.floats()
+    | st.text(max_size=8),
     lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=6), children, max_size=4),
     max_leaves=20,
 )
@@ -145,6 +147,11 @@ def test_closed_action_decoding_never_fails_otherwise(text: str) -> None:
     assert np.all(np.isfinite(action.features)) and action.tokens and min(action.tokens) >= 0
 
 
+HOSTILE_JSON = ("[" * 100000, '{"session":' + "9" * 5000 + "}", '{"x": 1' + "0" * 400 + "}", '{"a":' * 5000 + "1"
+                + "}" * 5000, '{"x": ' + "-" * 10 + "1}", '"' + "\\u0000" * 1000 + '"')
+"""Texts that once ended a node (RecursionError, the int digit limit, float overflow) and their relatives."""
+
+
 @given(st.text(max_size=80))
 @FUZZ
 def test_json_strings_never_fail_otherwise(text: str) -> None:
@@ -152,3 +159,16 @@ def test_json_strings_never_fail_otherwise(text: str) -> None:
         parse_json_object(text)
     except MessageRejected as exc:
         assert exc.reason.startswith("json_")
+
+
+@pytest.mark.parametrize("text", HOSTILE_JSON, ids=["deep_list", "long_int", "huge_float", "deep_object",
+                                                    "bad_number", "nul_escapes"])
+def test_hostile_json_is_one_rejection_on_every_record(text: str) -> None:
+    for decode in (parse_json_object, lambda t: ClosedAction.from_msg(String(data=t)),
+                   lambda t: CaptionDetail.from_msg(String(data=t))):
+        try:
+            decode(text)
+        except MessageRejected as exc:
+            assert exc.reason.startswith(("json_", "action_", "detail_")) and len(str(exc)) <= 300, exc
+        else:
+            raise AssertionError(f"accepted {text[:40]!r}")
