@@ -61,17 +61,29 @@ def test_n_actions_give_n_captions_in_order(live_run: LiveRun) -> None:
 def test_live_tokens_and_captions_equal_offline_on_the_same_frames(live_run: LiveRun) -> None:
     bundle = live_run.bundle
     encoder = bundle.frame_encoder
+    layout = bundle.layout
+    joints, twist = slice(0, layout.num_joints), slice(layout.num_joints, layout.num_joints + layout.num_twist)
+    image = slice(layout.num_joints + layout.num_twist, layout.width)
     for outcome in live_run.record.outcomes:
         detail = outcome.caption
         assert detail is not None, live_run.logs
-        frames = live_run.record.frames_between(int(detail.start_stamp_ns), int(detail.end_stamp_ns))  # type: ignore[call-overload]
-        assert len(frames) == detail.num_frames
-        features = encoder.features(np.stack([f.joints for f in frames]), np.stack([f.twist for f in frames]),
-                                    np.stack([f.image for f in frames]))
-        tokens = encoder.tokens(encoder.cluster_ids(features))
-        assert tuple(tokens) == detail.tokens
-        inputs = np.asarray(tokens, dtype=np.int64) if bundle.config.uses_tokens else features
+        closed = live_run.record.closed_actions[detail.action_id]
+        # Offline on the frames the segmenter used: the same cluster ids, tokens and caption.
+        assert tuple(encoder.cluster_ids(closed.features)) == closed.cluster_ids
+        tokens = encoder.tokens(closed.cluster_ids)
+        assert tuple(tokens) == detail.tokens == closed.tokens
+        inputs = np.asarray(tokens, dtype=np.int64) if bundle.config.uses_tokens else closed.features
         assert bundle.caption(inputs, beam_size=5).text == detail.caption
+        # Those frames are the simulator's: the same ticks, joints and image embeddings. A Twist has no stamp, so
+        # on a loaded machine one can be read after the next JointState and go with that frame instead.
+        frames = live_run.record.frames_between(int(detail.start_stamp_ns), int(detail.end_stamp_ns))  # type: ignore[call-overload]
+        assert len(frames) == detail.num_frames == closed.num_frames
+        offline = encoder.features(np.stack([f.joints for f in frames]), np.stack([f.twist for f in frames]),
+                                   np.stack([f.image for f in frames]))
+        np.testing.assert_allclose(closed.features[:, joints], offline[:, joints], rtol=0, atol=1e-5)
+        np.testing.assert_allclose(closed.features[:, image], offline[:, image], rtol=0, atol=1e-4)
+        moved_twists = int(np.sum(np.any(np.abs(closed.features[:, twist] - offline[:, twist]) > 1e-5, axis=1)))
+        assert moved_twists <= max(2, closed.num_frames // 10), f"{moved_twists} of {closed.num_frames} twists differ"
 
 
 def test_live_accuracy_is_near_the_bundles_offline_figure(live_run: LiveRun) -> None:

@@ -36,9 +36,9 @@ from robocap_msgs_py.conversions import (
     stamp_to_ns,
     twist_to_array,
 )
-from robocap_msgs_py.qos import EVENT_QOS
+from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
-from robocap_msgs_py.wire import ActionRecord, CaptionDetail, FrameTokens
+from robocap_msgs_py.wire import ActionRecord, CaptionDetail, ClosedAction, FrameTokens
 
 
 @dataclass(frozen=True)
@@ -104,6 +104,8 @@ class GraphRecord:
     unmatched_captions: list[CaptionDetail] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
     frames: list[Frame] = field(default_factory=list)
+    closed_actions: dict[int, ClosedAction] = field(default_factory=dict)
+    """With record_frames: the segmenter's closed actions by action id (the frames it really used)."""
     diagnostics_received: int = 0
     """/diagnostics messages received (a node that stops responding stops sending them)."""
     diagnostic_levels: dict[str, int] = field(default_factory=dict)
@@ -143,6 +145,7 @@ class LiveGraph:
             self._node.create_subscription(JointState, topics.JOINT_STATES, self._joints, frame_qos)
             self._node.create_subscription(Twist, topics.BASE_VELOCITY, self._twist, frame_qos)
             self._node.create_subscription(Image, topics.HAND_CAMERA_IMAGE, self._image, frame_qos)
+            self._node.create_subscription(String, topics.CLOSED_ACTION, self._closed_action, ACTION_QOS)
 
     def _joints(self, msg: JointState) -> None:
         # e.g. stale stamps of a restarted simulator: the observer must not die of them
@@ -157,6 +160,11 @@ class LiveGraph:
     def _image(self, msg: Image) -> None:
         with contextlib.suppress(MessageRejected):
             self.record.frames += self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
+
+    def _closed_action(self, msg: String) -> None:
+        with contextlib.suppress(MessageRejected):
+            action = ClosedAction.from_msg(msg)
+            self.record.closed_actions[action.action_id] = action
 
     def _tokens(self, msg: String) -> None:
         with contextlib.suppress(MessageRejected):  # (fault and fuzz tests publish garbage on these topics too)
