@@ -1,238 +1,235 @@
-"""Copies of robocap's configs declared with robocap_msgs_py.config, to prove the design in the tests: the node
-configs (flattened groups keep today's flat ROS names) and the experiment config composed of the component
-configs (not a flat copy), with the migration that reads today's flat ExperimentConfig dict."""
+"""Toy configs of a made-up greenhouse, declared with robocap_msgs_py.config, for the library's own tests.
+
+They belong to no robocap component on purpose (the real configs are tested by their owners): two node configs
+whose flattened groups give flat ROS names, and a season plan composed of nested configs, with the migration
+that reads an older, flat season dict and the option names of an older command line."""
 
 from dataclasses import dataclass
 from itertools import pairwise
 
 from robocap_msgs_py.config import ConfigError, fmt, group, moved, setting, validate
 
-VARIANTS = ("vanilla", "explicit", "implicit", "hybrid")
+CROPS = ("tomato", "pepper", "lettuce", "basil")
+
+
+# Two nodes of the greenhouse --------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class AssemblySample:
-    """Like robocap_segmenter.frame_assembly.AssemblyConfig."""
+class MistingSample:
+    """Misting in pulses; a cross-field rule between two start-up durations."""
 
-    reorder_window_s: float = setting(
-        1.0, "A frame missing its image or joints this long (stamp time) after newer stamps arrived is dropped",
-        unit="s", range=(0.0, 60.0), open=(True, False))
-    clock_jump_s: float = setting(10.0, "A stamp this far behind the newest one means the publisher's clock "
-                                        "restarted", unit="s", range=(0.0, None), open=(True, False))
-    clock_reset_frames: int = setting(3, "This many consecutive increasing JointState stamps behind the last frame "
-                                         "also mean a clock restart", range=(2, None))
+    pulse_s: float = setting(1.0, "Length of one mist pulse", unit="s", range=(0.0, 60.0), open=(True, False))
+    min_pulses: int = setting(3, "Pulses in one misting round", range=(2, None))
+    pause_s: float = setting(10.0, "Pause between two pulses", unit="s", range=(0.0, None), open=(True, False))
 
     def __post_init__(self) -> None:
         validate(self)
-        if self.clock_jump_s <= self.reorder_window_s:
-            raise ConfigError("clock_jump_s", f"must be larger than reorder_window_s ({fmt(self.reorder_window_s)}), "
-                                              f"got {fmt(self.clock_jump_s)}")
+        if not self.pause_s > self.pulse_s:
+            raise ConfigError("pause_s", f"must be larger than pulse_s ({fmt(self.pulse_s)}), got {fmt(self.pause_s)}")
 
 
 @dataclass(frozen=True)
-class BoundarySample:
-    """Like robocap_segmenter.action_boundaries.BoundaryConfig; the thresholds may change live."""
+class FrostGuardSample:
+    """Frost protection; most thresholds may change while the node runs."""
 
-    hold_time_s: float = setting(3.0, "Still this long (stamp time) after the last motion: the action has ended",
-                                 unit="s", range=(0.1, 60.0), live=True)
-    joint_tolerance: float = setting(2e-3, "Largest per-frame joint change that counts as still", unit="rad or m",
-                                     range=(0.0, None), open=(True, False), live=True)
-    twist_tolerance: float = setting(5e-3, "Largest base speed component that counts as still", unit="m/s, rad/s",
-                                     range=(0.0, None), open=(True, False), live=True)
-    min_action_frames: int = setting(3, "Moving bursts shorter than this are jitter, not actions", range=(1, None))
-    max_action_s: float = setting(180.0, "An action still open after this long is closed anyway", unit="s",
-                                  range=(0.0, None), open=(True, False), live=True)
-    boundary_fallback_factor: float = setting(4.0, "With executive boundary hints present, stillness closes an "
-                                                   "action only after hold_time_s times this", range=(1.0, None))
-    max_frame_gap_s: float = setting(2.0, "Frames further apart than this (stamp time): the stream broke, the open "
-                                          "action is lost", unit="s", range=(0.0, 600.0), open=(True, False))
+    confirm_s: float = setting(2.0, "Frost guard acts once the air stays below freezing this long", unit="s",
+                               range=(0.5, 90.0), live=True)
+    max_run_s: float = setting(900.0, "The frost heater is stopped after running this long", unit="s",
+                               range=(0.0, None), open=(True, False), live=True)
+    min_cycles: int = setting(2, "Heater cycles needed before the guard reports success", range=(1, None))
+    dew_margin: float = setting(4e-3, "Least humidity gap to the dew point that counts as dry", unit="kg/kg",
+                                range=(0.0, None), open=(True, False), live=True)
+    gust_tolerance: float = setting(0.25, "Wind below this counts as calm", unit="m/s", range=(0.0, None),
+                                    open=(True, False), live=True)
+    backoff_factor: float = setting(2.0, "After a sensor fault, confirm_s is stretched by this", range=(1.0, None))
+    max_sensor_gap_s: float = setting(30.0, "Readings further apart than this: the sensor is lost", unit="s",
+                                      range=(0.0, 600.0), open=(True, False))
 
     def __post_init__(self) -> None:
         validate(self)
-        if self.max_action_s <= self.hold_time_s:
-            raise ConfigError("max_action_s", f"must exceed hold_time_s ({fmt(self.hold_time_s)}), "
-                                              f"got {fmt(self.max_action_s)}")
+        if self.max_run_s <= self.confirm_s:
+            raise ConfigError("max_run_s",
+                              f"must exceed confirm_s ({fmt(self.confirm_s)}), got {fmt(self.max_run_s)}")
 
 
 @dataclass(frozen=True)
-class SegmenterNodeSample:
-    """Like robocap_segmenter.node.SegmenterNodeConfig, composing the cores' configs with today's flat names."""
+class GreenhouseNodeSample:
+    """A node config with its own fields and two flattened groups (their fields keep short ROS names)."""
 
-    model: str = setting("", "Model bundle directory; empty = the default bundle shipped with robocap_captioner")
-    use_boundary_topic: bool = setting(True, "Close actions on the executive's boundary hints when published")
-    diagnostics_period_s: float = setting(1.0, "Period of /diagnostics reports", unit="s", range=(0.05, 60.0))
-    warn_throttle_s: float = setting(5.0, "Least time between two warnings about rejected messages", unit="s",
-                                     range=(0.0, None), live=True)
-    assembly: AssemblySample = group(AssemblySample, "Pairing joint states, twists and images into frames",
-                                     flatten=True)
-    boundary: BoundarySample = group(BoundarySample, "Closing actions by stillness or boundary hints", flatten=True)
+    site: str = setting("", "Name of the greenhouse; empty = the host name")
+    night_mode: bool = setting(True, "Dim the grow lights between dusk and dawn")
+    report_period_s: float = setting(1.0, "Period of status reports", unit="s", range=(0.05, 60.0))
+    alarm_repeat_s: float = setting(5.0, "Least time between two alarms of one sensor", unit="s", range=(0.0, None),
+                                    live=True)
+    misting: MistingSample = group(MistingSample, "Mist pulses", flatten=True)
+    frost: FrostGuardSample = group(FrostGuardSample, "Frost protection", flatten=True)
 
     def __post_init__(self) -> None:
         validate(self)
 
 
 @dataclass(frozen=True)
-class SimNodeSample:
-    """Like robocap_sim.node.SimNodeConfig plus the SimConfig fields the node exposes."""
+class IrrigationNodeSample:
+    """A node config with every ROS parameter type: ints, floats, strings, bools and their lists."""
 
-    seed: int = setting(0, "Seed of the world layout and of every action drawn", range=(0, 2**31 - 1))
-    num_actions: int = setting(0, "Actions to perform, then stop (0 = endless)", range=(0, None))
-    speed_factor: float = setting(1.0, "Simulated seconds per wall second", range=(0.01, 1000.0), live=True)
-    frame_id: str = setting("hand_camera_frame", "frame_id of the camera image and joint state headers")
-    action_mix: tuple[float, float, float, float, float] = setting(
-        (1.0, 1.0, 1.0, 1.0, 1.0), "Relative weights of bring, put, pick_up, drop, go_to_see", range=(0.0, None),
-        live=True)
-    topic_map: tuple[str, ...] = setting((), "'FROM:=TO' topic renames")
-    retries: tuple[int, ...] = setting((1, 2), "Back-off steps", range=(1, 10))
-    wait_for_subscribers: int = setting(0, "Start simulating only once this many nodes subscribe", range=(0, 100))
-    internal_hz: int = setting(240, "Physics steps per simulated second", range=(30, 2000), ros=False)
-
-    def __post_init__(self) -> None:
-        validate(self)
-        if sum(self.action_mix) <= 0.0:
-            raise ConfigError("action_mix", f"at least one weight must be > 0, got {fmt(self.action_mix)}")
-
-
-# The experiment, composed ----------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class CAESample:
-    """Like robocap_segmenter.cae.CAEConfig."""
-
-    embedding_dim: int = setting(10, "Width of the image embedding", range=(1, 4096))
-    channels: tuple[int, ...] = setting((16, 32, 64), "Output channels of the strided encoder convolutions",
-                                        range=(1, 512))
-    input_downsample: int = setting(2, "Average-pool factor of the image before the encoder", choices=(1, 2, 4, 8))
-    target_downsample: int = setting(4, "Average-pool factor of the reconstruction target", range=(1, 120))
-    histogram_weight: float = setting(16.0, "Weight of the colour-histogram loss (0 disables it)", range=(0.0, 100.0))
-    epochs: int = setting(20, "CAE training epochs", range=(1, 10_000))
-    learning_rate: float = setting(1e-3, "Adam learning rate of the CAE", range=(0.0, 1.0), open=(True, False))
-    max_train_images: int = setting(10_000, "Train on at most this many images (a seeded subset)",
-                                    range=(1, 10_000_000))
-    seed: int = setting(0, "Seed of the CAE (per fold: the experiment seed + fold)", range=(0, 2**32 - 1),
-                        derived=True)
+    controller_id: int = setting(0, "Bus address of the valve controller on the greenhouse's field bus",
+                                 range=(0, 65535))
+    flow_rate: float = setting(1.0, "Litres per minute through one open valve", range=(0.1, 50.0), live=True)
+    cycles: int = setting(0, "Watering cycles to run, then stop (0 = endless)", range=(0, None))
+    bed_shares: tuple[float, float, float, float] = setting(
+        (1.0, 1.0, 1.0, 1.0), "Relative water shares of the tomato, pepper, lettuce and basil beds",
+        range=(0.0, None), live=True)
+    sensor_frame: str = setting("bench_3", "Bench the soil sensors are mounted on")
+    valve_names: tuple[str, ...] = setting((), "'BED:=VALVE' valve assignments")
+    retry_minutes: tuple[int, ...] = setting((2, 5), "Minutes before re-opening a stuck valve, one per try",
+                                             range=(1, 60))
+    min_sensors: int = setting(0, "Water only once this many soil sensors report", range=(0, 64))
+    control_hz: int = setting(50, "Rate of the valve control loop", range=(1, 1000), ros=False)
 
     def __post_init__(self) -> None:
         validate(self)
-        if not 1 <= len(self.channels) <= 5:
-            raise ConfigError("channels", f"must be 1 to 5 channel counts, got {len(self.channels)}")
-        if self.target_downsample < self.input_downsample or 120 % self.target_downsample \
-                or 160 % self.target_downsample:
-            raise ConfigError("target_downsample", f"must be >= input_downsample ({self.input_downsample}) and "
-                                                   f"divide 120 and 160, got {self.target_downsample}")
+        if not any(share > 0.0 for share in self.bed_shares):
+            raise ConfigError("bed_shares", f"at least one share must be > 0, got {fmt(self.bed_shares)}")
+
+
+# A season plan, composed of nested configs ------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class KMeansSample:
-    """Like robocap_segmenter.quantizer.KMeansConfig: k = None means 'choose it by the elbow method'."""
+class HeaterSample:
+    """Nested (not flattened) under a flattened group; a derived field and cross-field rules."""
 
-    k: int | None = setting(150, "K-means classes (paper: 150)", range=(2, 100_000),
-                            none_means="elbow", ros=False)
-    k_range: tuple[int, ...] = setting(tuple(range(10, 301, 10)), "Candidates of the elbow method, increasing",
-                                       range=(1, None))
-    n_init: int = setting(4, "K-means++ restarts; the lowest inertia is kept", range=(1, 100))
+    zones: int = setting(10, "Heating zones", range=(1, 4096))
+    stages_w: tuple[int, ...] = setting((500, 1000, 2000), "Power of each heating stage in watts", range=(1, 5000))
+    sensor_step: int = setting(1, "Read every n-th temperature sensor", choices=(1, 2, 3, 6))
+    control_step: int = setting(3, "Adjust the power every n-th reading", range=(1, 60))
+    boost: float = setting(16.0, "Extra power on cold mornings in percent (0 disables it)", range=(0.0, 100.0))
+    max_minutes: int = setting(20, "Longest heating run in minutes", range=(1, 10_000))
+    ramp_rate: float = setting(1e-3, "Largest air temperature rise per second", range=(0.0, 1.0),
+                               open=(True, False))
+    max_readings: int = setting(10_000, "Keep at most this many readings", range=(1, 10_000_000))
+    serial: int = setting(0, "Serial number (set by the installer)", range=(0, 2**32 - 1), derived=True)
 
     def __post_init__(self) -> None:
         validate(self)
-        if len(self.k_range) < 3 or any(b <= a for a, b in pairwise(self.k_range)):
-            raise ConfigError("k_range", f"must be >= 3 strictly increasing integers, got {list(self.k_range)}")
+        if not 1 <= len(self.stages_w) <= 5:
+            raise ConfigError("stages_w", f"must be 1 to 5 stages, got {len(self.stages_w)}")
+        if self.control_step < self.sensor_step or 60 % self.control_step or 90 % self.control_step:
+            raise ConfigError("control_step", f"must be >= sensor_step ({self.sensor_step}) and divide 60 and 90, "
+                                              f"got {self.control_step}")
 
 
 @dataclass(frozen=True)
-class BPESample:
-    """Like robocap_segmenter.bpe.BPEConfig; `num_merges` was once called `symbols` (subword-nmt)."""
+class LampSample:
+    """`hours = None` means 'follow the daylight'."""
 
-    num_merges: int = setting(200, "BPE merge operations (paper: vocabulary 200)", range=(0, 100_000), key="symbols")
-    min_frequency: int = setting(2, "Stop when the most frequent pair occurs fewer times", range=(1, 100_000))
+    hours: int | None = setting(14, "Hours of lamp light a day", range=(2, 24), none_means="daylight", ros=False)
+    dimming_steps: tuple[int, ...] = setting(tuple(range(10, 101, 10)), "Brightness levels in percent, increasing",
+                                             range=(1, None))
+    n_lamps: int = setting(4, "Lamps per bed", range=(1, 100))
 
     def __post_init__(self) -> None:
         validate(self)
+        if len(self.dimming_steps) < 3 or any(b <= a for a, b in pairwise(self.dimming_steps)):
+            raise ConfigError("dimming_steps",
+                              f"must be >= 3 strictly increasing integers, got {list(self.dimming_steps)}")
 
 
 @dataclass(frozen=True)
-class EncoderSample:
-    """The frame encoder: CAE, K-means and BPE, each its own config."""
+class VentSample:
+    """`open_percent` was once stored as `opening`."""
 
-    cae: CAESample = group(lambda: CAESample(epochs=8, max_train_images=1500), "Convolutional autoencoder")
-    kmeans: KMeansSample = group(KMeansSample, "K-means quantisation")
-    bpe: BPESample = group(BPESample, "Byte-pair encoding of the cluster ids")
+    open_percent: int = setting(30, "How far the roof vents open", range=(0, 100), key="opening")
+    max_wind_kmh: int = setting(40, "Close the vents above this wind speed", range=(1, 200))
 
     def __post_init__(self) -> None:
         validate(self)
 
 
 @dataclass(frozen=True)
-class CaptionerSample:
-    """Like the hyper-parameters of robocap_captioner.seq2seq.Seq2SeqConfig (sizes from the data are derived)."""
+class ClimateSample:
+    """Three nested groups, one of them with the season's own defaults (a factory)."""
 
-    hidden_size: int = setting(160, "LSTM units", range=(1, 100_000))
-    word_embedding_dim: int = setting(160, "Caption word embedding size", range=(1, 100_000))
-    token_embedding_dim: int = setting(160, "BPE token embedding size", range=(1, 100_000))
-    dropout: float = setting(0.5, "Dropout probability", range=(0.0, 1.0), open=(False, True))
-    max_caption_length: int = setting(30, "Most words in a caption (<eos> not counted)", range=(1, 10_000))
-    input_dim: int = setting(22, "Width of a raw frame vector", range=(1, 100_000), derived=True)
+    heater: HeaterSample = group(lambda: HeaterSample(max_minutes=8, max_readings=1500), "Heating")
+    lamps: LampSample = group(LampSample, "Grow lights")
+    vents: VentSample = group(VentSample, "Roof vents")
 
     def __post_init__(self) -> None:
         validate(self)
 
 
 @dataclass(frozen=True)
-class TrainSample:
-    """Like robocap_captioner.training.TrainConfig."""
+class WateringSample:
+    """A group that is not flattened; three doses that one old option sets together."""
 
-    batch_size: int = setting(64, "Examples per batch", range=(1, 1_000_000))
-    learning_rate: float = setting(1e-3, "Adam learning rate", range=(0.0, 10.0), open=(True, False))
-    weight_decay: float = setting(1e-6, "L2 penalty", range=(0.0, 1.0))
-    max_epochs: int = setting(60, "Most epochs", range=(1, 100_000))
-    patience: int = setting(10, "Early stopping: epochs without a validation-loss improvement", range=(1, 100_000))
-    grad_clip_norm: float = setting(5.0, "Clip the global gradient norm to this (0 disables)", range=(0.0, 1e6))
-    group_references: bool = setting(True, "Batches of whole actions sharing one encoder pass")
+    morning_ml: int = setting(250, "Water per plant in the morning", range=(1, 20_000))
+    noon_ml: int = setting(250, "Water per plant at noon", range=(1, 20_000))
+    evening_ml: int = setting(250, "Water per plant in the evening", range=(1, 20_000))
+    runoff: float = setting(0.2, "Share of the water that may drain away", range=(0.0, 1.0), open=(False, True))
+    max_doses: int = setting(30, "Most doses a day", range=(1, 10_000))
+    bed_area_dm2: int = setting(22, "Area of a bed in square decimetres", range=(1, 100_000), derived=True)
 
     def __post_init__(self) -> None:
         validate(self)
 
 
 @dataclass(frozen=True)
-class ExperimentSample:
-    """Like robocap_captioner.experiment.ExperimentConfig, composed instead of copied."""
+class ScheduleSample:
+    """A flattened group; `ramp_rate` is also a field of HeaterSample (options --ramp-rate, --heater-ramp-rate)."""
 
-    variants: tuple[str, ...] = setting(VARIANTS, "Seq2seq variants to train", choices=VARIANTS)
-    n_folds: int = setting(10, "Cross-validation folds", range=(3, 1000))
-    seed: int = setting(0, "Base seed: fold f uses seed + f", range=(0, 2**32 - 1 - 1000))
-    encoder: EncoderSample = group(EncoderSample, "Frame encoder", flatten=True)
-    captioner: CaptionerSample = group(CaptionerSample, "Seq2seq architecture")
-    train: TrainSample = group(TrainSample, "Seq2seq training", flatten=True)
-    beam_size: int = setting(5, "Beam width (1 = greedy)", range=(1, 1000))
+    trays: int = setting(64, "Seed trays per sowing", range=(1, 1_000_000))
+    ramp_rate: float = setting(1e-3, "Largest soil temperature change per hour", range=(0.0, 10.0),
+                               open=(True, False))
+    evaporation: float = setting(1e-6, "Share of the water lost per hour", range=(0.0, 1.0))
+    max_days: int = setting(60, "Days to grow at most", range=(1, 100_000))
+    harvest_window_days: int = setting(10, "Days a ripe crop may wait", range=(1, 100_000))
+    max_ec: float = setting(5.0, "Highest nutrient conductivity (0 disables the limit)", range=(0.0, 1e6))
+    rotate_trays: bool = setting(True, "Turn the trays half around each day")
 
     def __post_init__(self) -> None:
         validate(self)
-        if not self.variants:
-            raise ConfigError("variants", f"must name at least one of {list(VARIANTS)}")
-        if len(set(self.variants)) != len(self.variants):
-            raise ConfigError("variants", f"duplicates in {list(self.variants)}")
 
 
-FLAT_EXPERIMENT = moved({
-    "k": "encoder.kmeans.k", "elbow_k_range": "encoder.kmeans.k_range", "kmeans_n_init": "encoder.kmeans.n_init",
-    "bpe_merges": "encoder.bpe.num_merges", "bpe_min_frequency": "encoder.bpe.min_frequency",
-    "cae_epochs": "encoder.cae.epochs", "cae_max_train_images": "encoder.cae.max_train_images",
-    "cae_histogram_weight": "encoder.cae.histogram_weight",
-    "hidden_size": "captioner.hidden_size",
-    "embedding_dim": ["captioner.word_embedding_dim", "captioner.token_embedding_dim"],
-    "dropout": "captioner.dropout", "max_caption_length": "captioner.max_caption_length",
-    "batch_size": "train.batch_size", "learning_rate": "train.learning_rate", "weight_decay": "train.weight_decay",
-    "max_epochs": "train.max_epochs", "patience": "train.patience", "grad_clip_norm": "train.grad_clip_norm",
-    "group_references": "train.group_references",
+@dataclass(frozen=True)
+class SeasonSample:
+    """The composed config: own fields, flattened and nested groups."""
+
+    crops: tuple[str, ...] = setting(CROPS, "Crops to plant", choices=CROPS)
+    bed_count: int = setting(12, "Raised beds in use", range=(2, 500))
+    year: int = setting(2024, "Year of the season", range=(1900, 2200))
+    climate: ClimateSample = group(ClimateSample, "Climate control", flatten=True)
+    watering: WateringSample = group(WateringSample, "Watering")
+    schedule: ScheduleSample = group(ScheduleSample, "Sowing and harvest", flatten=True)
+    harvest_crews: int = setting(5, "Crews at harvest time", range=(1, 1000))
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if not self.crops:
+            raise ConfigError("crops", f"must name at least one of {list(CROPS)}")
+        if len(set(self.crops)) < len(self.crops):
+            raise ConfigError("crops", f"duplicates in {list(self.crops)}")
+
+
+FLAT_SEASON = moved({
+    "light_hours": "climate.lamps.hours", "dimming_steps": "climate.lamps.dimming_steps",
+    "lamps_per_bed": "climate.lamps.n_lamps", "vent_open": "climate.vents.open_percent",
+    "vent_max_wind": "climate.vents.max_wind_kmh", "heater_minutes": "climate.heater.max_minutes",
+    "heater_readings": "climate.heater.max_readings", "heater_boost": "climate.heater.boost",
+    "dose_ml": "watering.morning_ml", "refill_ml": ["watering.noon_ml", "watering.evening_ml"],
+    "runoff": "watering.runoff", "max_doses": "watering.max_doses",
+    "trays": "schedule.trays", "ramp_rate": "schedule.ramp_rate", "evaporation": "schedule.evaporation",
+    "max_days": "schedule.max_days", "harvest_window_days": "schedule.harvest_window_days",
+    "max_ec": "schedule.max_ec", "rotate_trays": "schedule.rotate_trays",
 })
-"""ExperimentConfig.to_dict() of today (flat) -> the composed layout."""
+"""An older, flat season dict -> the nested layout (one old key, `refill_ml`, sets two fields)."""
 
-TRAIN_ALIASES = {
-    "--k": ["encoder.kmeans.k"],
-    "--cae-images": ["encoder.cae.max_train_images"],
-    "--bpe-merges": ["encoder.bpe.num_merges"],
-    "--hidden-size": ["captioner.hidden_size", "captioner.word_embedding_dim", "captioner.token_embedding_dim"],
-    "--folds": ["n_folds"],
-    "--variant": ["variants"],
+SEASON_ALIASES = {
+    "--light-hours": ["climate.lamps.hours"],
+    "--readings": ["climate.heater.max_readings"],
+    "--vents": ["climate.vents.open_percent"],
+    "--dose-ml": ["watering.morning_ml", "watering.noon_ml", "watering.evening_ml"],
+    "--beds": ["bed_count"],
+    "--crop": ["crops"],
 }
-"""train.py's option names of today."""
+"""Option names of an older command line, kept as aliases."""
