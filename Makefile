@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live params clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end params clean
 
 setup: $(VENV)/.installed
 
@@ -84,6 +84,12 @@ bench-generator: build
 bench-live: build
 	$(ENV)
 	scripts/ros2run robocap_captioner bench_live
+
+# How soon an action is known to have ended without executive hints (end-pose model vs stillness only), on
+# simulator seeds no training used. Needs the bundle's end-pose model, or DATASET= to fit one (its training set).
+bench-end: build
+	$(ENV)
+	scripts/ros2run robocap_sim bench_end $(if $(DATASET),--dataset $(DATASET))
 
 bench: bench-generator bench-live
 

@@ -138,3 +138,30 @@ def test_the_simulator_waits_for_the_graph(description: list[Recorded]) -> None:
     sim = next(a for a in description if a.kind == "Node" and a.kwargs["name"] == "robocap_sim")
     fixed = {k: v for entry in sim.kwargs["parameters"] if isinstance(entry, dict) for k, v in entry.items()}
     assert fixed["wait_for_subscribers"] >= 1 and fixed["wait_for_captioner"] is True
+
+
+def _effective(node: Recorded, name: str, config: type) -> Any:
+    """The value a launched node gets for parameter `name`: its fixed overrides, else its params files, else the
+    code's default."""
+    value = getattr(config(), name, None)
+    for entry in node.kwargs["parameters"]:
+        if isinstance(entry, str):
+            section = yaml.safe_load(Path(entry).read_text(encoding="utf-8")).get(f"/**/{node.kwargs['name']}", {})
+            value = section.get("ros__parameters", {}).get(name, value)
+        elif name in entry and _configuration(entry[name]) is None:
+            value = entry[name]
+    return value
+
+
+def test_the_simulator_holds_still_longer_than_the_segmenters_hold_time(description: list[Recorded]) -> None:
+    """Even a segmenter without an end-pose model, which needs a hold time of stillness to know no action is open,
+    captions the first action."""
+    nodes = {a.kwargs["name"]: a for a in description if a.kind == "Node"}
+    start_still = _effective(nodes["robocap_sim"], "start_still_s", SimNodeConfig)
+    hold = get_path(SegmenterNodeConfig(), "boundary.hold_time_s")
+    for entry in nodes["robocap_segmenter"].kwargs["parameters"]:
+        if isinstance(entry, str):
+            section = yaml.safe_load(Path(entry).read_text(encoding="utf-8"))["/**/robocap_segmenter"]
+            hold = section["ros__parameters"].get("hold_time_s", hold)
+    assert isinstance(start_still, float) and start_still > hold
+    assert _effective(nodes["robocap_sim"], "publish_boundaries", SimNodeConfig) is True

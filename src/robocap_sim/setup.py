@@ -24,6 +24,7 @@ setup(
             "node = robocap_sim.console_entries:node",
             "generate_dataset = robocap_sim.console_entries:generate_dataset",
             "bench_generator = robocap_sim.bench_generator:main",
+            "bench_end = robocap_sim.bench_end:main",
             # The bag tools belong to robocap_data (no simulator needed); kept here too under their old names.
             "record = robocap_data.console_entries:record",
             "replay = robocap_data.console_entries:replay",

@@ -38,6 +38,9 @@
     min_action_frames: 3
     # An action still open after this long is closed anyway [s]; > 0; start-up only
     max_action_s: 180.0
+    # With the bundle's end-pose model and no boundary hints: still this many frames in an end pose ends the action,
+    # and a segmenter joining a stream syncs (0: stillness for hold_time_s only); >= 0; live
+    end_pose_frames: 2
     # With executive boundary hints present, stillness closes an action only after hold_time_s times this; >= 1;
     # live
     boundary_fallback_factor: 4.0

@@ -33,6 +33,7 @@ from torch import Tensor
 from robocap_captioner.seq2seq import CaptionModel, Decoded, Seq2SeqConfig, beam_search, greedy_decode
 from robocap_captioner.vocabulary import WordVocabulary
 from robocap_data.bundle import BundleError, BundleReader, open_bundle, write_bundle
+from robocap_data.stream.end_pose import SECTION as END_POSE_SECTION
 from robocap_msgs_py.config import from_dict, to_dict
 from robocap_msgs_py.frame_layout import FrameLayout
 from robocap_msgs_py.jsonable import to_jsonable
@@ -111,12 +112,14 @@ def save_bundle(
     provenance: Mapping[str, Any],
     metrics: Mapping[str, Any],
     layout: FrameLayout | None = None,
+    end_pose_model: Any = None,
 ) -> None:
     """Write a bundle directory at `path` atomically (robocap_data.bundle.write_bundle).
 
     `frame_encoder` is a FrameEncoder (or anything with its `artifact()`); `provenance` must hold integer
     dataset_seed, fold and train_seed (more keys allowed, e.g. the training history); `metrics` any JSON-able values
     (non-finite floats are stored as null). `layout` defaults to the frame encoder's width over the HSR joints.
+    `end_pose_model` (an EndPoseModel, optional) is what the segmenter closes actions with before the hold time.
     """
     config = model.config
     if len(vocab) != config.word_vocab_size:
@@ -140,6 +143,8 @@ def save_bundle(
         "metrics": to_jsonable(metrics, where="metrics"),
         "library_versions": library_versions(("torch", "numpy", "scikit-learn", "safetensors")),
     }
+    if end_pose_model is not None:
+        sections[END_POSE_SECTION] = end_pose_model.to_dict()
     write_bundle(path, sections, {SEQ2SEQ_FILE: seq2seq_bytes, **encoder_files},
                  layout if layout is not None else _default_layout(frame_encoder))
 

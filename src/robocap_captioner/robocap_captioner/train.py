@@ -50,6 +50,7 @@ from robocap_captioner.experiment import (
     train_validation_split,
 )
 from robocap_captioner.seq2seq import VARIANTS
+from robocap_data.stream.boundaries import fit_end_pose
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
 from robocap_msgs_py.config import OptionTable, to_dict
@@ -130,6 +131,7 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
     train_ids, val_ids = train_validation_split(dataset, 10, args.split_seed, args.val_group)
     fitted = fit_deployment_encoder(dataset, train_ids, config, progress=progress)
     val_eps = [dataset.episodes[i] for i in val_ids]
+    end_pose = fit_end_pose(dataset.episodes[i].recording for i in train_ids)
     out: list[tuple[Path, str]] = []
     decoding = config.decode
     for variant in config.variants:
@@ -175,7 +177,8 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
         if saving is not None:
             manifest = path / "manifest.json"
             saving.append((path, manifest.read_bytes() if manifest.is_file() else None))
-        save_bundle(path, trained.model, trained.vocab, fitted.encoder, provenance, metrics)
+        save_bundle(path, trained.model, trained.vocab, fitted.encoder, provenance, metrics,
+                    end_pose_model=end_pose)
         out.append((path, "\n".join(lines)))
     return out
 

@@ -27,6 +27,8 @@ from std_msgs.msg import Header, String
 
 from robocap_data.bundle import BundleError, default_bundle_path, open_bundle
 from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
+from robocap_data.stream.end_pose import SECTION as END_POSE_SECTION
+from robocap_data.stream.end_pose import EndPoseModel
 from robocap_data.stream.frames import AssemblyConfig, Frame, FrameAssembler
 from robocap_msgs_py import topics
 from robocap_msgs_py.config import group, setting, to_dict, validate
@@ -100,7 +102,8 @@ class SegmenterNode(Node):
         self.layout = bundle.layout
         self._encoder_sha256 = bundle.sha256(FRAME_ENCODER_FILE)
         self._assembler = FrameAssembler(assembly)
-        self._segmenter = ActionSegmenter(boundary)
+        self.end_model = _end_model(bundle_path, bundle.manifest.get(END_POSE_SECTION), len(self.layout.joint_names))
+        self._segmenter = ActionSegmenter(boundary, self.end_model)
         self._session = time.time_ns()
         self._next_action_id = 0
         self._frame_codes: dict[int, tuple[npt.NDArray[np.float32], int]] = {}
@@ -132,7 +135,9 @@ class SegmenterNode(Node):
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f"segmenter ready: bundle {bundle_path} ({bundle.manifest['variant']}), k={self.encoder.k}, "
-            f"{self.encoder.vocab_size} tokens, hold {boundary.hold_time_s} s"
+            f"{self.encoder.vocab_size} tokens, hold {boundary.hold_time_s} s, "
+            + (f"end-pose model ({boundary.end_pose_frames} still frames)" if self.end_model is not None
+               else "no end-pose model (stillness only)")
         )
 
     def _reconfigure(self, config: SegmenterNodeConfig) -> None:
@@ -295,6 +300,7 @@ class SegmenterNode(Node):
             "ignored_boundaries": str(self._segmenter.ignored_boundaries),
             **{f"ignored_boundaries/{k}": str(v) for k, v in sorted(self._segmenter.ignored.items())},
             "session": str(self._session),
+            "end_pose_model": str(self.end_model is not None).lower(),
             "synced": str(self._segmenter.synced).lower(),
             "clock_resets": str(self._assembler.clock_resets),
             "stream_stalled": str(self._stalled).lower(),
@@ -315,6 +321,20 @@ class SegmenterNode(Node):
         if not self._segmenter.in_action and len(self._frame_codes) > 64:
             for stamp in sorted(self._frame_codes)[:-64]:
                 del self._frame_codes[stamp]
+
+
+def _end_model(bundle_path: str, section: object, joints: int) -> EndPoseModel | None:
+    """The bundle's optional end-pose model (None if it has none); BundleError if it is malformed."""
+    if section is None:
+        return None
+    try:
+        model = EndPoseModel.from_dict(section)
+    except ValueError as exc:
+        raise BundleError(f"{bundle_path}/manifest.json", str(exc), END_POSE_SECTION) from None
+    if model.joints != joints:
+        raise BundleError(f"{bundle_path}/manifest.json", f"{model.joints} joints but the frame layout has {joints}",
+                          END_POSE_SECTION)
+    return model
 
 
 def main(args: list[str] | None = None) -> int:

@@ -20,6 +20,12 @@
     # With wait_for_subscribers: wall seconds to wait after they appear, before the first tick
     # (so that their side of discovery completes too) [s]; in [0, 60]; start-up only
     settle_s: 1.0
+    # Simulated seconds the robot holds still before its first action; longer than the segmenter's hold_time_s
+    # (3 s), so a segmenter without an end-pose model also knows no action is open [s]; in [0, 600]; start-up only
+    start_still_s: 4.0
+    # Publish the executive's boundary hint (/robot/executive/action_done) at the end of each action
+    # (false: segmenters find ends from the stream alone, as with a robot without one); start-up only
+    publish_boundaries: true
     # Observation period in simulated seconds (paper: 0.3) [s]; in (0, 10]; start-up only
     period_s: 0.3
     # Relative weights of bring, put, pick_up, drop, go_to_see (one at least > 0); >= 0; start-up only

@@ -54,6 +54,12 @@ class SimNodeConfig:
     settle_s: float = setting(1.0, "With wait_for_subscribers: wall seconds to wait after they appear, before the "
                                    "first tick (so that their side of discovery completes too)", unit="s",
                               range=(0.0, 60.0))
+    start_still_s: float = setting(4.0, "Simulated seconds the robot holds still before its first action; longer "
+                                        "than the segmenter's hold_time_s (3 s), so a segmenter without an "
+                                        "end-pose model also knows no action is open", unit="s", range=(0.0, 600.0))
+    publish_boundaries: bool = setting(True, "Publish the executive's boundary hint (/robot/executive/action_done) "
+                                             "at the end of each action (false: segmenters find ends from the "
+                                             "stream alone, as with a robot without one)")
     sim: SimConfig = group(SimConfig, "The simulated home and robot", flatten=True)
 
     def __post_init__(self) -> None:
@@ -107,7 +113,8 @@ class SimNode(Node):
         time between actions is read at each pause (it may change live)."""
         count = 0
         while self.config.num_actions == 0 or count < self.config.num_actions:
-            for obs in self._sim.idle(self.config.sim.idle_between_actions_s):
+            idle = self.config.start_still_s if count == 0 else self.config.sim.idle_between_actions_s
+            for obs in self._sim.idle(idle):
                 yield obs, None
             previous: Observation | None = None
             for obs in self._sim.perform(self._sim.sample_action()):
@@ -165,8 +172,9 @@ class SimNode(Node):
                               start_stamp_ns=self._stamp_ns(truth.start_time),
                               end_stamp_ns=self._stamp_ns(truth.end_time))
         self._truth_pub.publish(record.to_msg())
-        boundary = Header(stamp=ns_to_stamp(self._stamp_ns(truth.end_time)), frame_id=str(self._actions_done))
-        self._boundary_pub.publish(boundary)
+        if self.config.publish_boundaries:
+            boundary = Header(stamp=ns_to_stamp(self._stamp_ns(truth.end_time)), frame_id=str(self._actions_done))
+            self._boundary_pub.publish(boundary)
         self._actions_done += 1
         self.get_logger().info(f"action {record.index} done: {truth.kind.value} {truth.object_name} {truth.place}")
 

@@ -1,21 +1,25 @@
-"""Deciding from the stream itself when an action ends: the robot holds still for a hold time.
+"""Deciding from the stream itself when an action ends: the robot holds still for a hold time, or, with the
+bundle's end-pose model (robocap_data.stream.end_pose), holds still for a few frames in the pose that ends actions.
 
 An executive that announces the end of each task (a boundary stamp) gives lower latency; once such hints have been
 seen, stillness only closes an action after a much longer fallback hold, so a lost hint cannot merge two actions
 and a pause inside an action cannot split it.
 
 A segmenter that joins a stream (it was started or restarted, or the stream had a gap or a clock reset) is out of
-sync until it knows no action is open: the robot held still for hold_time_s, or an executive boundary hint arrived.
+sync until it knows no action is open: the robot held still for hold_time_s, held still in an end pose (with an
+end-pose model: a robot found at rest syncs at once), or an executive boundary hint arrived.
 Frames of an action that was already under way (even one paused when the stream was joined) are never closed into
 an action of their own; that action is counted in `lost`.
 """
 
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from robocap_data.domain import EpisodeRecording
+from robocap_data.stream.end_pose import EndPoseModel, fit_end_pose_model
 from robocap_data.stream.frames import Frame
 from robocap_msgs_py.config import ConfigError, fmt, setting, validate
 from robocap_msgs_py.wire import MAX_ACTION_FRAMES
@@ -36,6 +40,10 @@ class BoundaryConfig:
                                      range=(1, None), live=True)
     max_action_s: float = setting(180.0, "An action still open after this long is closed anyway", unit="s",
                                   range=(0.0, None), open=(True, False))
+    end_pose_frames: int = setting(
+        2, "With the bundle's end-pose model and no boundary hints: still this many frames in an end pose ends the "
+           "action, and a segmenter joining a stream syncs (0: stillness for hold_time_s only)", range=(0, None),
+        live=True)
     boundary_fallback_factor: float = setting(
         4.0, "With executive boundary hints present, stillness closes an action only after hold_time_s times this",
         range=(1.0, None), live=True)
@@ -50,6 +58,14 @@ class BoundaryConfig:
                                               f"got {fmt(self.max_action_s)}")
 
 
+def fit_end_pose(recordings: Iterable[EpisodeRecording], config: BoundaryConfig | None = None) -> EndPoseModel:
+    """The end-pose model of a bundle, fitted on its training recordings (one whole action each) with the stillness
+    thresholds of `config` (default: the segmenter's defaults); deterministic, milliseconds."""
+    boundary = config if config is not None else BoundaryConfig()
+    return fit_end_pose_model([(r.joints, r.twist) for r in recordings], boundary.joint_tolerance,
+                              boundary.twist_tolerance)
+
+
 MAX_PENDING_HINTS = 16
 """Boundary hints waiting for their frame are at most this many (a flood of hints costs nothing)."""
 
@@ -60,7 +76,8 @@ class ActionSegment:
 
     frames: tuple[Frame, ...]
     closed_by: str
-    """'hold' (stillness), 'boundary' (executive hint), 'max_length' or 'flush' (end of stream)."""
+    """'hold' (stillness), 'end_pose' (stillness in an end pose), 'boundary' (executive hint), 'max_length' or
+    'flush' (end of stream)."""
 
     @property
     def start_stamp_ns(self) -> int:
@@ -90,9 +107,12 @@ class ActionSegmenter:
 
     config: BoundaryConfig = field(default_factory=BoundaryConfig)
     """Read at every frame: `reconfigure` may swap it at any time (e.g. a live ROS parameter change)."""
+    end_model: EndPoseModel | None = None
+    """The bundle's end-pose model, if it has one (None: stillness for hold_time_s only)."""
 
     def __post_init__(self) -> None:
         self._previous: Frame | None = None
+        self._still_frames = 0
         self._open: list[Frame] = []
         self._last_moving_ns: int | None = None
         self._pending_boundary_ns: list[int] = []
@@ -146,6 +166,12 @@ class ActionSegmenter:
     def in_action(self) -> bool:
         return bool(self._open)
 
+    def _at_rest(self, previous: Frame | None, frame: Frame) -> bool:
+        """Still for end_pose_frames frames, now resting in a pose that ends actions (needs an end-pose model)."""
+        n = self.config.end_pose_frames
+        return (self.end_model is not None and n > 0 and self._still_frames >= n and previous is not None
+                and self.end_model.is_at_rest(previous.joints, frame.joints, frame.twist))
+
     def _hold_ns(self) -> float:
         factor = self.config.boundary_fallback_factor if self.hints_seen else 1.0
         return self.config.hold_time_s * factor * 1e9
@@ -188,12 +214,12 @@ class ActionSegmenter:
             return
         self._dropped_may_continue = False
         if self._partial_first_ns is None:
-            if frame.stamp_ns - self._sync_first_ns >= self._hold_ns():
+            if frame.stamp_ns - self._sync_first_ns >= self._hold_ns() or self._at_rest(previous, frame):
                 self.synced = True
             return
         assert self._partial_last_moving_ns is not None
         still_ns = frame.stamp_ns - self._partial_last_moving_ns
-        if still_ns >= self._hold_ns() or (
+        if still_ns >= self._hold_ns() or self._at_rest(previous, frame) or (
             frame.stamp_ns - self._partial_first_ns > self.config.max_action_s * 1e9
         ):
             self._count_partial()
@@ -210,6 +236,7 @@ class ActionSegmenter:
             self.abandon("stream_gap")
             self._previous, previous = frame, None
         moving = previous is not None and is_moving(previous, frame, self.config)
+        self._still_frames = 0 if previous is None or moving else self._still_frames + 1
         if not self.synced:
             self._sync_step(previous, frame, moving)
             return []
@@ -227,6 +254,8 @@ class ActionSegmenter:
             return self._close(frame.stamp_ns, "max_length")
         if frame.stamp_ns - self._last_moving_ns >= self._hold_ns():
             return self._close(self._last_moving_ns, "hold")
+        if not self.hints_seen and self._at_rest(previous, frame):
+            return self._close(self._last_moving_ns, "end_pose")
         return []
 
     @property
