@@ -253,9 +253,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     check = sub.add_parser("check", help="validate a model bundle and print a one-line summary")
     check.add_argument("path", help="bundle directory")
+    add = sub.add_parser("add-end-pose", help="fit the end-pose model on a dataset (the bundle's training set) and "
+                                              "write the bundle with it, its other files unchanged")
+    add.add_argument("path", help="bundle directory")
+    add.add_argument("--dataset", required=True, help="dataset the model is fitted on (whole episodes)")
+    add.add_argument("--out", help="where to write the bundle (default: replace PATH)")
     args = parser.parse_args(argv)
     try:
-        print(check_bundle(args.path))
+        if args.command == "add-end-pose":
+            from robocap_data.bundle import copy_with_section
+            from robocap_data.dataset import DatasetError, load_dataset
+            from robocap_data.stream.boundaries import fit_end_pose
+
+            try:
+                dataset = load_dataset(args.dataset)
+                model = fit_end_pose(ep.recording for ep in dataset.episodes)
+            except (DatasetError, ValueError) as e:
+                print(f"error: --dataset: {e}", file=sys.stderr)
+                return 2
+            copy_with_section(args.path, args.out or args.path, END_POSE_SECTION, model.to_dict())
+            print(f"{args.out or args.path}: end-pose model fitted on {len(dataset.episodes)} episodes "
+                  f"({model.trained_on})")
+        print(check_bundle(getattr(args, "out", None) or args.path))
     except BundleError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

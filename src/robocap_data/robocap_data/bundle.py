@@ -226,6 +226,17 @@ def write_bundle(path: str | os.PathLike[str], sections: Mapping[str, Any], file
         raise
 
 
+def copy_with_section(source: str | os.PathLike[str], dest: str | os.PathLike[str], name: str, value: Any) -> None:
+    """Write a copy of the bundle at `source` at `dest` (atomically; may be `source` itself) with manifest section
+    `name` set to `value`: every file is checked and copied as it is, so what loaded before loads the same."""
+    reader = open_bundle(source)
+    files = {file: reader.read(file) for file in reader.manifest["files"]}
+    sections = {k: v for k, v in reader.manifest.items() if k not in ("format", "format_version", "files",
+                                                                       "frame_layout")}
+    sections[name] = value
+    write_bundle(dest, sections, files, reader.layout)
+
+
 def _write(path: Path, data: bytes) -> None:
     with open(path, "wb") as f:
         f.write(data)
