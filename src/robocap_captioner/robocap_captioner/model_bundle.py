@@ -33,6 +33,7 @@ from torch import Tensor
 from robocap_captioner.seq2seq import CaptionModel, Decoded, Seq2SeqConfig, beam_search, greedy_decode
 from robocap_captioner.vocabulary import WordVocabulary
 from robocap_data.bundle import BundleError, BundleReader, open_bundle, write_bundle
+from robocap_data.stream.end_pose import SECTION as END_POSE_SECTION
 from robocap_msgs_py.config import from_dict, to_dict
 from robocap_msgs_py.frame_layout import FrameLayout
 from robocap_msgs_py.jsonable import to_jsonable
@@ -111,12 +112,14 @@ def save_bundle(
     provenance: Mapping[str, Any],
     metrics: Mapping[str, Any],
     layout: FrameLayout | None = None,
+    end_pose_model: Any = None,
 ) -> None:
     """Write a bundle directory at `path` atomically (robocap_data.bundle.write_bundle).
 
     `frame_encoder` is a FrameEncoder (or anything with its `artifact()`); `provenance` must hold integer
     dataset_seed, fold and train_seed (more keys allowed, e.g. the training history); `metrics` any JSON-able values
     (non-finite floats are stored as null). `layout` defaults to the frame encoder's width over the HSR joints.
+    `end_pose_model` (an EndPoseModel, optional) is what the segmenter closes actions with before the hold time.
     """
     config = model.config
     if len(vocab) != config.word_vocab_size:
@@ -140,6 +143,8 @@ def save_bundle(
         "metrics": to_jsonable(metrics, where="metrics"),
         "library_versions": library_versions(("torch", "numpy", "scikit-learn", "safetensors")),
     }
+    if end_pose_model is not None:
+        sections[END_POSE_SECTION] = end_pose_model.to_dict()
     write_bundle(path, sections, {SEQ2SEQ_FILE: seq2seq_bytes, **encoder_files},
                  layout if layout is not None else _default_layout(frame_encoder))
 
@@ -248,9 +253,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     check = sub.add_parser("check", help="validate a model bundle and print a one-line summary")
     check.add_argument("path", help="bundle directory")
+    add = sub.add_parser("add-end-pose", help="fit the end-pose model on a dataset (the bundle's training set) and "
+                                              "write the bundle with it, its other files unchanged")
+    add.add_argument("path", help="bundle directory")
+    add.add_argument("--dataset", required=True, help="dataset the model is fitted on (whole episodes)")
+    add.add_argument("--out", help="where to write the bundle (default: replace PATH)")
     args = parser.parse_args(argv)
     try:
-        print(check_bundle(args.path))
+        if args.command == "add-end-pose":
+            from robocap_data.bundle import copy_with_section
+            from robocap_data.dataset import DatasetError, load_dataset
+            from robocap_data.stream.boundaries import fit_end_pose
+
+            try:
+                dataset = load_dataset(args.dataset)
+                model = fit_end_pose(ep.recording for ep in dataset.episodes)
+            except (DatasetError, ValueError) as e:
+                print(f"error: --dataset: {e}", file=sys.stderr)
+                return 2
+            copy_with_section(args.path, args.out or args.path, END_POSE_SECTION, model.to_dict())
+            print(f"{args.out or args.path}: end-pose model fitted on {len(dataset.episodes)} episodes "
+                  f"({model.trained_on})")
+        print(check_bundle(getattr(args, "out", None) or args.path))
     except BundleError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
