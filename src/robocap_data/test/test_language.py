@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from robocap_data.domain import ActionKind
-from robocap_data.language.parser import ParsedCaption, parse_caption
+from robocap_data.language.parser import CaptionProblem, ParsedCaption, parse_caption
 from robocap_data.language.tokens import normalize_caption
 from robocap_data.language.vocabulary import DEFAULT_VOCABULARY, VocabularyError, load_vocabulary
 
@@ -25,7 +25,7 @@ from robocap_data.language.vocabulary import DEFAULT_VOCABULARY, VocabularyError
     ("Pick the mug up from the counter and put it on the dining table",
      ParsedCaption(ActionKind.PUT, "cup", "table")),
     ("LOOK AT THE TEA-POT!!", ParsedCaption(ActionKind.GO_TO_SEE, "teapot", None)),
-    ("the the drop drop apple apple", ParsedCaption(ActionKind.DROP, "apple", None)),
+    ("the the drop drop apple apple", ParsedCaption(ActionKind.DROP, "apple", None, (CaptionProblem.REPETITION,))),
 ])
 def test_parse_robust_to_unseen_orders_and_partial_captions(text: str, expected: ParsedCaption) -> None:
     assert parse_caption(text) == expected
@@ -49,12 +49,31 @@ def test_a_user_vocabulary_extends_the_default_one(tmp_path: Path) -> None:
     assert "mug" in DEFAULT_VOCABULARY.object_phrases("cup")  # the default is unchanged
 
 
+def test_paraphrases_are_read_never_written_and_negations_extend(tmp_path: Path) -> None:
+    """`also` phrases are parsed but are not the grammar's phrases (a new one changes no dataset)."""
+    assert "plush dog" in DEFAULT_VOCABULARY.object_also["toy_dog"]
+    assert "plush dog" not in DEFAULT_VOCABULARY.object_phrases("toy_dog")
+    assert "bookshelf" in DEFAULT_VOCABULARY.place_words("bedroom_shelf").also
+    path = tmp_path / "robot.yaml"
+    path.write_text("objects:\n  cup: {phrases: [cup], also: [chalice]}\nplaces:\n  table: {phrases: [table], "
+                    "also: [altar]}\nnegations: [nae]\n")
+    vocab = load_vocabulary(path)
+    assert parse_caption("grab the chalice from the altar", vocab) == ParsedCaption(ActionKind.PICK_UP, "cup",
+                                                                                     "table")
+    assert parse_caption("nae grab the cup", vocab).problems == (CaptionProblem.NEGATION,)
+    assert parse_caption("the robot did not grab the cup", vocab).problems == (CaptionProblem.NEGATION,)
+    assert parse_caption("grab the chalice").object_name is None  # only in the user's vocabulary
+
+
 @pytest.mark.parametrize(("text", "needle"), [
     ("nouns: [a]\n", "unknown sections ['nouns']"),
     ("actions:\n  fly: [fly]\n", "actions.fly: not an action"),
     ("objects:\n  cup: []\n", "objects.cup: needs at least one phrase"),
     ("objects:\n  cup: [take]\n", "ambiguous phrase 'take'"),
     ("places: [1, 2]\n", "places: expected a mapping"),
+    ("objects:\n  cup: {phrases: [cup], synonyms: [mug]}\n", "objects.cup: unknown keys ['synonyms']"),
+    ("negations: not\n", "negations: expected a list of phrases"),
+    ("negations: [cup]\n", "ambiguous phrase 'cup'"),
     ("objects: {cup: [cup\n", "not a YAML vocabulary"),
 ])
 def test_bad_vocabulary_files_name_the_entry(tmp_path: Path, text: str, needle: str) -> None:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from robocap_data.domain import ActionKind, GroundTruth
+from robocap_data.language.grading import grade_caption
 from robocap_data.language.parser import ParsedCaption, parse_caption
 from robocap_data.language.tokens import normalize_caption
 from robocap_data.language.vocabulary import DEFAULT_VOCABULARY
@@ -87,12 +88,15 @@ def test_unknown_catalog_names_raise() -> None:
 
 
 def test_parse_inverts_every_caption_of_the_grammar() -> None:
-    """Exhaustive: every derivation for every action x object x place parses back to its slots."""
+    """Exhaustive: every derivation for every action x object x place parses back to its slots, breaks no strict
+    rule and is graded right (b where the missing-place noise left the place out)."""
     total = 0
     for gt in _all_gts():
         for text in enumerate_captions(gt):
             parsed = parse_caption(text)
             total += 1
+            assert parsed.problems == (), text  # no grammar caption breaks a strict rule of the scorer
+            assert grade_caption(text, gt) == ("a" if parsed.place is not None else "b"), text
             assert parsed.kind is gt.kind, text
             assert parsed.object_name == gt.object_name, text
             assert parsed.place in (gt.place, None), text

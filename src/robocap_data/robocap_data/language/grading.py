@@ -5,8 +5,10 @@ from enum import Enum
 from typing import Any, Final
 
 from robocap_data.domain import has_object
-from robocap_data.language.parser import ParsedCaption, parse_caption
+from robocap_data.language.parser import CaptionProblem, ParsedCaption, is_degenerate, parse_caption
 from robocap_data.language.tokens import normalize_caption
+
+__all__ = ["GRADES", "CaptionParser", "grade_caption", "grade_distribution", "is_degenerate", "semantic_scores"]
 
 GRADES: Final[tuple[str, ...]] = ("a", "b", "c", "d", "e")
 
@@ -22,18 +24,37 @@ def _slot(value: object) -> str | None:
     return str(value)
 
 
-def _parse(parse: CaptionParser, text: str) -> Slots:
-    """(kind, object_name, place) read from a caption; all None when no action is recognised.
+# A slot the strict rules rule out: equal to no action, object or place name.
+_WRONG_KIND: Final[str] = "<negated or two actions>"
+_WRONG_OBJECT: Final[str] = "<two objects>"
+_WRONG_PLACE: Final[str] = "<two places>"
+
+
+def _parse(parse: CaptionParser, text: str) -> tuple[Slots, bool]:
+    """((kind, object_name, place), strict rules broken) read from a caption; all None when no action is
+    recognised or the caption repeats itself.
 
     `parse` returning None, a result whose kind is None, or raising ValueError all mean "not parsed".
+    A negation or two actions make the kind wrong, two objects the object, two places the place
+    (`ParsedCaption.problems`).
     """
     try:
         parsed = parse(text)
     except ValueError:
-        return (None, None, None)
-    if parsed is None or parsed.kind is None:
-        return (None, None, None)
-    return (_slot(parsed.kind), _slot(parsed.object_name), _slot(parsed.place))
+        return (None, None, None), False
+    if parsed is None:
+        return (None, None, None), False
+    problems = set(getattr(parsed, "problems", ()))
+    if parsed.kind is None or CaptionProblem.REPETITION in problems:
+        return (None, None, None), bool(problems)
+    kind, obj, place = _slot(parsed.kind), _slot(parsed.object_name), _slot(parsed.place)
+    if problems & {CaptionProblem.NEGATION, CaptionProblem.TWO_ACTIONS}:
+        kind = _WRONG_KIND
+    if CaptionProblem.TWO_OBJECTS in problems:
+        obj = _WRONG_OBJECT
+    if CaptionProblem.TWO_PLACES in problems:
+        place = _WRONG_PLACE
+    return (kind, obj, place), bool(problems)
 
 
 def _truth_slots(truth: object, where: str) -> tuple[str, str | None, str]:
@@ -56,7 +77,9 @@ def semantic_scores(
 
     Keys: action_accuracy, object_accuracy (over captions whose truth has an object, i.e. not go_to_see),
     place_accuracy, fully_correct (action, place and, where the truth has one, object all right),
-    parsed_rate (an action was recognised), and the counts n and n_with_object.
+    parsed_rate (an action was recognised in a caption that does not repeat itself), rejected_rate (captions
+    breaking a strict rule of the parser: negation, two actions/objects/places, repetition; each such caption
+    is wrong in the slot it breaks), and the counts n and n_with_object.
     `parse` defaults to `parse_caption` with the default vocabulary.
     """
     if len(generated) != len(truth):
@@ -64,11 +87,12 @@ def semantic_scores(
     if not generated:
         raise ValueError("generated: empty")
     parser = parse if parse is not None else parse_caption
-    action = obj_right = place_right = full = parsed = with_object = 0
+    action = obj_right = place_right = full = parsed = with_object = rejected = 0
     for i, (text, t) in enumerate(zip(generated, truth, strict=True)):
         kind, obj, place = _truth_slots(t, f"truth[{i}]")
-        g_kind, g_obj, g_place = _parse(parser, text)
+        (g_kind, g_obj, g_place), broken = _parse(parser, text)
         parsed += g_kind is not None
+        rejected += broken
         a_ok = g_kind == kind
         p_ok = g_place == place
         o_ok = True
@@ -86,6 +110,7 @@ def semantic_scores(
         "place_accuracy": 100.0 * place_right / n,
         "fully_correct": 100.0 * full / n,
         "parsed_rate": 100.0 * parsed / n,
+        "rejected_rate": 100.0 * rejected / n,
         "n": float(n),
         "n_with_object": float(with_object),
     }
@@ -94,23 +119,14 @@ def semantic_scores(
 # The paper's a-e scale
 
 
-def is_degenerate(tokens: Sequence[str]) -> bool:
-    """True for repetition no fluent caption has: a word twice in a row ("the the") or a pair of words
-    repeated immediately ("the cup the cup")."""
-    for i in range(len(tokens) - 1):
-        if tokens[i] == tokens[i + 1]:
-            return True
-    return any(tokens[i : i + 2] == tokens[i + 2 : i + 4] for i in range(len(tokens) - 3))
-
-
 def grade_caption(generated: str, truth: Any, parse: CaptionParser | None = None) -> str:
     """Automatic stand-in for the paper's human a-e grade (section 4.3) of one caption.
 
     - e: broken - empty, degenerate repetition (`is_degenerate`), or no recognisable action (parse fails);
-    - d: fluent (parses as a caption with an action verb) but the action is wrong;
-    - c: action right, but the target is wrong or missing: the object (actions with an object) or, for
+    - d: fluent (parses as a caption with an action verb) but the action is wrong, negated, or two actions;
+    - c: action right, but the target is wrong, missing or two: the object (actions with an object) or, for
       go_to_see whose target is the place looked at, the place;
-    - b: action and object right, place wrong or missing;
+    - b: action and object right, place wrong, missing or two;
     - a: action, object (where the truth has one) and place all right.
 
     `truth` is (kind, object_name | None, place) or an object with those attributes (GroundTruth).
@@ -119,7 +135,7 @@ def grade_caption(generated: str, truth: Any, parse: CaptionParser | None = None
     tokens = normalize_caption(generated)
     if not tokens or is_degenerate(tokens):
         return "e"
-    g_kind, g_obj, g_place = _parse(parse if parse is not None else parse_caption, generated)
+    (g_kind, g_obj, g_place), _ = _parse(parse if parse is not None else parse_caption, generated)
     if g_kind is None:
         return "e"
     if g_kind != kind:

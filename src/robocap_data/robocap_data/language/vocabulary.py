@@ -2,7 +2,10 @@
 
 `DEFAULT_VOCABULARY` is the simulated home's (home_vocabulary.yaml, installed with this package). `load_vocabulary`
 reads a user file on top of it: an object or place named there replaces the default entry of that name (or adds a
-new one), and an action's list of verb forms is extended.
+new one), and an action's list of verb forms and the list of negations are extended.
+
+Objects and places have `phrases` (the caption grammar of robocap_sim writes them) and `also` (paraphrases that
+people use and the parser reads, never written by the grammar, so that adding one does not change a dataset).
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ class PlaceWords:
     """Precise noun phrases; the first is the canonical one."""
     vague: tuple[str, ...] = ()
     """Less precise names (the room for a surface)."""
+    also: tuple[str, ...] = ()
+    """Paraphrases the parser reads and the grammar never writes."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,6 +48,10 @@ class Vocabulary:
     places: Mapping[str, PlaceWords]
     source: tuple[str, ...] = field(default=())
     """The files it was read from."""
+    object_also: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    """Per object: paraphrases the parser reads and the grammar never writes ("plush dog")."""
+    negations: tuple[str, ...] = ()
+    """Words and phrases that negate a caption ("not", "didn't"): such a caption is graded wrong."""
 
     def object_phrases(self, name: str) -> tuple[str, ...]:
         """Noun phrases of object `name` (canonical first); VocabularyError if unknown."""
@@ -59,9 +68,10 @@ class Vocabulary:
 
     def merged(self, data: Mapping[str, Any], where: str) -> Vocabulary:
         """This vocabulary with the entries of a parsed vocabulary file on top (see the module docstring)."""
-        unknown = sorted(set(data) - {"actions", "objects", "places"})
+        unknown = sorted(set(data) - {"actions", "objects", "places", "negations"})
         if unknown:
-            raise VocabularyError(f"{where}: unknown sections {unknown}; expected actions, objects, places")
+            raise VocabularyError(f"{where}: unknown sections {unknown}; expected actions, objects, places, "
+                                  f"negations")
         actions = dict(self.actions)
         for kind_name, forms in _mapping(data.get("actions", {}), f"{where}: actions").items():
             try:
@@ -71,17 +81,28 @@ class Vocabulary:
                                       f"{[k.value for k in ActionKind]}") from None
             actions[kind] = tuple(dict.fromkeys(actions.get(kind, ()) + _phrases(forms, f"{where}: actions.{kind}")))
         objects = dict(self.objects)
-        for name, phrases in _mapping(data.get("objects", {}), f"{where}: objects").items():
-            objects[name] = _phrases(phrases, f"{where}: objects.{name}")
+        object_also = dict(self.object_also)
+        for name, entry in _mapping(data.get("objects", {}), f"{where}: objects").items():
+            if isinstance(entry, list):
+                entry = {"phrases": entry}
+            entry = _mapping(entry, f"{where}: objects.{name}")
+            extra = sorted(set(entry) - {"phrases", "also"})
+            if extra:
+                raise VocabularyError(f"{where}: objects.{name}: unknown keys {extra}; expected phrases, also")
+            objects[name] = _phrases(entry.get("phrases"), f"{where}: objects.{name}")
+            object_also[name] = _phrases(entry.get("also", []), f"{where}: objects.{name}.also", empty=True)
         places = dict(self.places)
         for name, entry in _mapping(data.get("places", {}), f"{where}: places").items():
             entry = _mapping(entry, f"{where}: places.{name}")
-            extra = sorted(set(entry) - {"phrases", "vague"})
+            extra = sorted(set(entry) - {"phrases", "vague", "also"})
             if extra:
-                raise VocabularyError(f"{where}: places.{name}: unknown keys {extra}; expected phrases, vague")
+                raise VocabularyError(f"{where}: places.{name}: unknown keys {extra}; expected phrases, vague, also")
             places[name] = PlaceWords(_phrases(entry.get("phrases"), f"{where}: places.{name}.phrases"),
-                                      _phrases(entry.get("vague", []), f"{where}: places.{name}.vague", empty=True))
-        return Vocabulary(actions, objects, places, (*self.source, where))
+                                      _phrases(entry.get("vague", []), f"{where}: places.{name}.vague", empty=True),
+                                      _phrases(entry.get("also", []), f"{where}: places.{name}.also", empty=True))
+        negations = tuple(dict.fromkeys(
+            self.negations + _phrases(data.get("negations", []), f"{where}: negations", empty=True)))
+        return Vocabulary(actions, objects, places, (*self.source, where), object_also, negations)
 
 
 def _mapping(value: Any, where: str) -> dict[str, Any]:
