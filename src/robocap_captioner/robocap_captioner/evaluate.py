@@ -9,6 +9,8 @@ selected variants on the same split (`robocap_captioner.experiment.run_fold`); f
 `--workers` spawned processes with one torch thread each. The elbow curve is computed once, on fold 0's
 training frames (for the report; with `--k elbow` its choice is used for every fold). Then the default
 bundle (or `--bundle`) captions `--fresh` newly simulated episodes of another seed, which no model has seen.
+On the same folds, two non-neural rows (`robocap_captioner.slot_classifier`): the `reference` slot classifier
+every variant is read against, and `slots`, the variant beyond the paper (skip both with `--no-slot-rows`).
 The report folder gets report.md, results.json, folds/fold_NN.json and the PNG plots (`report.py`).
 """
 
@@ -50,9 +52,11 @@ from robocap_captioner.experiment import (
     pool_results,
     read_experiment_config,
     run_fold,
+    run_slot_variant,
     with_k,
 )
 from robocap_captioner.seq2seq import VARIANTS
+from robocap_captioner.slot_classifier import SLOT_VARIANTS
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
 from robocap_msgs_py.config import OptionTable, to_dict
@@ -178,6 +182,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
     p.add_argument("--fresh-seed", type=int_option(0), default=DEFAULT_FRESH_SEED, help="seed of the fresh set")
     p.add_argument("--fresh-dataset", metavar="DIR", default=None, help="use this dataset as the fresh set")
     p.add_argument("--no-fresh", action="store_true", help="skip the fresh-seed test set")
+    p.add_argument("--no-slot-rows", action="store_true",
+                   help="skip the non-neural rows (reference slot classifier and the slots variant)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p, add_experiment_options(p, folds=True)
 
@@ -239,6 +245,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             results, elbow, k = run_cross_validation(dataset, config, args.workers, folds, progress)
             timing["cross_validation_s"] = time.perf_counter() - t
             pooled = {v: pool_results(dataset, results, v) for v in config.variants}
+            slot_rows: dict[str, Any] = {}
+            if not args.no_slot_rows:
+                t = time.perf_counter()
+                slot_rows = {v: run_slot_variant(dataset, folds, v) for v in SLOT_VARIANTS}
+                timing["slot_rows_s"] = time.perf_counter() - t
             fresh: dict[str, Any] | None = None
             fresh_ds: Any = None
             if not args.no_fresh:
@@ -259,14 +270,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             timing["total_s"] = time.perf_counter() - start
             report_path = write_report(out, dataset=dataset, config=with_k(config, k), folds=results, pooled=pooled,
                                        elbow=elbow, fresh=fresh, fresh_dataset=fresh_ds,
-                                       timing=timing)
+                                       timing=timing, slot_rows=slot_rows)
     except CliError as e:
         fail(f"{e.option}: {e.message}")
     except KeyboardInterrupt:
         fail("interrupted", 130)
     print(f"{'variant':9s} {'BLEU-2/3/4 (paper protocol)':>28s} {'BLEU-2/3/4 (corpus)':>22s} "
           f"{'action':>7s} {'object':>7s} {'place':>6s} {'full':>5s} {'a-c':>5s}")
-    for v, p in pooled.items():
+    for v, p in {**slot_rows, **pooled}.items():
         m = p.metrics
         print(f"{v:9s} {m['paper_bleu2']:10.1f}{m['paper_bleu3']:9.1f}{m['paper_bleu4']:9.1f} "
               f"{m['corpus_bleu2']:8.1f}{m['corpus_bleu3']:7.1f}{m['corpus_bleu4']:7.1f} "

@@ -36,6 +36,7 @@ from robocap_captioner.experiment import (
     PooledResult,
     pool_results,
     read_experiment_config,
+    run_slot_variant,
 )
 from robocap_msgs_py.config import to_dict
 from robocap_msgs_py.files import atomic_save_figure, atomic_write_bytes, atomic_write_json
@@ -209,8 +210,12 @@ def best_variant(pooled: Mapping[str, PooledResult]) -> str:
 
 def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[FoldResult],
                     pooled: Mapping[str, PooledResult], elbow: ElbowResult | None, fresh: Mapping[str, Any] | None,
-                    fresh_dataset: Any, timing: Mapping[str, float], plots: Sequence[tuple[str, str]]) -> str:
+                    fresh_dataset: Any, timing: Mapping[str, float], plots: Sequence[tuple[str, str]],
+                    slot_rows: Mapping[str, PooledResult] | None = None) -> str:
+    slot_rows = dict(slot_rows or {})
     variants = list(pooled)
+    rows_order = [*slot_rows, *variants]
+    allp: dict[str, PooledResult] = {**slot_rows, **pooled}
     n_tested = len(next(iter(pooled.values())).episodes)
     enc, cap, tr = config.encoder, config.captioner, config.train
     k_used = folds[0].k if folds else enc.kmeans.k
@@ -229,14 +234,29 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
         f"({_f(timing.get('total_s'), 0)} s; cross-validation {_f(timing.get('cross_validation_s'), 0)} s).",
         "",
     ]
+    if "reference" in slot_rows:
+        ref = slot_rows["reference"].metrics
+        lines += ["## Read against the reference row", "",
+                  "`reference` is a plain non-neural slot classifier on the same folds (it fits on each fold's training"
+                  " and validation episodes, no early stopping needs the latter): hand-made per-episode statistics "
+                  "(joints and base twist at 5 points in time and their mean/std/min/max, colour histograms of the "
+                  "camera over the episode's thirds), one extremely-randomized tree ensemble per slot and a sentence "
+                  "template (`robocap_captioner.slot_classifier`). `slots` is **beyond the paper**: the same trees "
+                  "for action and place, the object from a grasp signature (narrowest gripper opening and the colour "
+                  "the hand camera sees just before the gripper closes) by the nearest training episode, asked only "
+                  "for actions with an object. The four paper variants are the reproduction, unchanged.", ""]
+        rows = [[v, _f(allp[v].metrics["fully_correct"]), _f(allp[v].metrics["object_accuracy"]),
+                 _f(allp[v].metrics["fully_correct"] - ref["fully_correct"])] for v in rows_order]
+        lines += _table(["model", "fully correct", "object", "fully correct - reference (points)"], rows)
+        lines += [""]
     # Table 1.
     lines += ["## Table 1: BLEU (0-100)", "",
               "*paper protocol*: BLEU-n of each caption against each of its 20 references, best reference kept, "
               "averaged over captions (nltk, smoothing method 1). *corpus*: sacrebleu multi-reference corpus BLEU "
               "over all pooled test captions.", ""]
     rows = []
-    for v in variants:
-        m = pooled[v].metrics
+    for v in rows_order:
+        m = allp[v].metrics
         p = PAPER_BLEU.get(v)
         rows.append([v, *(_f(m[f"paper_bleu{n}"]) for n in (2, 3, 4)), *(_f(m[f"corpus_bleu{n}"]) for n in (2, 3, 4)),
                      *((_f(x) for x in p) if p else ("", "", ""))])
@@ -249,8 +269,8 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
               "a exact, b action+object right but place wrong, c action right but object (or looked-at place) "
               "wrong, d fluent but wrong action, e broken. The paper's are 9 human judges on 20 captions.", ""]
     rows = []
-    for v in variants:
-        m = pooled[v].metrics
+    for v in rows_order:
+        m = allp[v].metrics
         pg = PAPER_GRADES.get(v)
         rows.append([v, *(_f(m[f"grade_{g}"]) for g in ("a", "b", "c", "d", "e", "a-c")),
                      *((_f(x) for x in pg) if pg else ("",) * 6)])
@@ -263,9 +283,9 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
               "episodes with an object (not go_to_see); fully correct = action, place and (where there is one) "
               "object all right.", ""]
     rows = []
-    for v in variants:
-        m = pooled[v].metrics
-        fold_full = [fm["fully_correct"] for fm in pooled[v].fold_metrics]
+    for v in rows_order:
+        m = allp[v].metrics
+        fold_full = [fm["fully_correct"] for fm in allp[v].fold_metrics]
         rows.append([v, _f(m["action_accuracy"]), _f(m["object_accuracy"]), _f(m["place_accuracy"]),
                      _f(m["fully_correct"]), f"{_f(float(np.std(fold_full)) if fold_full else None)}",
                      _f(m["parsed_rate"])])
@@ -273,8 +293,8 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
     lines += ["", "## Diversity", "",
               "distinct captions: % of different captions among the generated ones; distinct-n: distinct n-grams / "
               "all n-grams (Li et al. 2016).", ""]
-    rows = [[v, _f(pooled[v].metrics["distinct_captions"]), _f(pooled[v].metrics["distinct_1"]),
-             _f(pooled[v].metrics["distinct_2"])] for v in variants]
+    rows = [[v, _f(allp[v].metrics["distinct_captions"]), _f(allp[v].metrics["distinct_1"]),
+             _f(allp[v].metrics["distinct_2"])] for v in rows_order]
     lines += _table(["model", "distinct captions", "distinct-1", "distinct-2"], rows)
     # Table 3.
     lines += ["", "## Table 3: examples", "",
@@ -286,8 +306,8 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
         gt = ep.ground_truth
         rows.append([f"ep {i}", "reference", ep.captions[0],
                      _truth_text((gt.kind.value, gt.object_name, gt.place))])
-        for v in variants:
-            pr = pooled[v]
+        for v in rows_order:
+            pr = allp[v]
             j = pr.episodes.index(i)
             rows.append(["", v, pr.captions[j] or "(empty)", pr.grades[j]])
     lines += _table(["episode", "method", "caption", "truth / grade"], rows)
@@ -354,8 +374,13 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
 
 def write_report(out: str | os.PathLike[str], *, dataset: Any, config: ExperimentConfig, folds: Sequence[FoldResult],
                  pooled: Mapping[str, PooledResult], elbow: ElbowResult | None, fresh: Mapping[str, Any] | None,
-                 fresh_dataset: Any = None, timing: Mapping[str, float] | None = None) -> Path:
-    """Write the report folder (see the module docstring); returns the path of report.md."""
+                 fresh_dataset: Any = None, timing: Mapping[str, float] | None = None,
+                 slot_rows: Mapping[str, PooledResult] | None = None) -> Path:
+    """Write the report folder (see the module docstring); returns the path of report.md.
+
+    `slot_rows`: the non-neural rows on the same folds (`experiment.run_slot_variant`), shown before the variants.
+    """
+    slot_rows = dict(slot_rows or {})
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     timing = dict(timing or {})
@@ -407,6 +432,8 @@ def write_report(out: str | os.PathLike[str], *, dataset: Any, config: Experimen
                 "mean_train_seconds": float(np.mean([fr.variants[v].train_seconds for fr in folds])),
                 "num_parameters": folds[0].variants[v].num_parameters}
             for v, p in pooled.items()},
+        "slot_rows": {v: {"metrics": p.metrics, "fold_metrics": list(p.fold_metrics), "episodes": list(p.episodes),
+                          "captions": list(p.captions), "grades": list(p.grades)} for v, p in slot_rows.items()},
         "paper": {"bleu": PAPER_BLEU, "grades": PAPER_GRADES},
         "folds": [{"fold": fr.fold, "test": list(fr.test), "validation": list(fr.validation), "k": fr.k,
                    "num_merges": fr.num_merges, "token_vocab_size": fr.token_vocab_size,
@@ -421,7 +448,7 @@ def write_report(out: str | os.PathLike[str], *, dataset: Any, config: Experimen
     }
     atomic_write_json(root / "results.json", results, indent=1)
     md = render_markdown(dataset=dataset, config=config, folds=folds, pooled=pooled, elbow=elbow, fresh=fresh,
-                         fresh_dataset=fresh_dataset, timing=timing, plots=plots)
+                         fresh_dataset=fresh_dataset, timing=timing, plots=plots, slot_rows=slot_rows)
     atomic_write_bytes(root / "report.md", md.encode("utf-8"))
     return root / "report.md"
 
@@ -442,8 +469,15 @@ def rerender(out: str | os.PathLike[str], dataset_path: str | os.PathLike[str] |
     fresh = results.get("fresh")
     if fresh is not None and "num_episodes" not in fresh:
         fresh = {**fresh, "num_episodes": len(fresh["episodes"])}
+    slot_rows = {}
+    if results.get("slot_rows"):
+        from robocap_captioner.cross_validation import Fold
+
+        fold_splits = [Fold(fr.fold, fr.train, fr.validation, fr.test) for fr in folds]
+        slot_rows = {v: run_slot_variant(dataset, fold_splits, v) for v in results["slot_rows"]}
     return write_report(root, dataset=dataset, config=read_experiment_config(results["config"]), folds=folds,
-                        pooled=pooled, elbow=elbow, fresh=fresh, timing=results.get("timing", {}))
+                        pooled=pooled, elbow=elbow, fresh=fresh, timing=results.get("timing", {}),
+                        slot_rows=slot_rows)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -182,6 +182,9 @@ def test_evaluate_cli_writes_the_whole_report(tiny: Path, tiny_fresh: Path, tmp_
     for heading in ("Table 1", "Table 2", "Semantic accuracy", "Diversity", "Table 3", "Fresh-seed test set"):
         assert heading in md
     assert "| hybrid |" in md and "23.4" in md  # the paper's hybrid BLEU-2 beside ours
+    assert set(results["slot_rows"]) == {"reference", "slots"}  # the non-neural rows, on the same folds
+    assert sorted(results["slot_rows"]["reference"]["episodes"]) == list(range(10))
+    assert "Read against the reference row" in md and "| reference |" in md and "| slots |" in md
     assert not list(out.glob(".*tmp*"))  # atomic writes leave no temporaries
 
 

@@ -24,7 +24,14 @@ from robocap_captioner.experiment.deployment import (
     train_deployment_model,
     train_validation_split,
 )
-from robocap_captioner.experiment.folds import elbow_k, fold_seed, make_folds, pool_results, run_fold
+from robocap_captioner.experiment.folds import (
+    elbow_k,
+    fold_seed,
+    make_folds,
+    pool_results,
+    run_fold,
+    run_slot_variant,
+)
 from robocap_captioner.experiment.golden import GOLDEN_FRAMES, golden_caption, golden_input
 from robocap_captioner.experiment.records import (
     RESULT_FORMAT,
@@ -52,6 +59,6 @@ __all__ = [
     "ExperimentConfig", "FoldResult", "PooledResult", "TrainedEncoder", "TrainedModel", "Truth", "VariantResult",
     "build_examples", "build_vocabulary", "caption_and_score", "decode", "elbow_k", "encode_episodes",
     "fit_deployment_encoder", "fit_fold_encoder", "fold_seed", "golden_caption", "golden_input", "make_folds",
-    "pool_results", "read_experiment_config", "reference_tokens", "run_fold", "score_captions",
+    "pool_results", "read_experiment_config", "reference_tokens", "run_fold", "run_slot_variant", "score_captions",
     "train_deployment_model", "train_validation_split", "train_variant", "with_k",
 ]

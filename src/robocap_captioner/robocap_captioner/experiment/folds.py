@@ -32,13 +32,16 @@ from robocap_captioner.experiment.steps import (
     build_vocabulary,
     decode,
     encode_episodes,
+    episode_arrays,
     fit_fold_encoder,
     reference_tokens,
     score_captions,
     train_variant,
     truth_of,
 )
+from robocap_captioner.slot_classifier import SlotConfig, episode_features, fit_slot_model, template_caption
 from robocap_data.dataset import Dataset
+from robocap_data.language.tokens import normalize_caption
 from robocap_segmenter.quantizer import choose_k_by_elbow, elbow_curve
 
 
@@ -169,3 +172,38 @@ def pool_results(dataset: Dataset, folds: Sequence[FoldResult], variant: str) ->
                                      [truth_of(ep) for ep in eps])
     return PooledResult(variant, tuple(episodes), tuple(captions), tuple(grades), metrics, tuple(fold_metrics))
 
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Non-neural slot rows (robocap_captioner.slot_classifier)
+
+
+def run_slot_variant(dataset: Dataset, folds: Sequence[Fold], variant: str,
+                     config: SlotConfig | None = None) -> PooledResult:
+    """A slot classifier variant ('reference' or 'slots') on the same folds, pooled like `pool_results`.
+
+    Each fold fits on its training and validation episodes (no early stopping needs the validation split) and
+    captions its test episodes with the template; the captions are scored like the neural variants'.
+    """
+    cfg = config if config is not None else SlotConfig()
+    eps = dataset.episodes
+    needed = sorted({i for f in folds for i in (*f.train, *f.validation, *f.test)})
+    features = {i: episode_features(*episode_arrays(eps[i]), cfg) for i in needed}
+    episodes: list[int] = []
+    captions: list[str] = []
+    fold_metrics: list[dict[str, float]] = []
+    for f in sorted(folds, key=lambda f: f.index):
+        fit_ids = [*f.train, *f.validation]
+        model = fit_slot_model([features[i] for i in fit_ids], [truth_of(eps[i]) for i in fit_ids], variant, cfg)
+        fold_caps = [template_caption(*model.predict_features(*features[i])) for i in f.test]
+        m, _ = score_captions([normalize_caption(c) for c in fold_caps], [reference_tokens(eps[i]) for i in f.test],
+                              [truth_of(eps[i]) for i in f.test])
+        fold_metrics.append(m)
+        episodes.extend(f.test)
+        captions.extend(fold_caps)
+    if len(set(episodes)) != len(episodes):
+        raise ValueError("folds: an episode is tested in more than one fold")
+    tested = [eps[i] for i in episodes]
+    metrics, grades = score_captions([normalize_caption(c) for c in captions],
+                                     [reference_tokens(ep) for ep in tested], [truth_of(ep) for ep in tested])
+    return PooledResult(variant, tuple(episodes), tuple(captions), tuple(grades), metrics, tuple(fold_metrics))

@@ -1,0 +1,113 @@
+"""Non-neural slot captioners: trees exported to arrays, the grasp signature, save/load, the template, folds."""
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sklearn.ensemble import ExtraTreesClassifier
+
+from robocap_captioner.experiment import ExperimentConfig, make_folds, run_slot_variant
+from robocap_captioner.slot_classifier import (
+    HAND_JOINT,
+    SlotConfig,
+    TreeEnsemble,
+    episode_features,
+    fit_slot_model,
+    grasp_signature,
+    load_slot_model,
+    template_caption,
+)
+from robocap_data.dataset import load_dataset
+from robocap_data.domain import ActionKind, has_object
+from robocap_data.language.grading import grade_caption
+from robocap_data.language.vocabulary import DEFAULT_VOCABULARY
+from robocap_msgs_py.config import replace_path
+from robocap_testing.episodes import write_synthetic_dataset
+
+
+def _episode(rng: np.random.Generator, width: float, colour: tuple[int, int, int], t: int = 30
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    joints = rng.normal(0, 0.01, (t, 9)).astype(np.float32)
+    joints[:, HAND_JOINT] = 0.75
+    joints[t // 2:, HAND_JOINT] = width  # the gripper closes at t // 2 on an object this wide
+    twist = rng.normal(0, 0.01, (t, 3)).astype(np.float32)
+    images = rng.integers(0, 40, (t, 12, 16, 3), dtype=np.uint8)
+    images[t // 2 - 1] = np.asarray(colour, np.uint8)  # the object fills the camera just before the grasp
+    return joints, twist, images
+
+
+def test_tree_arrays_predict_exactly_like_sklearn() -> None:
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(60, 5))
+    y = np.where(x[:, 0] + 0.5 * x[:, 1] > 0, "a", np.where(x[:, 2] > 0, "b", "c"))
+    trees = TreeEnsemble.fit(x, list(y), 25, 7)
+    ref = ExtraTreesClassifier(n_estimators=25, random_state=7).fit(x, list(y))
+    probe = rng.normal(size=(40, 5))
+    assert trees.classes == tuple(ref.classes_)
+    np.testing.assert_allclose(trees.predict_proba(probe), ref.predict_proba(probe), atol=1e-12)
+    assert trees.predict(probe) == list(ref.predict(probe))
+
+
+def test_grasp_signature_reads_the_width_and_the_colour_before_the_grip_closes() -> None:
+    joints, twist, images = _episode(np.random.default_rng(1), 0.12, (25, 100, 230))
+    sig = grasp_signature(joints, images)
+    np.testing.assert_allclose(sig, [0.12, 25 / 255, 100 / 255, 230 / 255], atol=1e-6)
+    with pytest.raises(ValueError, match="episode arrays"):
+        episode_features(joints, twist[:-1], images)
+
+
+def _training_set(seed: int) -> tuple[list, list]:
+    rng = np.random.default_rng(seed)
+    objects = {"cup": (0.12, (25, 100, 230)), "can": (0.10, (240, 200, 25)), "apple": (0.18, (50, 200, 25))}
+    eps, truths = [], []
+    for i in range(18):
+        name = list(objects)[i % 3]
+        width, colour = objects[name]
+        eps.append(_episode(rng, width + rng.normal(0, 0.003), colour))
+        truths.append(("pick_up", name, "table") if i % 2 else ("bring", name, "kitchen_counter"))
+    return [episode_features(*e) for e in eps], truths
+
+
+@pytest.mark.parametrize("variant", ["reference", "slots"])
+def test_saved_models_answer_like_the_fitted_ones_and_fits_are_deterministic(variant: str, tmp_path: Path) -> None:
+    feats, truths = _training_set(2)
+    cfg = SlotConfig(n_estimators=20, seed=3)
+    model = fit_slot_model(feats, truths, variant, cfg)
+    again = fit_slot_model(feats, truths, variant, cfg)
+    np.testing.assert_array_equal(model.action.threshold, again.action.threshold)
+    model.save(tmp_path / "m")
+    assert sorted(p.name for p in (tmp_path / "m").iterdir()) == ["slot_model.json", "slot_model.safetensors"]
+    loaded = load_slot_model(tmp_path / "m")
+    probe, _ = _training_set(9)
+    assert [loaded.predict_features(*f) for f in probe] == [model.predict_features(*f) for f in probe]
+    if variant == "slots":  # the grasp signature names the object of unseen episodes
+        assert [model.predict_features(*f)[1] for f in probe] == [t[1] for t in _training_set(9)[1]]
+    (tmp_path / "m" / "slot_model.json").write_text("{}")
+    with pytest.raises(ValueError, match="not a slot model"):
+        load_slot_model(tmp_path / "m")
+
+
+def test_bad_fits_are_refused() -> None:
+    feats, truths = _training_set(2)
+    with pytest.raises(ValueError, match="variant"):
+        fit_slot_model(feats, truths, "lstm")
+    with pytest.raises(ValueError, match="truths"):
+        fit_slot_model(feats, truths[:-1], "slots")
+
+
+def test_the_template_is_graded_right_for_every_combination() -> None:
+    for kind, obj, place in itertools.product(ActionKind, DEFAULT_VOCABULARY.objects, DEFAULT_VOCABULARY.places):
+        o = obj if has_object(kind) else None
+        assert grade_caption(template_caption(kind.value, o, place), (kind.value, o, place)) == "a"
+
+
+def test_slot_rows_test_every_episode_once_on_the_report_folds(tmp_path: Path) -> None:
+    ds = load_dataset(write_synthetic_dataset(tmp_path / "tiny", per_kind=2, seed=3))
+    folds = make_folds(ds, replace_path(ExperimentConfig(), {"folds.n_folds": 3}))
+    for variant in ("reference", "slots"):
+        pooled = run_slot_variant(ds, folds, variant, SlotConfig(n_estimators=10))
+        assert sorted(pooled.episodes) == list(range(10))
+        assert len(pooled.fold_metrics) == 3 and 0.0 <= pooled.metrics["fully_correct"] <= 100.0
+        assert pooled.metrics["parsed_rate"] == 100.0  # template captions always parse
+        assert run_slot_variant(ds, folds, variant, SlotConfig(n_estimators=10)).captions == pooled.captions
