@@ -253,15 +253,21 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
     lines += ["## Table 1: BLEU (0-100)", "",
               "*paper protocol*: BLEU-n of each caption against each of its 20 references, best reference kept, "
               "averaged over captions (nltk, smoothing method 1). *corpus*: sacrebleu multi-reference corpus BLEU "
-              "over all pooled test captions.", ""]
+              "over all pooled test captions. *held-out*: the paper protocol against a second, independent "
+              "phrasing set (`robocap_captioner.heldout_references`: narrative and headline sentences, other verbs, "
+              "the vocabulary's paraphrases) that no model is trained on. The grammar columns measure template "
+              "matching (the model learnt the grammar that wrote its references); the paper's 8-12 BLEU-4 came "
+              "from references no template wrote, so read them beside the held-out columns, not the grammar ones.",
+              ""]
     rows = []
     for v in rows_order:
         m = allp[v].metrics
         p = PAPER_BLEU.get(v)
         rows.append([v, *(_f(m[f"paper_bleu{n}"]) for n in (2, 3, 4)), *(_f(m[f"corpus_bleu{n}"]) for n in (2, 3, 4)),
+                     *(_f(m.get(f"heldout_paper_bleu{n}")) for n in (2, 4)),
                      *((_f(x) for x in p) if p else ("", "", ""))])
     lines += _table(["model", "BLEU-2", "BLEU-3", "BLEU-4", "corpus BLEU-2", "corpus BLEU-3", "corpus BLEU-4",
-                     "paper BLEU-2", "paper BLEU-3", "paper BLEU-4"], rows)
+                     "held-out BLEU-2", "held-out BLEU-4", "paper BLEU-2", "paper BLEU-3", "paper BLEU-4"], rows)
     lines += [""]
     # Table 2.
     lines += ["## Table 2: grade distribution (%)", "",

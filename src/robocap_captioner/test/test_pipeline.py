@@ -185,6 +185,7 @@ def test_evaluate_cli_writes_the_whole_report(tiny: Path, tiny_fresh: Path, tmp_
     assert set(results["slot_rows"]) == {"reference", "slots"}  # the non-neural rows, on the same folds
     assert sorted(results["slot_rows"]["reference"]["episodes"]) == list(range(10))
     assert "Read against the reference row" in md and "| reference |" in md and "| slots |" in md
+    assert "held-out BLEU-4" in md and 0.0 <= results["variants"]["hybrid"]["metrics"]["heldout_paper_bleu4"] <= 100
     assert not list(out.glob(".*tmp*"))  # atomic writes leave no temporaries
 
 

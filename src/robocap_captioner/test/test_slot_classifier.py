@@ -111,3 +111,18 @@ def test_slot_rows_test_every_episode_once_on_the_report_folds(tmp_path: Path) -
         assert len(pooled.fold_metrics) == 3 and 0.0 <= pooled.metrics["fully_correct"] <= 100.0
         assert pooled.metrics["parsed_rate"] == 100.0  # template captions always parse
         assert run_slot_variant(ds, folds, variant, SlotConfig(n_estimators=10)).captions == pooled.captions
+
+
+def test_heldout_references_are_another_style_that_the_strict_scorer_grades_right() -> None:
+    from robocap_captioner.heldout_references import heldout_references
+    from robocap_data.domain import GroundTruth
+    from robocap_sim.captions import enumerate_captions
+
+    for kind, obj, place in itertools.product(ActionKind, DEFAULT_VOCABULARY.objects, DEFAULT_VOCABULARY.places):
+        truth = (kind.value, obj if has_object(kind) else None, place)
+        refs = heldout_references(truth)
+        assert refs == heldout_references(truth) and len(set(refs)) == 5
+        for r in refs:
+            assert grade_caption(r, truth) == "a", r
+    grammar = {c.lower() for c in enumerate_captions(GroundTruth(ActionKind.BRING, "cup", "table", 0.0, 1.0))}
+    assert not grammar & {r.lower() for r in heldout_references(("bring", "cup", "table"))}

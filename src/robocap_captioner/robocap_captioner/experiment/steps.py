@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robocap_captioner.experiment.config import ExperimentConfig
+from robocap_captioner.heldout_references import heldout_reference_tokens
 from robocap_captioner.metrics import bleu_scores, distinct_captions_ratio, distinct_n
 from robocap_captioner.seq2seq import CaptionModel, Decoded, beam_search, greedy_decode
 from robocap_captioner.training import CaptionExample, TrainHistory, expand_examples, train_caption_model
@@ -112,10 +113,15 @@ def score_captions(hypotheses: Sequence[Sequence[str]], references: Sequence[Seq
     """All metrics (0-100) of generated captions (word tokens) and their a-e grades.
 
     Keys: paper_bleu{2,3,4}, corpus_bleu{2,3,4}, action_accuracy, object_accuracy, place_accuracy,
-    fully_correct, parsed_rate, grade_{a..e}, grade_a-c, distinct_captions, distinct_1, distinct_2, n.
+    fully_correct, parsed_rate, rejected_rate, grade_{a..e}, grade_a-c, distinct_captions, distinct_1, distinct_2,
+    n, and heldout_paper_bleu{2,3,4} / heldout_corpus_bleu4: BLEU against the independent phrasing set of
+    `heldout_references` instead of the grammar's references.
     """
     texts = [" ".join(h) for h in hypotheses]
     metrics: dict[str, float] = dict(bleu_scores(hypotheses, references))
+    heldout = [heldout_reference_tokens(t) for t in truths]
+    metrics.update({f"heldout_{k}": v for k, v in bleu_scores(hypotheses, heldout).items()
+                    if k in ("paper_bleu2", "paper_bleu3", "paper_bleu4", "corpus_bleu4")})
     metrics.update(semantic_scores(texts, truths))
     grades = [grade_caption(t, truth) for t, truth in zip(texts, truths, strict=True)]
     metrics.update({f"grade_{g}": v for g, v in grade_distribution(grades).items()})
