@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from robocap_msgs_py.node_main import TRACE_STARTUP_ENV
 from robocap_msgs_py.ros2_run import RunningNode, find_executable, loopback_environment
 
 PACKAGES = ("robocap_msgs_py", "robocap_data", "robocap_sim", "robocap_segmenter", "robocap_captioner")
@@ -88,9 +89,16 @@ def test_nodes_start_and_stop_promptly_on_sigint_and_sigterm(package: str, scrip
 def test_a_ctrl_c_while_a_node_is_still_importing_is_one_line(package: str, script: str, ros_domain: int,
                                                               tmp_path: Path) -> None:
     log = tmp_path / "node.log"
-    node = RunningNode(package, script, [], loopback_environment(ros_domain), log_path=log)
+    env = {**loopback_environment(ros_domain), TRACE_STARTUP_ENV: "1"}
+    node = RunningNode(package, script, [], env, log_path=log)
     try:
-        time.sleep(0.5)  # the interpreter is up (the rclpy .pth hook has re-executed it), torch is importing
+        # Sent once robocap's start-up handling has begun (before that, only setuptools' wrapper script runs): the
+        # node module, and torch with it, is then importing. On a fast machine the import may be done already.
+        deadline = time.monotonic() + 300.0
+        while "importing" not in (log.read_text() if log.exists() else ""):
+            assert node.poll() is None, log.read_text()
+            assert time.monotonic() < deadline, f"the node never said it was importing:\n{log.read_text()}"
+            time.sleep(0.02)
         code, _ = _stop_timed(node, signal.SIGINT)
     finally:
         node.stop()
@@ -98,7 +106,7 @@ def test_a_ctrl_c_while_a_node_is_still_importing_is_one_line(package: str, scri
     assert "Traceback" not in text, text
     # 0 and one line when the import was interrupted; 0 and nothing if it came before Python had started.
     assert code in (0, -signal.SIGINT), (code, text)
-    assert len([line for line in text.splitlines() if line.strip()]) <= 2, text
+    assert len([line for line in text.splitlines() if line.strip() and ": importing " not in line]) <= 2, text
 
 
 def _bag(tmp_path: Path) -> Path:

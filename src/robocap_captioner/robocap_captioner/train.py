@@ -131,7 +131,12 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
     train_ids, val_ids = train_validation_split(dataset, 10, args.split_seed, args.val_group)
     fitted = fit_deployment_encoder(dataset, train_ids, config, progress=progress)
     val_eps = [dataset.episodes[i] for i in val_ids]
-    end_pose = fit_end_pose(dataset.episodes[i].recording for i in train_ids)
+    try:
+        end_pose = fit_end_pose(dataset.episodes[i].recording for i in train_ids)
+    except ValueError as e:  # e.g. a tiny dataset without pauses: the segmenter then closes actions by stillness
+        end_pose = None
+        print(f"note: no end-pose model in the bundle ({e}); without hints, actions end after hold_time_s",
+              file=sys.stderr)
     out: list[tuple[Path, str]] = []
     decoding = config.decode
     for variant in config.variants:

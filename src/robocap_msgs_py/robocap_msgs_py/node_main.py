@@ -20,7 +20,7 @@ import signal
 import sys
 from collections.abc import Callable, Sequence
 from types import FrameType
-from typing import NoReturn, TypeVar
+from typing import Final, NoReturn, TypeVar
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -105,6 +105,11 @@ def _run(program: str, make_node: Callable[[], NodeT], run: Callable[[NodeT], No
     return 0
 
 
+TRACE_STARTUP_ENV: Final[str] = "ROBOCAP_TRACE_STARTUP"
+"""Set (to anything) in a node's environment: the node says on stderr when its own Ctrl-C handling has begun, just
+before it imports its module (the console-script wrapper that setuptools writes runs before it and cannot)."""
+
+
 def node_program(module: str, program: str) -> NoReturn:
     """The console script of a node: import `module` (a Ctrl-C meanwhile stops quietly, exit 0), then run its
     `main()` as a program (see the module docstring)."""
@@ -118,6 +123,8 @@ def node_program(module: str, program: str) -> NoReturn:
 
     previous_int = signal.signal(signal.SIGINT, note)
     previous_term = signal.signal(signal.SIGTERM, note)
+    if os.environ.get(TRACE_STARTUP_ENV):
+        print(f"{program}: importing {module}", file=sys.stderr, flush=True)
     try:
         main = importlib.import_module(module).main
     finally:
