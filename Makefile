@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live params clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-accuracy params clean
 
 setup: $(VENV)/.installed
 
@@ -84,6 +84,12 @@ bench-generator: build
 bench-live: build
 	$(ENV)
 	scripts/ros2run robocap_captioner bench_live
+
+# Live captions against offline ones on the same closed actions, and against ground truth (seeds 7001..7005, 200
+# actions per pass, with and without boundary hints; about an hour): docs/results/bench/accuracy.{json,md,png}.
+bench-accuracy: build
+	$(ENV)
+	scripts/ros2run robocap_captioner bench_accuracy $(BENCH_ACCURACY_ARGS)
 
 bench: bench-generator bench-live
 

@@ -36,9 +36,9 @@ from robocap_msgs_py.conversions import (
     stamp_to_ns,
     twist_to_array,
 )
-from robocap_msgs_py.qos import EVENT_QOS
+from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
-from robocap_msgs_py.wire import ActionRecord, CaptionDetail, FrameTokens
+from robocap_msgs_py.wire import ActionRecord, CaptionDetail, ClosedAction, FrameTokens
 
 
 @dataclass(frozen=True)
@@ -56,8 +56,8 @@ class GraphConfig:
     use_boundary_topic: bool = setting(True, "The segmenter closes actions on the simulator's boundary hints")
     domain_id: int = setting(21, "ROS_DOMAIN_ID of the three nodes (discovery stays on loopback)", range=(0, 232))
     log_dir: Path | None = attached(None, "Folder for the nodes' logs (<name>.log); None: not kept")
-    record_frames: bool = setting(False, "Also keep every frame the simulator published (reliable subscription), to "
-                                         "check live against offline")
+    record_frames: bool = setting(False, "Also keep every frame the simulator published (reliable subscription) and "
+                                         "every action the segmenter closed, to check live against offline")
     startup_timeout_s: float = setting(300.0, "How long a node may take to start (about 3 s on a normal day, 10 s on "
                                               "a slow one): a deadline, not a wait", unit="s", range=(0.0, None),
                                        open=(True, False))
@@ -112,6 +112,11 @@ class GraphRecord:
     """Per node, how many reports it sent (a node that is busy or hung sends none)."""
     in_action_frames: int = 0
     """Frames the segmenter reported on its tokens topic while an action was open."""
+    closed_actions: dict[int, ClosedAction] = field(default_factory=dict)
+    """With record_frames: every action the segmenter closed, by action id (filled in by `wait`; a restarted
+    segmenter's ids start again at 0 and replace the old ones)."""
+    frame_arrivals: dict[int, float] = field(default_factory=dict)
+    """With record_frames: per frame stamp (ns), when the observer had the whole frame (time.monotonic)."""
 
     def frames_between(self, start_ns: int, end_ns: int) -> list[Frame]:
         """Recorded frames with start_ns <= stamp <= end_ns."""
@@ -137,26 +142,48 @@ class LiveGraph:
         self._node.create_subscription(String, topics.TOKENS, self._tokens, 100)
         self.processes: dict[str, RunningNode] = {}
         self.log_paths: dict[str, Path | None] = {}
+        self._closed_action_texts: list[str] = []
         if config.record_frames:
             self._assembler = FrameAssembler()
             frame_qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
-            self._node.create_subscription(JointState, topics.JOINT_STATES, self._joints, frame_qos)
+            # The twist subscription first: spin_once serves the first ready subscription in creation order, so a
+            # twist is never taken after the next tick's joint state (the assembler gives a twist to the latest joint
+            # state: the other order shifted half the recorded twists by a frame whenever the observer fell behind).
             self._node.create_subscription(Twist, topics.BASE_VELOCITY, self._twist, frame_qos)
+            self._node.create_subscription(JointState, topics.JOINT_STATES, self._joints, frame_qos)
             self._node.create_subscription(Image, topics.HAND_CAMERA_IMAGE, self._image, frame_qos)
+            self._node.create_subscription(String, topics.CLOSED_ACTION, self._closed_action, ACTION_QOS)
+
+    def _closed_action(self, msg: String) -> None:
+        # Parsed in wait(): a closed action is some 20 kB of JSON, and while the observer parses it the sensor
+        # messages queue up, which can pair a twist with the wrong joint state in the frames recorded here.
+        self._closed_action_texts.append(msg.data)
+
+    def _parse_closed_actions(self) -> None:
+        for text in self._closed_action_texts:
+            with contextlib.suppress(MessageRejected):
+                action = ClosedAction.from_msg(String(data=text))
+                self.record.closed_actions[action.action_id] = action
+        self._closed_action_texts.clear()
+
+    def _add_frames(self, frames: list[Frame]) -> None:
+        now = time.monotonic()
+        for frame in frames:
+            self.record.frame_arrivals.setdefault(frame.stamp_ns, now)
+        self.record.frames += frames
 
     def _joints(self, msg: JointState) -> None:
         # e.g. stale stamps of a restarted simulator: the observer must not die of them
         with contextlib.suppress(MessageRejected):
-            self.record.frames += self._assembler.add_joints(stamp_to_ns(msg.header.stamp),
-                                                             joint_state_to_array(msg))
+            self._add_frames(self._assembler.add_joints(stamp_to_ns(msg.header.stamp), joint_state_to_array(msg)))
 
     def _twist(self, msg: Twist) -> None:
         with contextlib.suppress(MessageRejected):
-            self.record.frames += self._assembler.add_twist(twist_to_array(msg))
+            self._add_frames(self._assembler.add_twist(twist_to_array(msg)))
 
     def _image(self, msg: Image) -> None:
         with contextlib.suppress(MessageRejected):
-            self.record.frames += self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
+            self._add_frames(self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg)))
 
     def _tokens(self, msg: String) -> None:
         with contextlib.suppress(MessageRejected):  # (fault and fuzz tests publish garbage on these topics too)
@@ -310,7 +337,8 @@ class LiveGraph:
     def wait_connected(self) -> None:
         """Wait until a segmenter publishes closed actions and a captioner subscribes to them."""
         deadline = time.monotonic() + self.config.startup_timeout_s
-        while self._node.count_subscribers(topics.CLOSED_ACTION) < 1 or self._node.count_publishers(
+        own = 1 if self.config.record_frames else 0  # (the observer's own subscription is counted too)
+        while self._node.count_subscribers(topics.CLOSED_ACTION) < 1 + own or self._node.count_publishers(
             topics.CLOSED_ACTION
         ) < 1:
             for name, proc in self.processes.items():
@@ -356,7 +384,8 @@ class LiveGraph:
             self.spin_for(0.1)
         self.spin_for(1.5)  # one more diagnostics period
         if self.config.record_frames:
-            self.record.frames += self._assembler.flush()
+            self._add_frames(self._assembler.flush())
+            self._parse_closed_actions()
         return self.record
 
     def stop(self) -> dict[str, int]:
