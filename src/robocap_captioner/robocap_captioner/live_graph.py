@@ -13,6 +13,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -56,8 +57,8 @@ class GraphConfig:
     use_boundary_topic: bool = setting(True, "The segmenter closes actions on the simulator's boundary hints")
     domain_id: int = setting(21, "ROS_DOMAIN_ID of the three nodes (discovery stays on loopback)", range=(0, 232))
     log_dir: Path | None = attached(None, "Folder for the nodes' logs (<name>.log); None: not kept")
-    record_frames: bool = setting(False, "Also keep every frame the simulator published (reliable subscription), to "
-                                         "check live against offline")
+    record_frames: bool = setting(False, "Also keep every frame the simulator published (reliable subscription) and "
+                                         "every action the segmenter closed, to check live against offline")
     startup_timeout_s: float = setting(300.0, "How long a node may take to start (about 3 s on a normal day, 10 s on "
                                               "a slow one): a deadline, not a wait", unit="s", range=(0.0, None),
                                        open=(True, False))
@@ -104,8 +105,6 @@ class GraphRecord:
     unmatched_captions: list[CaptionDetail] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
     frames: list[Frame] = field(default_factory=list)
-    closed_actions: dict[int, ClosedAction] = field(default_factory=dict)
-    """With record_frames: the segmenter's closed actions by action id (the frames it really used)."""
     diagnostics_received: int = 0
     """/diagnostics messages received (a node that stops responding stops sending them)."""
     diagnostic_levels: dict[str, int] = field(default_factory=dict)
@@ -114,6 +113,11 @@ class GraphRecord:
     """Per node, how many reports it sent (a node that is busy or hung sends none)."""
     in_action_frames: int = 0
     """Frames the segmenter reported on its tokens topic while an action was open."""
+    closed_actions: dict[int, ClosedAction] = field(default_factory=dict)
+    """With record_frames: every action the segmenter closed, by action id (filled in by `wait`; a restarted
+    segmenter's ids start again at 0 and replace the old ones)."""
+    frame_arrivals: dict[int, float] = field(default_factory=dict)
+    """With record_frames: per frame stamp (ns), when the observer had the whole frame (time.monotonic)."""
 
     def frames_between(self, start_ns: int, end_ns: int) -> list[Frame]:
         """Recorded frames with start_ns <= stamp <= end_ns."""
@@ -139,32 +143,65 @@ class LiveGraph:
         self._node.create_subscription(String, topics.TOKENS, self._tokens, 100)
         self.processes: dict[str, RunningNode] = {}
         self.log_paths: dict[str, Path | None] = {}
+        self._closed_action_texts: list[str] = []
         if config.record_frames:
             self._assembler = FrameAssembler()
             frame_qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
-            self._node.create_subscription(JointState, topics.JOINT_STATES, self._joints, frame_qos)
-            self._node.create_subscription(Twist, topics.BASE_VELOCITY, self._twist, frame_qos)
-            self._node.create_subscription(Image, topics.HAND_CAMERA_IMAGE, self._image, frame_qos)
+            # Frames are assembled after the run, in publication order (DDS source timestamps): the executor serves
+            # ready subscriptions in creation order, not arrival order, and a Twist (no stamp) goes to the latest
+            # joint state, so assembling on arrival gave a busy observer twists shifted by a frame.
+            self._sensor_messages: list[tuple[int, int, float, str, Any]] = []
+            # (rclpy calls a two-argument callback with the message info; its type hints know only one argument)
+            self._node.create_subscription(JointState, topics.JOINT_STATES, self._joints, frame_qos)  # type: ignore[arg-type]
+            self._node.create_subscription(Twist, topics.BASE_VELOCITY, self._twist, frame_qos)  # type: ignore[arg-type]
+            self._node.create_subscription(Image, topics.HAND_CAMERA_IMAGE, self._image, frame_qos)  # type: ignore[arg-type]
             self._node.create_subscription(String, topics.CLOSED_ACTION, self._closed_action, ACTION_QOS)
 
-    def _joints(self, msg: JointState) -> None:
-        # e.g. stale stamps of a restarted simulator: the observer must not die of them
-        with contextlib.suppress(MessageRejected):
-            self.record.frames += self._assembler.add_joints(stamp_to_ns(msg.header.stamp),
-                                                             joint_state_to_array(msg))
-
-    def _twist(self, msg: Twist) -> None:
-        with contextlib.suppress(MessageRejected):
-            self.record.frames += self._assembler.add_twist(twist_to_array(msg))
-
-    def _image(self, msg: Image) -> None:
-        with contextlib.suppress(MessageRejected):
-            self.record.frames += self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
-
     def _closed_action(self, msg: String) -> None:
-        with contextlib.suppress(MessageRejected):
-            action = ClosedAction.from_msg(msg)
-            self.record.closed_actions[action.action_id] = action
+        # Parsed in wait(): a closed action is some 20 kB of JSON, and while the observer parses it the sensor
+        # messages queue up, which can pair a twist with the wrong joint state in the frames recorded here.
+        self._closed_action_texts.append(msg.data)
+
+    def _parse_closed_actions(self) -> None:
+        for text in self._closed_action_texts:
+            with contextlib.suppress(MessageRejected):
+                action = ClosedAction.from_msg(String(data=text))
+                self.record.closed_actions[action.action_id] = action
+        self._closed_action_texts.clear()
+
+    def _keep(self, kind: str, msg: Any, info: Mapping[str, int]) -> None:
+        order = len(self._sensor_messages)
+        self._sensor_messages.append((int(info["source_timestamp"]), order, time.monotonic(), kind, msg))
+
+    def _joints(self, msg: JointState, info: Mapping[str, int]) -> None:
+        self._keep("joints", msg, info)
+
+    def _twist(self, msg: Twist, info: Mapping[str, int]) -> None:
+        self._keep("twist", msg, info)
+
+    def _image(self, msg: Image, info: Mapping[str, int]) -> None:
+        self._keep("image", msg, info)
+
+    def _assemble_frames(self) -> None:
+        """The recorded sensor messages, in publication order, through the frame assembler."""
+        for _, _, received, kind, msg in sorted(self._sensor_messages, key=lambda m: (m[0], m[1])):
+            frames: list[Frame] = []
+            # e.g. stale stamps of a restarted simulator: the observer must not die of them
+            with contextlib.suppress(MessageRejected):
+                if kind == "joints":
+                    frames = self._assembler.add_joints(stamp_to_ns(msg.header.stamp), joint_state_to_array(msg))
+                elif kind == "twist":
+                    frames = self._assembler.add_twist(twist_to_array(msg))
+                else:
+                    frames = self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
+            for frame in frames:
+                self.record.frame_arrivals.setdefault(frame.stamp_ns, received)
+            self.record.frames += frames
+        self._sensor_messages.clear()
+        flushed = self._assembler.flush()
+        for frame in flushed:
+            self.record.frame_arrivals.setdefault(frame.stamp_ns, time.monotonic())
+        self.record.frames += flushed
 
     def _tokens(self, msg: String) -> None:
         with contextlib.suppress(MessageRejected):  # (fault and fuzz tests publish garbage on these topics too)
@@ -318,7 +355,8 @@ class LiveGraph:
     def wait_connected(self) -> None:
         """Wait until a segmenter publishes closed actions and a captioner subscribes to them."""
         deadline = time.monotonic() + self.config.startup_timeout_s
-        while self._node.count_subscribers(topics.CLOSED_ACTION) < 1 or self._node.count_publishers(
+        own = 1 if self.config.record_frames else 0  # (the observer's own subscription is counted too)
+        while self._node.count_subscribers(topics.CLOSED_ACTION) < 1 + own or self._node.count_publishers(
             topics.CLOSED_ACTION
         ) < 1:
             for name, proc in self.processes.items():
@@ -364,7 +402,8 @@ class LiveGraph:
             self.spin_for(0.1)
         self.spin_for(1.5)  # one more diagnostics period
         if self.config.record_frames:
-            self.record.frames += self._assembler.flush()
+            self._assemble_frames()
+            self._parse_closed_actions()
         return self.record
 
     def stop(self) -> dict[str, int]:
