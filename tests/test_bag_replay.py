@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
+from robocap_data.bags import io as bag_topics
 from robocap_data.bags.ingest import bags_to_dataset
 from robocap_data.bags.io import open_bag, write_bag
 from robocap_data.dataset import load_dataset
-from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 from robocap_msgs_py.ros2_run import RunningNode, find_executable, loopback_environment, ros_args
 from robocap_testing.plugin import node_logs
@@ -58,8 +58,8 @@ def test_replayed_bag_gives_the_live_captions_and_a_training_set(ros_domain: int
                            live_logs / "record.log")
     try:
         graph.start_nodes()
-        _wait_for_subscribers(graph, {topics.JOINT_STATES: 2, topics.HAND_CAMERA_IMAGE: 2,
-                                      topics.ACTION_BOUNDARY: 2, topics.GROUND_TRUTH: 2})
+        _wait_for_subscribers(graph, {bag_topics.JOINT_STATES: 2, bag_topics.HAND_CAMERA_IMAGE: 2,
+                                      bag_topics.ACTION_BOUNDARY: 2, bag_topics.GROUND_TRUTH: 2})
         # Like graph.start_sim(), with a longer still start: a publisher starts as soon as it sees a subscriber,
         # and the first best-effort frames can be lost before that subscriber has matched it.
         graph.processes["sim"] = RunningNode("robocap_sim", "node", ros_args(
@@ -74,8 +74,9 @@ def test_replayed_bag_gives_the_live_captions_and_a_training_set(ros_domain: int
     assert [o.truth.index for o in live.outcomes] == list(range(ACTIONS)), node_logs(live_logs)
     live_captions = _captions(live)
     info = open_bag(bag)
-    assert {t: i.count for t, i in info.topics.items() if t in (topics.GROUND_TRUTH, topics.ACTION_BOUNDARY)} == \
-        {topics.GROUND_TRUTH: ACTIONS, topics.ACTION_BOUNDARY: ACTIONS}
+    events = (bag_topics.GROUND_TRUTH, bag_topics.ACTION_BOUNDARY)
+    assert {t: i.count for t, i in info.topics.items() if t in events} == \
+        {bag_topics.GROUND_TRUTH: ACTIONS, bag_topics.ACTION_BOUNDARY: ACTIONS}
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary bag left
 
     # 2. Replay into a fresh segmenter and captioner: the same captions from the same tokens.
@@ -125,12 +126,12 @@ def test_replay_rejects_bad_bags_with_one_line_and_exit_2(ros_domain: int, tmp_p
     stamp = ns_to_stamp(t0)
     pixels = np.zeros((120, 160, 3), dtype=np.uint8)
     no_image = write_bag(tmp_path / "no_image", [
-        (topics.JOINT_STATES, t0, array_to_joint_state(np.zeros(9), stamp)),
-        (topics.BASE_VELOCITY, t0 + 1, array_to_twist(np.zeros(3)))])
+        (bag_topics.JOINT_STATES, t0, array_to_joint_state(np.zeros(9), stamp)),
+        (bag_topics.BASE_VELOCITY, t0 + 1, array_to_twist(np.zeros(3)))])
     foreign = write_bag(tmp_path / "foreign", [
         ("/hsr/joint_states", t0, array_to_joint_state(np.zeros(9), stamp, [f"j{i}" for i in range(9)])),
-        (topics.BASE_VELOCITY, t0 + 1, array_to_twist(np.zeros(3))),
-        (topics.HAND_CAMERA_IMAGE, t0 + 2, array_to_image(pixels, stamp, "cam"))])
+        (bag_topics.BASE_VELOCITY, t0 + 1, array_to_twist(np.zeros(3))),
+        (bag_topics.HAND_CAMERA_IMAGE, t0 + 2, array_to_image(pixels, stamp, "cam"))])
     cases = [
         ([f"bag:={tmp_path / 'nothing'}"], "does not exist"),
         ([f"bag:={no_image}"], "missing topic /robot/hand_camera/image_raw"),

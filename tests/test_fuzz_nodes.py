@@ -32,8 +32,8 @@ from robocap_data.bundle import default_bundle_path
 from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import (
     MessageRejected,
-    image_to_array,
-    joint_state_to_array,
+    check_image,
+    joint_state_positions,
     twist_to_array,
 )
 from robocap_msgs_py.diagnostics import MAX_TEXT
@@ -199,11 +199,12 @@ def _invalid_in_itself(topic: str, msg: Any, config: Any, sha: str) -> bool:
     """Whether the node must reject this message whatever came before (its content alone is bad)."""
     try:
         if topic == topics.JOINT_STATES:
-            return bool(np.max(np.abs(joint_state_to_array(msg))) > MAX_ABS_VALUE)
+            # any subset of the model's joints is read (a robot may split them over several messages)
+            return bool(max(abs(v) for v in joint_state_positions(msg).values()) > MAX_ABS_VALUE)
         elif topic == topics.BASE_VELOCITY:
             return bool(np.max(np.abs(twist_to_array(msg))) > MAX_ABS_VALUE)
         elif topic == topics.HAND_CAMERA_IMAGE:
-            image_to_array(msg)
+            check_image(msg)  # any supported encoding and size (resized when a frame uses it)
         elif topic == topics.CAPTION_DETAIL:
             CaptionDetail.from_msg(msg)
         elif topic == topics.CLOSED_ACTION:
@@ -228,6 +229,7 @@ CONTENT_REASONS = ("image_", "joint_", "twist_", "zero_stamp", "json_", "action_
 
 def _counts(diag: dict[str, str], topic: str) -> tuple[int, int, int]:
     """(accepted, rejected, rejected for the content of the message alone) on `topic`."""
+    topic = topics.resolve(topic)  # the nodes count by the resolved name
     accepted = int(diag.get(f"accepted/{topic}", "0"))
     rejected = content = 0
     for key, value in diag.items():

@@ -48,8 +48,13 @@ def test_the_installed_params_files_are_the_generated_ones_and_hold_every_parame
         for node, config in nodes.items():
             values = data[f"/**/{node}"]["ros__parameters"]
             declared = ros_parameters(type(config))
-            assert set(values) == set(declared), node
+            # an empty list has no ROS type: the file shows it commented out
+            empty = {n for n, info in declared.items() if get_path(config, info.path) == ()}
+            assert set(values) == set(declared) - empty, node
+            assert all(f"# {n}: []" in installed.read_text() for n in empty), empty
             for parameter, info in declared.items():
+                if parameter in empty:
+                    continue
                 value = values[parameter]
                 expected = get_path(config, info.path)
                 assert (tuple(value) if isinstance(value, list) else value) == expected, parameter

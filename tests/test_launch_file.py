@@ -19,6 +19,7 @@ import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 from robocap_captioner.node import CaptionerNodeConfig
+from robocap_msgs_py import topics
 from robocap_msgs_py.config import ConfigError, check_value, get_path
 from robocap_msgs_py.parameters import ros_parameters
 from robocap_segmenter.node import SegmenterNodeConfig
@@ -138,3 +139,15 @@ def test_the_simulator_waits_for_the_graph(description: list[Recorded]) -> None:
     sim = next(a for a in description if a.kind == "Node" and a.kwargs["name"] == "robocap_sim")
     fixed = {k: v for entry in sim.kwargs["parameters"] if isinstance(entry, dict) for k, v in entry.items()}
     assert fixed["wait_for_subscribers"] >= 1 and fixed["wait_for_captioner"] is True
+
+
+def test_the_namespace_argument_defaults_to_the_nodes_own_namespace(description: list[Recorded]) -> None:
+    """`ros2 run` (no namespace given) and the launch file's default put the graph in the same namespace, and the
+    nodes' topics are relative, so the argument moves the whole graph (namespace:=/robot2 for a second robot)."""
+    arguments = {a.args[0]: a.kwargs for a in description if a.kind == "DeclareLaunchArgument"}
+    assert arguments["namespace"]["default_value"] == topics.DEFAULT_NAMESPACE == "/robot"
+    topics.check_namespace(arguments["namespace"]["default_value"])
+    names = [getattr(topics, n) for n in dir(topics) if n.isupper() and n != "DEFAULT_NAMESPACE"]
+    assert [n for n in names if n.startswith("/")] == [topics.DIAGNOSTICS]
+    assert topics.resolve(topics.CAPTION) == "/robot/caption"
+    assert topics.resolve(topics.CAPTION, "/robot2") == "/robot2/caption"

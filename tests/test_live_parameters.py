@@ -54,7 +54,7 @@ def _start(package: str, log: Path, domain: int, params_file: str, overrides: di
 @pytest.fixture
 def ros(ros_domain: int) -> Iterator[Node]:
     rclpy.init(domain_id=ros_domain)
-    node = Node("live_parameters_test")
+    node = Node("live_parameters_test", namespace=topics.DEFAULT_NAMESPACE)
     yield node
     node.destroy_node()
     rclpy.try_shutdown()
@@ -73,16 +73,17 @@ def _call(node: Node, srv: Any, service: str, request: Any) -> Any:
 
 
 def set_parameter(node: Node, target: str, name: str, value: object) -> SetParametersResult:
-    """`ros2 param set /target name value` (the value typed as the CLI types it: 2 is an INTEGER)."""
+    """`ros2 param set /robot/target name value` (the value typed as the CLI types it: 2 is an INTEGER)."""
     request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-    results = _call(node, SetParameters, f"/{target}/set_parameters", request).results
+    results = _call(node, SetParameters, topics.resolve(f"{target}/set_parameters"), request).results
     assert len(results) == 1
     return results[0]
 
 
 def get_parameter(node: Node, target: str, name: str) -> Any:
-    """`ros2 param get /target name`: (type, value)."""
-    value = _call(node, GetParameters, f"/{target}/get_parameters", GetParameters.Request(names=[name])).values[0]
+    """`ros2 param get /robot/target name`: (type, value)."""
+    service = topics.resolve(f"{target}/get_parameters")
+    value = _call(node, GetParameters, service, GetParameters.Request(names=[name])).values[0]
     return value.type, parameter_value_to_python(value)
 
 

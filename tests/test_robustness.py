@@ -55,7 +55,7 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
         """Messages on `topic` the node counted, accepted or rejected."""
         diag = graph.record.diagnostics.get(node, {})
         return sum(int(v) for k, v in diag.items()
-                   if k == f"accepted/{topic}" or k.startswith(f"rejected/{topic}/"))
+                   if k == f"accepted/{topics.resolve(topic)}" or k.startswith(f"rejected/{topics.resolve(topic)}/"))
 
     try:
         graph.start_nodes()
@@ -81,8 +81,8 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
                                                                  topics.BASE_VELOCITY)}
 
         bad_images = [
-            _image(BASE + 1 * S, encoding="mono8"),
-            _image(BASE + 2 * S, width=320),
+            _image(BASE + 1 * S, encoding="yuv422"),  # (mono8, rgba8, bgra8 and any size are read)
+            _image(BASE + 2 * S, width=9000),
             _image(BASE + 3 * S, step=100),
             _image(BASE + 4 * S, data=b"\x00" * 99),
             _image(0),
@@ -127,7 +127,7 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
                          >= before[topics.HAND_CAMERA_IMAGE] + 6
                          and _counted("robocap_segmenter", topics.BASE_VELOCITY) >= before[topics.BASE_VELOCITY] + 2
                          and _counted("robocap_segmenter", topics.ACTION_BOUNDARY) >= 1
-                         and _counted("robocap_captioner", "/robot/segmenter/action") >= 4, 300,
+                         and _counted("robocap_captioner", topics.CLOSED_ACTION) >= 4, 300,
                          "the nodes to count every message sent")
 
         segmenter = graph.record.diagnostics["robocap_segmenter"]

@@ -102,16 +102,16 @@ def test_a_ctrl_c_while_a_node_is_still_importing_is_one_line(package: str, scri
 
 
 def _bag(tmp_path: Path) -> Path:
+    from robocap_data.bags import io as bag_topics
     from robocap_data.bags.io import write_bag
-    from robocap_msgs_py import topics
     from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 
     t0 = 1_700_000_000_000_000_000
     messages: list[tuple[str, int, object]] = []
     for i in range(3):
         stamp = ns_to_stamp(t0 + i * 300_000_000)
-        messages += [(topics.JOINT_STATES, t0 + i, array_to_joint_state(np.zeros(9), stamp)),
-                     (topics.BASE_VELOCITY, t0 + i + 1, array_to_twist(np.zeros(3))),
-                     (topics.HAND_CAMERA_IMAGE, t0 + i + 2,
+        messages += [(bag_topics.JOINT_STATES, t0 + i, array_to_joint_state(np.zeros(9), stamp)),
+                     (bag_topics.BASE_VELOCITY, t0 + i + 1, array_to_twist(np.zeros(3))),
+                     (bag_topics.HAND_CAMERA_IMAGE, t0 + i + 2,
                       array_to_image(np.zeros((120, 160, 3), dtype=np.uint8), stamp, "cam"))]
     return write_bag(tmp_path / "bag", messages)

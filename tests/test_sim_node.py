@@ -26,7 +26,7 @@ PERIOD_NS = 300_000_000
 
 def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: int, tmp_path: Path) -> None:
     rclpy.init(domain_id=ros_domain)
-    listener = Node("sim_node_test")
+    listener = Node("sim_node_test", namespace=topics.DEFAULT_NAMESPACE)
     joints: list[tuple[float, int, JointState]] = []
     images: list[Image] = []
     truths: list[ActionRecord] = []

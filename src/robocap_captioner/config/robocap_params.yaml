@@ -27,6 +27,26 @@
     # This many consecutive increasing JointState stamps behind the last frame also mean a clock restart
     # (a publisher whose clock went back by less than clock_jump_s); >= 2; start-up only
     clock_reset_frames: 3
+    # Joint positions at a tick: interpolated between the joint states around it, or the latest one before it
+    # (hold); one of 'interpolate', 'hold'; start-up only
+    joint_sampling: "interpolate"
+    # The robot's joint names renamed onto the model's: ['my_arm_lift:=arm_lift_joint', ...]; start-up only
+    # joint_map: []  (empty by default: ROS cannot type an empty list)
+    # Base velocity from a geometry_msgs/Twist (base_velocity) or a nav_msgs/Odometry's twist (odom); one of
+    # 'twist', 'odometry'; start-up only
+    twist_source: "twist"
+    # Camera as sensor_msgs/Image (hand_camera/image_raw) or CompressedImage jpeg/png
+    # (hand_camera/image_raw/compressed); one of 'raw', 'compressed'; start-up only
+    image_transport: "raw"
+    # A joint whose latest position is older than this at a tick holds the frame back [s]; in (0, 60]; start-up only
+    max_joint_age_s: 0.5
+    # The latest image older than this at a tick holds the frame back [s]; in (0, 60]; start-up only
+    max_image_age_s: 0.5
+    # The latest base velocity older than this at a tick holds the frame back [s]; in (0, 60]; start-up only
+    max_twist_age_s: 1.0
+    # A joint state this close to a tick is taken as the tick (lockstep publishers keep their own stamps) [s]; in
+    # [0, 1]; start-up only
+    snap_s: 0.002
     # Still this long (stamp time) after the last motion: the action has ended; must exceed the pauses inside an
     # action [s]; in [0.1, 60]; live
     hold_time_s: 3.0

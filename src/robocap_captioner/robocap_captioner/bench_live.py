@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="actions per speed-sweep run (default 3)")
     parser.add_argument("--speeds", default="2,5,10,20", help="speed factors to sweep (default 2,5,10,20)")
     parser.add_argument("--json", default="out/bench/live.json", help="where to write the figures")
-    options = add_options(parser, GraphConfig, only=["actions", "seed", "model"], defaults=BENCH,
+    options = add_options(parser, GraphConfig, only=["actions", "seed", "model", "namespace"], defaults=BENCH,
                           title="the real-time runs (--actions) and every run (--seed, --model)")
     args = parser.parse_args(argv)
     try:

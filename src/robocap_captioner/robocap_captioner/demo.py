@@ -25,8 +25,8 @@ DEMO = GraphConfig(actions=10, speed_factor=3.0, seed=1)
 
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineParser(prog="demo", description=__doc__)
-    options = add_options(parser, GraphConfig, only=["actions", "seed", "model"], aliases={"--speed": ["speed_factor"]},
-                          defaults=DEMO)
+    options = add_options(parser, GraphConfig, only=["actions", "seed", "model", "namespace"],
+                          aliases={"--speed": ["speed_factor"]}, defaults=DEMO)
     args = parser.parse_args(argv)
     try:
         base = replace(DEMO, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "21")))

@@ -28,7 +28,7 @@ from std_msgs.msg import String
 from robocap_data.language.grading import grade_caption
 from robocap_data.stream.frames import Frame, FrameAssembler
 from robocap_msgs_py import topics
-from robocap_msgs_py.config import attached, setting, validate
+from robocap_msgs_py.config import ConfigError, attached, setting, validate
 from robocap_msgs_py.conversions import (
     MessageRejected,
     image_to_array,
@@ -54,6 +54,8 @@ class GraphConfig:
     model: str = setting("", "Bundle for segmenter and captioner; empty = the shipped default")
     beam_size: int = setting(5, "Beam width of the captioner", range=(1, None))
     use_boundary_topic: bool = setting(True, "The segmenter closes actions on the simulator's boundary hints")
+    namespace: str = setting(topics.DEFAULT_NAMESPACE, "Namespace of the three nodes and of the observer: one per "
+                                                       "robot (two graphs in one domain need two)")
     domain_id: int = setting(21, "ROS_DOMAIN_ID of the three nodes (discovery stays on loopback)", range=(0, 232))
     log_dir: Path | None = attached(None, "Folder for the nodes' logs (<name>.log); None: not kept")
     record_frames: bool = setting(False, "Also keep every frame the simulator published (reliable subscription), to "
@@ -69,6 +71,10 @@ class GraphConfig:
 
     def __post_init__(self) -> None:
         validate(self)
+        try:
+            topics.check_namespace(self.namespace)
+        except ValueError as exc:
+            raise ConfigError("namespace", str(exc)) from None
 
 
 @dataclass
@@ -128,7 +134,8 @@ class LiveGraph:
         self._env = loopback_environment(config.domain_id)
         self._context = Context()
         rclpy.init(context=self._context, domain_id=config.domain_id)
-        self._node = Node("robocap_graph_observer", context=self._context)
+        self._node = Node("robocap_graph_observer", namespace=config.namespace, context=self._context)
+        self._hardware_id = topics.hardware_id(config.namespace)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._node.create_subscription(String, topics.GROUND_TRUTH, self._truth, EVENT_QOS)
@@ -192,6 +199,8 @@ class LiveGraph:
     def _diagnostics(self, msg: DiagnosticArray) -> None:
         self.record.diagnostics_received += 1
         for status in msg.status:
+            if status.hardware_id != self._hardware_id:
+                continue  # another robot's graph in this domain
             self.record.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
             self.record.reports[status.name] = self.record.reports.get(status.name, 0) + 1
             level = status.level if isinstance(status.level, int) else int.from_bytes(status.level, "little")
@@ -280,7 +289,7 @@ class LiveGraph:
         if old is not None:
             self.processes[f"{name}#{generation}"] = old  # keep the stopped one for its exit code
         log = self._log(name if old is None else f"{name}.{generation}")
-        self.processes[name] = RunningNode(package, "node", ros_args(params), self._env, log)
+        self.processes[name] = RunningNode(package, "node", ros_args(params, self.config.namespace), self._env, log)
         self.log_paths[name] = log
         return self.processes[name]
 

@@ -1,8 +1,9 @@
-"""ROS 2 node: captions every action the segmenter closes and publishes it on /robot/caption.
+"""ROS 2 node: captions every action the segmenter closes and publishes it on `caption` in its namespace
+(/robot/caption by default).
 
 `ros2 run robocap_captioner node` loads the default bundle shipped with the package (or the `model` parameter),
 runs its seq2seq variant on each closed action and publishes a std_msgs/String caption, plus a JSON detail record
-(action id, stamps, tokens, variant, decoding score, attention summary) on /robot/caption/detail.
+(action id, stamps, tokens, variant, decoding score, attention summary) on caption/detail.
 """
 
 import sys
@@ -59,7 +60,7 @@ def attention_summary(decoded: Decoded, num_inputs: int) -> list[dict[str, objec
 
 class CaptionerNode(Node):
     def __init__(self) -> None:
-        super().__init__("robocap_captioner")
+        super().__init__("robocap_captioner", namespace=topics.DEFAULT_NAMESPACE)
         self._live = LiveParameters.declare(self, CaptionerNodeConfig(), self._reconfigure)
         self.config = self._live.config
         path = self.config.model or str(default_bundle_path())
@@ -72,6 +73,7 @@ class CaptionerNode(Node):
         self._detail_pub = self.create_publisher(String, topics.CAPTION_DETAIL, EVENT_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_subscription(String, topics.CLOSED_ACTION, self._on_action, ACTION_QOS)
+        self._action_topic = self.resolve_topic_name(topics.CLOSED_ACTION)  # counters name the resolved topic
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
         warm_up_ms = self.bundle.warm_up(self.config.decode.beam_size, self.config.decode.length_penalty)
         self.get_logger().info(
@@ -108,7 +110,7 @@ class CaptionerNode(Node):
         try:
             self._caption(msg)
         except Exception as exc:  # never fatal: anyone on the graph could send what triggers it
-            self._counter.reject(topics.CLOSED_ACTION, "callback_error", f"{type(exc).__name__}: {exc}")
+            self._counter.reject(self._action_topic, "callback_error", f"{type(exc).__name__}: {exc}")
             self.get_logger().error(
                 "error while captioning an action (counted, the node goes on): "
                 f"{cap(''.join(traceback.format_exception(exc)), 2000)}",
@@ -119,12 +121,12 @@ class CaptionerNode(Node):
             action = ClosedAction.from_msg(msg)
             inputs = self._inputs(action)
         except MessageRejected as exc:
-            self._counter.reject(topics.CLOSED_ACTION, exc.reason, exc.detail)
+            self._counter.reject(self._action_topic, exc.reason, exc.detail)
             self.get_logger().warning(
                 f"rejected a closed action: {cap(str(exc))}", throttle_duration_sec=self.config.warn_throttle_s
             )
             return
-        self._counter.accept(topics.CLOSED_ACTION)
+        self._counter.accept(self._action_topic)
         started = time.thread_time()
         wall = time.perf_counter()
         decode = self.config.decode
@@ -150,7 +152,7 @@ class CaptionerNode(Node):
             "variant": self.bundle.config.variant,
             "mean_cpu_ms_per_caption": f"{1000 * self._caption_cpu_s / max(self._captioned, 1):.3f}",
         }
-        status = self._counter.to_status("robocap_captioner", "robot", extra)
+        status = self._counter.to_status("robocap_captioner", topics.hardware_id(self.get_namespace()), extra)
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [status]))
 
 

@@ -274,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
         soak = replace(SOAK, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "191")))
     except (ConfigError, ValueError) as exc:
         fail(f"ROS_DOMAIN_ID: {exc}")
-    options = add_options(parser, GraphConfig, only=["seed", "model"], defaults=soak,
+    options = add_options(parser, GraphConfig, only=["seed", "model", "namespace"], defaults=soak,
                           aliases={"--speed": ["speed_factor"], "--domain": ["domain_id"]})
     parser.add_argument("--window", type=int, default=10, help="actions per accuracy window (default 10)")
     parser.add_argument("--out", type=Path, default=Path("soak.json"), help="JSON report (default soak.json)")

@@ -7,8 +7,8 @@ import pytest
 
 from robocap_captioner.model_bundle import load_bundle
 from robocap_captioner.train import main
+from robocap_data.bags import io as bag_topics
 from robocap_data.bags.io import write_bag
-from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 
 T0 = 1_700_000_000_000_000_000
@@ -26,10 +26,10 @@ def _bag(path: Path) -> Path:
     for i in range(len(ACTIONS) * FRAMES_PER_ACTION):
         stamp = ns_to_stamp(T0 + i * PERIOD_NS)
         log = T0 + i * PERIOD_NS
-        messages.append((topics.JOINT_STATES, log, array_to_joint_state(np.full(9, 0.01 * i), stamp)))
-        messages.append((topics.BASE_VELOCITY, log + 1, array_to_twist(np.array([0.1, 0.0, 0.0]))))
+        messages.append((bag_topics.JOINT_STATES, log, array_to_joint_state(np.full(9, 0.01 * i), stamp)))
+        messages.append((bag_topics.BASE_VELOCITY, log + 1, array_to_twist(np.array([0.1, 0.0, 0.0]))))
         pixels = rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)
-        messages.append((topics.HAND_CAMERA_IMAGE, log + 2, array_to_image(pixels, stamp, "cam")))
+        messages.append((bag_topics.HAND_CAMERA_IMAGE, log + 2, array_to_image(pixels, stamp, "cam")))
     return write_bag(path, messages)
 
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from std_msgs.msg import Header
 
+from robocap_data.bags import io as bag_topics
 from robocap_data.bags.ingest import BagDatasetError, bags_to_dataset, load_bag_frames, main, read_captions_csv
 from robocap_data.bags.io import TOPIC_TYPES, write_bag
 from robocap_data.dataset import load_dataset
 from robocap_data.domain import ActionKind
-from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 
@@ -25,7 +25,7 @@ def _joints(i: int) -> np.ndarray:
     return np.full(9, 0.05 * moved)
 
 
-def make_bag(path: Path, *, joint_topic: str = topics.JOINT_STATES, names: tuple[str, ...] = JOINT_NAMES,
+def make_bag(path: Path, *, joint_topic: str = bag_topics.JOINT_STATES, names: tuple[str, ...] = JOINT_NAMES,
              image: bool = True, boundary: bool = False) -> Path:
     """A bag of STILL + MOVING + TAIL frames, 0.3 s apart, recorded twice as fast as real time."""
     rng = np.random.default_rng(0)
@@ -34,12 +34,12 @@ def make_bag(path: Path, *, joint_topic: str = topics.JOINT_STATES, names: tuple
         stamp = ns_to_stamp(T0 + i * PERIOD_NS)
         log = T0 + i * PERIOD_NS // 2
         messages.append((joint_topic, log, array_to_joint_state(_joints(i), stamp, names)))
-        messages.append((topics.BASE_VELOCITY, log + 1, array_to_twist(np.zeros(3))))
+        messages.append((bag_topics.BASE_VELOCITY, log + 1, array_to_twist(np.zeros(3))))
         if image:
             pixels = rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)
-            messages.append((topics.HAND_CAMERA_IMAGE, log + 2, array_to_image(pixels, stamp, "cam")))
+            messages.append((bag_topics.HAND_CAMERA_IMAGE, log + 2, array_to_image(pixels, stamp, "cam")))
         if boundary and i == STILL + MOVING:
-            messages.append((topics.ACTION_BOUNDARY, log + 3, Header(stamp=stamp, frame_id="0")))
+            messages.append((bag_topics.ACTION_BOUNDARY, log + 3, Header(stamp=stamp, frame_id="0")))
     return write_bag(path, messages)
 
 
@@ -162,7 +162,7 @@ def test_bad_ground_truth_in_a_bag_is_reported_not_a_traceback(tmp_path: Path, t
 
     bag = make_bag(tmp_path / "demo")
     messages = [(m.topic, m.log_ns, m.msg) for m in read_messages(bag, list(TOPIC_TYPES))]
-    messages.append((topics.GROUND_TRUTH, T0 + 5, String(data=truth)))
+    messages.append((bag_topics.GROUND_TRUTH, T0 + 5, String(data=truth)))
     bad = write_bag(tmp_path / "bad", messages)
     frames = load_bag_frames(bad)
     assert frames.truths == [] and any("ground truth not used" in p.problem for p in frames.problems)

@@ -10,6 +10,7 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Header, String
 
 from robocap_data.bags import io as bag_io
+from robocap_data.bags import io as bag_topics
 from robocap_data.bags.io import (
     AtomicBagWriter,
     BagError,
@@ -21,7 +22,6 @@ from robocap_data.bags.io import (
     remap_joint_state,
     write_bag,
 )
-from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 
@@ -38,12 +38,12 @@ def _messages() -> list[tuple[str, object]]:
     with_velocity = array_to_joint_state(np.arange(9.0), ns_to_stamp(T0 + 8))
     with_velocity.effort = [0.5] * 9
     return [
-        (topics.JOINT_STATES, joints),
-        (topics.JOINT_STATES, with_velocity),
-        (topics.BASE_VELOCITY, array_to_twist(np.array([0.1, -0.2, 0.3]))),
-        (topics.HAND_CAMERA_IMAGE, _image()),
-        (topics.GROUND_TRUTH, String(data='{"index":0,"kind":"bring"}')),
-        (topics.ACTION_BOUNDARY, Header(stamp=ns_to_stamp(T0 + 7), frame_id="0")),
+        (bag_topics.JOINT_STATES, joints),
+        (bag_topics.JOINT_STATES, with_velocity),
+        (bag_topics.BASE_VELOCITY, array_to_twist(np.array([0.1, -0.2, 0.3]))),
+        (bag_topics.HAND_CAMERA_IMAGE, _image()),
+        (bag_topics.GROUND_TRUTH, String(data='{"index":0,"kind":"bring"}')),
+        (bag_topics.ACTION_BOUNDARY, Header(stamp=ns_to_stamp(T0 + 7), frame_id="0")),
     ]
 
 
@@ -102,14 +102,14 @@ def test_bag_round_trip_keeps_messages_log_times_and_qos(tmp_path: Path, storage
     info = open_bag(out)
     assert info.message_count == len(messages)
     assert {t: i.count for t, i in info.topics.items()} == {
-        topics.JOINT_STATES: 2, topics.BASE_VELOCITY: 1, topics.HAND_CAMERA_IMAGE: 1, topics.GROUND_TRUTH: 1,
-        topics.ACTION_BOUNDARY: 1}
+        bag_topics.JOINT_STATES: 2, bag_topics.BASE_VELOCITY: 1, bag_topics.HAND_CAMERA_IMAGE: 1,
+        bag_topics.GROUND_TRUTH: 1, bag_topics.ACTION_BOUNDARY: 1}
     meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == storage
     qos = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
            for t in meta["topics_with_message_count"]}
-    assert qos[topics.JOINT_STATES][0]["reliability"] == "reliable"
-    assert qos[topics.GROUND_TRUTH][0]["durability"] == "transient_local"
+    assert qos[bag_topics.JOINT_STATES][0]["reliability"] == "reliable"
+    assert qos[bag_topics.GROUND_TRUTH][0]["durability"] == "transient_local"
     assert all(t["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
                for t in meta["topics_with_message_count"])
 
@@ -117,10 +117,10 @@ def test_bag_round_trip_keeps_messages_log_times_and_qos(tmp_path: Path, storage
 def test_an_aborted_bag_leaves_nothing_and_an_existing_one_is_kept(tmp_path: Path) -> None:
     out = tmp_path / "bag"
     with pytest.raises(RuntimeError), AtomicBagWriter(out) as writer:
-        writer.write_message(topics.BASE_VELOCITY, T0, Twist())
+        writer.write_message(bag_topics.BASE_VELOCITY, T0, Twist())
         raise RuntimeError("interrupted")
     assert list(tmp_path.iterdir()) == []
-    write_bag(out, [(topics.BASE_VELOCITY, T0, Twist())])
+    write_bag(out, [(bag_topics.BASE_VELOCITY, T0, Twist())])
     with pytest.raises(BagError, match="exists already"):
         AtomicBagWriter(out)
     assert open_bag(out).message_count == 1
@@ -144,13 +144,13 @@ def test_topic_map_renames_and_validates(tmp_path: Path) -> None:
                                        ("/hsr/odom_twist", T0 + 1, Twist())])
     mapping = parse_topic_map(["/hsr/joint_states:=/robot/joint_states", "/hsr/odom_twist := /robot/base_velocity"])
     info = open_bag(bag, mapping)
-    assert set(info.topics) == {topics.JOINT_STATES, topics.BASE_VELOCITY}
-    assert info.topics[topics.JOINT_STATES].name == "/hsr/joint_states"
-    assert [m.topic for m in read_messages(bag, [topics.JOINT_STATES], mapping)] == [topics.JOINT_STATES]
+    assert set(info.topics) == {bag_topics.JOINT_STATES, bag_topics.BASE_VELOCITY}
+    assert info.topics[bag_topics.JOINT_STATES].name == "/hsr/joint_states"
+    assert [m.topic for m in read_messages(bag, [bag_topics.JOINT_STATES], mapping)] == [bag_topics.JOINT_STATES]
     with pytest.raises(BagError, match="missing topic /robot/hand_camera/image_raw"):
         info.require(bag_io.SENSOR_TOPICS)
     with pytest.raises(BagError, match="both map to"):
-        open_bag(bag, {"/hsr/joint_states": topics.JOINT_STATES, "/hsr/odom_twist": topics.JOINT_STATES})
+        open_bag(bag, {"/hsr/joint_states": bag_topics.JOINT_STATES, "/hsr/odom_twist": bag_topics.JOINT_STATES})
     for bad, match in [(["/a=/b"], r"topic_map\[0\]: '/a=/b' is not FROM:=TO"),
                        (["/a:=/robot/nothing"], "not a robocap topic"), (["a:=/robot/joint_states"], "absolute"),
                        (["/a:=/robot/joint_states", "/a:=/robot/base_velocity"], "mapped twice")]:
@@ -220,9 +220,9 @@ def test_bags_match_rosbag2_jazzy_metadata_and_mcap_channels(tmp_path: Path,
     monkeypatch.delenv("ROS_DISTRO", raising=False)
     stamp = ns_to_stamp(T0)
     out = write_bag(tmp_path / "bag", [
-        (topics.JOINT_STATES, T0, array_to_joint_state(np.zeros(9), stamp)),
-        (topics.HAND_CAMERA_IMAGE, T0 + 1, array_to_image(np.zeros((120, 160, 3), dtype=np.uint8), stamp, "cam")),
-        (topics.ACTION_BOUNDARY, T0 + 2, Header(stamp=stamp, frame_id="0")),
+        (bag_topics.JOINT_STATES, T0, array_to_joint_state(np.zeros(9), stamp)),
+        (bag_topics.HAND_CAMERA_IMAGE, T0 + 1, array_to_image(np.zeros((120, 160, 3), dtype=np.uint8), stamp, "cam")),
+        (bag_topics.ACTION_BOUNDARY, T0 + 2, Header(stamp=stamp, frame_id="0")),
     ])
     text = (out / "metadata.yaml").read_text()
     meta = yaml.safe_load(text)["rosbag2_bagfile_information"]
@@ -237,7 +237,7 @@ def test_bags_match_rosbag2_jazzy_metadata_and_mcap_channels(tmp_path: Path,
         assert all(list(q) == ROSBAG2_QOS_FIELDS for q in entry["topic_metadata"]["offered_qos_profiles"])
         hashes[entry["topic_metadata"]["name"]] = entry["topic_metadata"]["type_description_hash"]
     # The RIHS01 hashes are the ones the ROS type descriptions installed with the messages give.
-    assert hashes[topics.HAND_CAMERA_IMAGE] == \
+    assert hashes[bag_topics.HAND_CAMERA_IMAGE] == \
         "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47"
     data = (out / "bag.mcap").read_bytes()
     assert data[:8] == b"\x89MCAP0\r\n"

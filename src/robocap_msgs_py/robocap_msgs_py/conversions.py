@@ -6,13 +6,16 @@ robocap_msgs_py.wire.)
 """
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Twist
-from sensor_msgs.msg import Image, JointState
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import CompressedImage, Image, JointState
 from std_msgs.msg import Header
 
 from robocap_msgs_py.frame_layout import IMAGE_CHANNELS, IMAGE_ENCODING, IMAGE_HEIGHT, IMAGE_WIDTH, JOINT_NAMES
@@ -76,6 +79,85 @@ def image_to_array(
     return np.ascontiguousarray(pixels)
 
 
+RAW_ENCODINGS: dict[str, tuple[int, int | None]] = {
+    "rgb8": (3, None), "bgr8": (3, cv2.COLOR_BGR2RGB), "mono8": (1, cv2.COLOR_GRAY2RGB),
+    "rgba8": (4, cv2.COLOR_RGBA2RGB), "bgra8": (4, cv2.COLOR_BGRA2RGB),
+}
+"""Image encodings robocap reads: channels, and the OpenCV conversion to RGB."""
+MAX_IMAGE_SIDE = 8192
+"""Images wider or taller than this are refused (a camera of 8192x8192 would be 200 MB a message)."""
+MAX_COMPRESSED_BYTES = 64 << 20
+COMPRESSED_FORMATS = ("jpeg", "jpg", "png")
+
+
+def check_image(msg: Image) -> None:
+    """Raise MessageRejected unless `msg` is a stamped image of a supported encoding whose sizes add up (cheap: the
+    pixels are converted only when a frame uses the image, by `image_to_rgb`)."""
+    _check_stamp(msg.header)
+    if msg.encoding not in RAW_ENCODINGS:
+        raise MessageRejected("image_encoding", f"encoding '{msg.encoding}' is not one of {sorted(RAW_ENCODINGS)}")
+    if not (1 <= msg.width <= MAX_IMAGE_SIDE and 1 <= msg.height <= MAX_IMAGE_SIDE):
+        raise MessageRejected("image_size", f"image is {msg.width}x{msg.height}; each side must be in "
+                                            f"[1, {MAX_IMAGE_SIDE}]")
+    row_bytes = msg.width * RAW_ENCODINGS[msg.encoding][0]
+    if msg.step < row_bytes:
+        raise MessageRejected("image_step", f"step {msg.step} is smaller than width*channels = {row_bytes}")
+    expected = msg.step * msg.height
+    if len(msg.data) != expected:
+        raise MessageRejected("image_data_size", f"data has {len(msg.data)} bytes, step*height = {expected}")
+
+
+def _to_size(rgb: Any, height: int, width: int) -> npt.NDArray[np.uint8]:
+    if rgb.shape[:2] != (height, width):
+        # INTER_AREA: the average over each target pixel's footprint (no aliasing when shrinking)
+        rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(rgb, dtype=np.uint8)
+
+
+def image_to_rgb(msg: Image, height: int = IMAGE_HEIGHT, width: int = IMAGE_WIDTH) -> npt.NDArray[np.uint8]:
+    """Any rgb8/bgr8/mono8/rgba8/bgra8 Image, of any size, as a [height, width, 3] uint8 RGB array (resized with
+    area averaging; another aspect ratio is stretched). An image already of that size and rgb8 is passed through
+    unchanged."""
+    check_image(msg)
+    channels, code = RAW_ENCODINGS[msg.encoding]
+    flat = np.frombuffer(msg.data if isinstance(msg.data, bytes | memoryview) else bytes(msg.data),
+                         dtype=np.uint8).reshape(msg.height, msg.step)
+    pixels = flat[:, :msg.width * channels].reshape(msg.height, msg.width, channels)
+    rgb = pixels if code is None else cv2.cvtColor(np.ascontiguousarray(pixels), code)
+    return _to_size(rgb, height, width)
+
+
+def check_compressed_image(msg: CompressedImage) -> None:
+    """Raise MessageRejected unless `msg` is a stamped jpeg/png CompressedImage of a plausible size (decoded only
+    when a frame uses it, by `compressed_image_to_rgb`)."""
+    _check_stamp(msg.header)
+    fmt = msg.format.lower()
+    if not any(f in fmt for f in COMPRESSED_FORMATS):
+        raise MessageRejected("image_format", f"format '{cap_text(msg.format)}' is not jpeg or png")
+    if not 0 < len(msg.data) <= MAX_COMPRESSED_BYTES:
+        raise MessageRejected("image_data_size", f"{len(msg.data)} bytes of compressed data; expected 1 to "
+                                                 f"{MAX_COMPRESSED_BYTES}")
+
+
+def compressed_image_to_rgb(msg: CompressedImage, height: int = IMAGE_HEIGHT,
+                            width: int = IMAGE_WIDTH) -> npt.NDArray[np.uint8]:
+    """A jpeg/png CompressedImage (decoded by OpenCV) as a [height, width, 3] uint8 RGB array."""
+    check_compressed_image(msg)
+    data = np.frombuffer(msg.data if isinstance(msg.data, bytes | memoryview) else bytes(msg.data), dtype=np.uint8)
+    decoded = cv2.imdecode(data, cv2.IMREAD_COLOR)
+    if decoded is None or decoded.ndim != 3 or decoded.shape[2] != 3:
+        raise MessageRejected("image_decode", f"OpenCV could not decode the {len(msg.data)} bytes as "
+                                              f"'{cap_text(msg.format)}'")
+    if max(decoded.shape[:2]) > MAX_IMAGE_SIDE:
+        raise MessageRejected("image_size", f"decoded image is {decoded.shape[1]}x{decoded.shape[0]}; each side "
+                                            f"must be at most {MAX_IMAGE_SIDE}")
+    return _to_size(cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB), height, width)
+
+
+def cap_text(text: str, limit: int = 80) -> str:
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 def array_to_image(pixels: npt.NDArray[np.uint8], stamp: Time, frame_id: str) -> Image:
     """An rgb8 Image from a [H, W, 3] uint8 array."""
     if pixels.dtype != np.uint8 or pixels.ndim != 3 or pixels.shape[2] != IMAGE_CHANNELS:
@@ -117,6 +199,37 @@ def joint_state_to_array(
     return positions
 
 
+def joint_state_positions(msg: JointState, names: Sequence[str] = JOINT_NAMES,
+                          rename: Mapping[str, str] | None = None) -> dict[str, float]:
+    """The positions of those of `names` that `msg` has (after renaming the message's joints with `rename`, robot
+    name -> model name): a JointState may carry any joints in any order, or only some of the model's (a robot that
+    splits its joints over several messages). MessageRejected if it has none of `names`."""
+    _check_stamp(msg.header)
+    if len(msg.position) != len(msg.name):
+        raise MessageRejected(
+            "joint_lengths", f"{len(msg.name)} names but {len(msg.position)} positions"
+        )
+    wanted = set(names)
+    found: dict[str, float] = {}
+    seen: set[str] = set()
+    for i, raw in enumerate(msg.name):
+        if raw in seen:
+            raise MessageRejected("joint_duplicate", f"joint '{cap_text(raw)}' appears twice")
+        seen.add(raw)
+        name = rename.get(raw, raw) if rename else raw
+        if name in wanted:
+            if name in found:
+                raise MessageRejected("joint_duplicate", f"two joints map onto '{name}'")
+            found[name] = float(msg.position[i])
+    if not found:
+        raise MessageRejected("joint_missing", f"none of the model's joints {list(names)}; got "
+                                               f"{cap_text(str(list(msg.name)), 200)}")
+    bad = [n for n, v in found.items() if not math.isfinite(v)]
+    if bad:
+        raise MessageRejected("joint_not_finite", f"non-finite position for {bad}")
+    return found
+
+
 def array_to_joint_state(
     positions: npt.NDArray[np.floating], stamp: Time, names: Sequence[str] = JOINT_NAMES
 ) -> JointState:
@@ -138,6 +251,16 @@ def twist_to_array(msg: Twist) -> npt.NDArray[np.float64]:
     if not all(math.isfinite(v) for v in values):
         raise MessageRejected("twist_not_finite", f"non-finite component in {values}")
     return np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=np.float64)
+
+
+def odometry_to_array(msg: Odometry) -> npt.NDArray[np.float64]:
+    """The (vx, vy, wz) of a nav_msgs/Odometry's twist (child frame: the base), stamped; all finite."""
+    _check_stamp(msg.header)
+    values = (msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z,
+              msg.twist.twist.angular.x, msg.twist.twist.angular.y, msg.twist.twist.angular.z)
+    if not all(math.isfinite(v) for v in values):
+        raise MessageRejected("twist_not_finite", f"non-finite component in {values}")
+    return np.array([values[0], values[1], values[5]], dtype=np.float64)
 
 
 def array_to_twist(velocity: npt.NDArray[np.floating]) -> Twist:

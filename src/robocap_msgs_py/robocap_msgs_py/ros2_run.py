@@ -42,9 +42,9 @@ def loopback_environment(domain_id: int, base: Mapping[str, str] | None = None) 
     return env
 
 
-def ros_args(parameters: Mapping[str, object]) -> list[str]:
-    """`--ros-args -p name:=value ...` for the given parameters."""
-    args = ["--ros-args"]
+def ros_args(parameters: Mapping[str, object], namespace: str | None = None) -> list[str]:
+    """`--ros-args [-r __ns:=namespace] -p name:=value ...` for the given parameters."""
+    args = ["--ros-args"] + ([] if namespace is None else ["-r", f"__ns:={namespace}"])
     for name, value in parameters.items():
         if isinstance(value, bool):
             text = "true" if value else "false"

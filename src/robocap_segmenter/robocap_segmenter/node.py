@@ -21,19 +21,25 @@ import numpy.typing as npt
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from sensor_msgs.msg import Image, JointState
+from sensor_msgs.msg import CompressedImage, Image, JointState
 from std_msgs.msg import Header, String
 
 from robocap_data.bundle import BundleError, default_bundle_path, open_bundle
 from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
-from robocap_data.stream.frames import AssemblyConfig, Frame, FrameAssembler
+from robocap_data.stream.frames import AssemblyConfig, Frame
+from robocap_data.stream.resample import ResampleConfig, Resampler
 from robocap_msgs_py import topics
 from robocap_msgs_py.config import group, setting, to_dict, validate
 from robocap_msgs_py.conversions import (
     MessageRejected,
-    image_to_array,
-    joint_state_to_array,
+    check_compressed_image,
+    check_image,
+    compressed_image_to_rgb,
+    image_to_rgb,
+    joint_state_positions,
+    odometry_to_array,
     stamp_to_ns,
     twist_to_array,
 )
@@ -68,6 +74,8 @@ class SegmenterNodeConfig:
                                        open=(True, False))
     assembly: AssemblyConfig = group(AssemblyConfig, "Pairing joint states, twists and images into frames",
                                      flatten=True)
+    resample: ResampleConfig = group(ResampleConfig, "Forming a frame every period from the robot's streams "
+                                                     "(joints by name, any camera, Twist or Odometry)", flatten=True)
     boundary: BoundaryConfig = group(BoundaryConfig, "Closing actions by stillness or boundary hints",
                                      flatten=True)
 
@@ -90,7 +98,7 @@ def _in_range(values: npt.NDArray[np.float64], reason: str, what: str) -> npt.ND
 
 class SegmenterNode(Node):
     def __init__(self) -> None:
-        super().__init__("robocap_segmenter")
+        super().__init__("robocap_segmenter", namespace=topics.DEFAULT_NAMESPACE)
         self._live = LiveParameters.declare(self, SegmenterNodeConfig(), self._reconfigure)
         self.config = self._live.config
         assembly, boundary = self.config.assembly, self.config.boundary
@@ -98,8 +106,9 @@ class SegmenterNode(Node):
         bundle = open_bundle(bundle_path, {"variant": str})
         self.encoder: FrameEncoder = FrameEncoder.from_bundle(bundle)
         self.layout = bundle.layout
+        self._rename = self.config.resample.rename
         self._encoder_sha256 = bundle.sha256(FRAME_ENCODER_FILE)
-        self._assembler = FrameAssembler(assembly)
+        self._assembler = self._resampler(self.config.resample, assembly)
         self._segmenter = ActionSegmenter(boundary)
         self._session = time.time_ns()
         self._next_action_id = 0
@@ -118,22 +127,46 @@ class SegmenterNode(Node):
         self._tokens_pub = self.create_publisher(String, topics.TOKENS, 100)
         self._action_pub = self.create_publisher(String, topics.CLOSED_ACTION, ACTION_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._guard(topics.JOINT_STATES, self._on_joints),
-                                 SENSOR_QOS)
-        self.create_subscription(Twist, topics.BASE_VELOCITY, self._guard(topics.BASE_VELOCITY, self._on_twist),
-                                 SENSOR_QOS)
-        self.create_subscription(Image, topics.HAND_CAMERA_IMAGE,
-                                 self._guard(topics.HAND_CAMERA_IMAGE, self._on_image), SENSOR_QOS)
+        topic = self.resolve_topic_name  # counters and warnings name the resolved topic (/robot/joint_states)
+        resample = self.config.resample
+        self.create_subscription(JointState, topics.JOINT_STATES,
+                                 self._guard(topic(topics.JOINT_STATES), self._on_joints), SENSOR_QOS)
+        if resample.twist_source == "odometry":
+            self.create_subscription(Odometry, topics.ODOMETRY,
+                                     self._guard(topic(topics.ODOMETRY), self._on_odometry), SENSOR_QOS)
+        else:
+            self.create_subscription(Twist, topics.BASE_VELOCITY,
+                                     self._guard(topic(topics.BASE_VELOCITY), self._on_twist), SENSOR_QOS)
+        if resample.image_transport == "compressed":
+            self.create_subscription(CompressedImage, topics.HAND_CAMERA_COMPRESSED,
+                                     self._guard(topic(topics.HAND_CAMERA_COMPRESSED), self._on_compressed),
+                                     SENSOR_QOS)
+        else:
+            self.create_subscription(Image, topics.HAND_CAMERA_IMAGE,
+                                     self._guard(topic(topics.HAND_CAMERA_IMAGE), self._on_image), SENSOR_QOS)
         if self.config.use_boundary_topic:
             self.create_subscription(Header, topics.ACTION_BOUNDARY,
-                                     self._guard(topics.ACTION_BOUNDARY, self._on_boundary), EVENT_LISTENER_QOS)
+                                     self._guard(topic(topics.ACTION_BOUNDARY), self._on_boundary), EVENT_LISTENER_QOS)
         self.create_subscription(String, topics.CAPTION_DETAIL,
-                                 self._guard(topics.CAPTION_DETAIL, self._on_caption_detail), EVENT_LISTENER_QOS)
+                                 self._guard(topic(topics.CAPTION_DETAIL), self._on_caption_detail), EVENT_LISTENER_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f"segmenter ready: bundle {bundle_path} ({bundle.manifest['variant']}), k={self.encoder.k}, "
             f"{self.encoder.vocab_size} tokens, hold {boundary.hold_time_s} s"
         )
+
+    def _resampler(self, config: ResampleConfig, assembly: AssemblyConfig) -> "Resampler[Image | CompressedImage]":
+        height, width = self.layout.image_height, self.layout.image_width
+
+        def decode(msg: Image | CompressedImage) -> npt.NDArray[np.uint8]:
+            if isinstance(msg, CompressedImage):
+                return compressed_image_to_rgb(msg, height, width)
+            return image_to_rgb(msg, height, width)
+
+        try:
+            return Resampler(self.layout.joint_names, decode, self.layout.period_s, config, assembly)
+        except ValueError as exc:
+            raise ValueError(f"snap_s: {exc}") from None
 
     def _reconfigure(self, config: SegmenterNodeConfig) -> None:
         """A live parameter change was accepted (LiveParameters validated it): the next frame uses it."""
@@ -164,6 +197,11 @@ class SegmenterNode(Node):
                 if self._assembler.clock_resets != resets:
                     self._on_clock_reset()
             self._counter.accept(topic)
+            if self._assembler.image_errors:  # an image a tick would have used could not be decoded
+                self.get_logger().warning(f"a frame was held back: its image was refused: "
+                                          f"{cap(str(self._assembler.image_errors[-1]))}",
+                                          throttle_duration_sec=self.config.warn_throttle_s)
+                self._assembler.image_errors.clear()
             for frame in frames:
                 try:
                     self._on_frame(frame)
@@ -180,14 +218,24 @@ class SegmenterNode(Node):
                 throttle_duration_sec=self.config.warn_throttle_s)
 
     def _on_joints(self, msg: JointState) -> list[Frame]:
-        joints = _in_range(joint_state_to_array(msg), "joint_out_of_range", "joint position")
-        return self._assembler.add_joints(stamp_to_ns(msg.header.stamp), joints)
+        positions = joint_state_positions(msg, self.layout.joint_names, self._rename)
+        _in_range(np.fromiter(positions.values(), dtype=np.float64), "joint_out_of_range", "joint position")
+        return self._assembler.add_joints(stamp_to_ns(msg.header.stamp), positions)
 
     def _on_twist(self, msg: Twist) -> list[Frame]:
         return self._assembler.add_twist(_in_range(twist_to_array(msg), "twist_out_of_range", "base velocity"))
 
+    def _on_odometry(self, msg: Odometry) -> list[Frame]:
+        twist = _in_range(odometry_to_array(msg), "twist_out_of_range", "base velocity")
+        return self._assembler.add_twist(twist, stamp_to_ns(msg.header.stamp))
+
     def _on_image(self, msg: Image) -> list[Frame]:
-        return self._assembler.add_image(stamp_to_ns(msg.header.stamp), image_to_array(msg))
+        check_image(msg)  # converted (and resized) only when a frame uses it
+        return self._assembler.add_image(stamp_to_ns(msg.header.stamp), msg)
+
+    def _on_compressed(self, msg: CompressedImage) -> list[Frame]:
+        check_compressed_image(msg)  # decoded only when a frame uses it
+        return self._assembler.add_image(stamp_to_ns(msg.header.stamp), msg)
 
     def _on_boundary(self, msg: Header) -> list[Frame]:
         for segment in self._segmenter.boundary(stamp_to_ns(msg.stamp), msg.frame_id):
@@ -304,7 +352,7 @@ class SegmenterNode(Node):
         }
         extra.update({f"lost_actions/{k}": str(v) for k, v in sorted(self._segmenter.lost.items())})
         extra.update({f"dropped_frames/{k}": str(v) for k, v in sorted(self._assembler.dropped.items())})
-        status = self._counter.to_status("robocap_segmenter", "robot", extra)
+        status = self._counter.to_status("robocap_segmenter", topics.hardware_id(self.get_namespace()), extra)
         faults = sum(self._segmenter.lost.values()) + self._uncaptioned + self._assembler.clock_resets
         if self._stalled or faults:
             status.level = DiagnosticStatus.WARN

@@ -62,7 +62,7 @@ class SimNodeConfig:
 
 class SimNode(Node):
     def __init__(self) -> None:
-        super().__init__("robocap_sim")
+        super().__init__("robocap_sim", namespace=topics.DEFAULT_NAMESPACE)
         self._live = LiveParameters.declare(self, SimNodeConfig(), self._reconfigure)
         self.config = self._live.config
         self._sim = HomeSimulator(self.sim_config, self.config.seed)

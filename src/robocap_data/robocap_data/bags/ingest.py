@@ -31,7 +31,12 @@ from typing import Final
 import numpy as np
 
 from robocap_data.bags.io import (
+    ACTION_BOUNDARY,
+    BASE_VELOCITY,
     EVENT_TOPICS,
+    GROUND_TRUTH,
+    HAND_CAMERA_IMAGE,
+    JOINT_STATES,
     SENSOR_TOPICS,
     BagError,
     UnknownJoints,
@@ -46,7 +51,6 @@ from robocap_data.domain import ActionKind, EpisodeRecording, GroundTruth, has_o
 from robocap_data.language.vocabulary import DEFAULT_VOCABULARY
 from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
 from robocap_data.stream.frames import Frame, FrameAssembler
-from robocap_msgs_py import topics
 from robocap_msgs_py.cli import OneLineParser, fail
 from robocap_msgs_py.conversions import (
     MessageRejected,
@@ -254,7 +258,7 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
             out.frames.append(frame)
             out.actions.extend(segmenter.push(frame))
 
-    rejected: dict[str, set[int]] = {topics.JOINT_STATES: set(), topics.HAND_CAMERA_IMAGE: set()}
+    rejected: dict[str, set[int]] = {JOINT_STATES: set(), HAND_CAMERA_IMAGE: set()}
 
     def reject(stamp_ns: int, topic: str, problem: str) -> None:
         out.problems.append(FrameProblem(stamp_ns, name(topic, topic), problem))
@@ -264,24 +268,24 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
         msg = message.msg
         stamp = last_joint_ns
         try:
-            if message.topic == topics.JOINT_STATES:
+            if message.topic == JOINT_STATES:
                 stamp = stamp_to_ns(msg.header.stamp)
                 last_joint_ns = stamp
                 first_joint = stamp if first_joint is None else first_joint
                 joints = joint_state_to_array(remap_joint_state(msg, jmap))
                 joint_stamps.add(stamp)
                 take(assembler.add_joints(stamp, joints))
-            elif message.topic == topics.BASE_VELOCITY:
+            elif message.topic == BASE_VELOCITY:
                 stamp = last_joint_ns
                 take(assembler.add_twist(twist_to_array(msg)))
-            elif message.topic == topics.HAND_CAMERA_IMAGE:
+            elif message.topic == HAND_CAMERA_IMAGE:
                 stamp = stamp_to_ns(msg.header.stamp)
                 pixels = image_to_array(msg)
                 image_stamps.add(stamp)
                 take(assembler.add_image(stamp, pixels))
-            elif message.topic == topics.ACTION_BOUNDARY:
+            elif message.topic == ACTION_BOUNDARY:
                 out.actions.extend(segmenter.boundary(stamp_to_ns(msg.stamp), msg.frame_id))
-            elif message.topic == topics.GROUND_TRUTH:
+            elif message.topic == GROUND_TRUTH:
                 try:
                     out.truths.append(ActionRecord.from_msg(msg))
                 except MessageRejected as exc:  # ground truth is optional; a bad one is reported, not used
@@ -296,10 +300,10 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
     out.t0_ns = first_joint if first_joint is not None else 0
     used = {f.stamp_ns for f in out.frames}
     # Halves whose other half was rejected are already reported through that one.
-    for stamp in sorted(joint_stamps - used - rejected[topics.HAND_CAMERA_IMAGE]):
-        reject(stamp, topics.JOINT_STATES, "joint state without an image of the same stamp (frame dropped)")
-    for stamp in sorted(image_stamps - used - rejected[topics.JOINT_STATES]):
-        reject(stamp, topics.HAND_CAMERA_IMAGE, "image without a joint state of the same stamp (frame dropped)")
+    for stamp in sorted(joint_stamps - used - rejected[HAND_CAMERA_IMAGE]):
+        reject(stamp, JOINT_STATES, "joint state without an image of the same stamp (frame dropped)")
+    for stamp in sorted(image_stamps - used - rejected[JOINT_STATES]):
+        reject(stamp, HAND_CAMERA_IMAGE, "image without a joint state of the same stamp (frame dropped)")
     return out
 
 
@@ -408,7 +412,7 @@ def build_episodes(rows: Sequence[CaptionRow], bags: Mapping[str, BagFrames],
         slots = next(iter(given)) if given else _truth_slots(bag, start_ns, end_ns)
         if slots is None:
             problems.append(f"{where}: no kind/object_name/place for span {span}: bag {key} has no ground truth "
-                            f"({topics.GROUND_TRUTH}) there; fill the kind,object_name,place columns")
+                            f"({GROUND_TRUTH}) there; fill the kind,object_name,place columns")
             continue
         try:
             slots = _check_slots(slots[0], slots[1] or "", slots[2])

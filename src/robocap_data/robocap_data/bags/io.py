@@ -43,17 +43,25 @@ IMAGE_TYPE: Final[str] = "sensor_msgs/msg/Image"
 STRING_TYPE: Final[str] = "std_msgs/msg/String"
 HEADER_TYPE: Final[str] = "std_msgs/msg/Header"
 
+JOINT_STATES: Final[str] = topics.resolve(topics.JOINT_STATES)
+BASE_VELOCITY: Final[str] = topics.resolve(topics.BASE_VELOCITY)
+HAND_CAMERA_IMAGE: Final[str] = topics.resolve(topics.HAND_CAMERA_IMAGE)
+GROUND_TRUTH: Final[str] = topics.resolve(topics.GROUND_TRUTH)
+ACTION_BOUNDARY: Final[str] = topics.resolve(topics.ACTION_BOUNDARY)
+"""Bags hold resolved names: robocap's topics as a graph in the default namespace (/robot) names them. A bag of
+another namespace (or robot) is read through a topic map (`namespace_map`, `--topic-map`)."""
+
 TOPIC_TYPES: Final[dict[str, str]] = {
-    topics.JOINT_STATES: JOINT_STATE_TYPE,
-    topics.BASE_VELOCITY: TWIST_TYPE,
-    topics.HAND_CAMERA_IMAGE: IMAGE_TYPE,
-    topics.GROUND_TRUTH: STRING_TYPE,
-    topics.ACTION_BOUNDARY: HEADER_TYPE,
+    JOINT_STATES: JOINT_STATE_TYPE,
+    BASE_VELOCITY: TWIST_TYPE,
+    HAND_CAMERA_IMAGE: IMAGE_TYPE,
+    GROUND_TRUTH: STRING_TYPE,
+    ACTION_BOUNDARY: HEADER_TYPE,
 }
-"""Every topic robocap records or replays, with its standard message type."""
-SENSOR_TOPICS: Final[tuple[str, ...]] = (topics.JOINT_STATES, topics.BASE_VELOCITY, topics.HAND_CAMERA_IMAGE)
+"""Every topic robocap records or replays (by its name in the default namespace), with its standard message type."""
+SENSOR_TOPICS: Final[tuple[str, ...]] = (JOINT_STATES, BASE_VELOCITY, HAND_CAMERA_IMAGE)
 """Topics a bag must have for replay and training."""
-EVENT_TOPICS: Final[tuple[str, ...]] = (topics.GROUND_TRUTH, topics.ACTION_BOUNDARY)
+EVENT_TOPICS: Final[tuple[str, ...]] = (GROUND_TRUTH, ACTION_BOUNDARY)
 """Optional topics (the simulator's ground truth and an executive's action boundaries)."""
 DEFAULT_QOS: Final[dict[str, QoSProfile]] = {
     **{t: SENSOR_PUBLISHER_QOS for t in SENSOR_TOPICS}, **{t: EVENT_QOS for t in EVENT_TOPICS}
@@ -399,14 +407,21 @@ def parse_mapping(entries: Sequence[str], what: str) -> dict[str, str]:
 
 
 def parse_topic_map(entries: Sequence[str], what: str = "topic_map") -> dict[str, str]:
-    """A topic map: every target must be one of robocap's topics, every name absolute."""
-    mapping = parse_mapping(entries, what)
+    """A topic map: every target must be one of robocap's topics (absolute, "/robot/joint_states", or relative,
+    "joint_states"), every source absolute."""
+    mapping = {source: topics.resolve(target) for source, target in parse_mapping(entries, what).items()}
     for i, (source, target) in enumerate(mapping.items()):
         if not source.startswith("/"):
             raise ValueError(f"{what}[{i}]: topic {source!r} must be absolute (start with '/')")
         if target not in TOPIC_TYPES:
             raise ValueError(f"{what}[{i}]: {target!r} is not a robocap topic; use one of {sorted(TOPIC_TYPES)}")
     return mapping
+
+
+def namespace_map(namespace: str) -> dict[str, str]:
+    """The topic map that reads a bag recorded in another namespace ("/robot2/joint_states" -> robocap's)."""
+    return {topics.resolve(topics.relative(t), namespace): t for t in TOPIC_TYPES
+            if topics.resolve(topics.relative(t), namespace) != t}
 
 
 def parse_joint_map(entries: Sequence[str], what: str = "joint_map") -> dict[str, str]:

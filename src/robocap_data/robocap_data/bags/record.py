@@ -29,6 +29,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
 from robocap_data.bags.io import (
+    ACTION_BOUNDARY,
+    GROUND_TRUTH,
+    HAND_CAMERA_IMAGE,
+    JOINT_STATES,
     MESSAGE_CLASSES,
     STORAGES,
     TOPIC_TYPES,
@@ -85,13 +89,13 @@ class StopRule:
         """A message was recorded; `stamp_ns` is its header stamp where it has one."""
         if self.first_wall_s is None:
             self.first_wall_s = wall_s
-        if topic == topics.JOINT_STATES and self.first_joint_stamp_ns is None:
+        if topic == JOINT_STATES and self.first_joint_stamp_ns is None:
             self.first_joint_stamp_ns = stamp_ns
         # Boundaries from before the first frame (transient local history) end no recorded action.
-        if topic == topics.ACTION_BOUNDARY and stamp_ns is not None and self.first_joint_stamp_ns is not None \
+        if topic == ACTION_BOUNDARY and stamp_ns is not None and self.first_joint_stamp_ns is not None \
                 and stamp_ns >= self.first_joint_stamp_ns:
             self.boundaries.append(stamp_ns)
-        if topic in (topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE):
+        if topic in (JOINT_STATES, HAND_CAMERA_IMAGE):
             self.last_sensor_wall_s = wall_s
             if self._actions_reached() and stamp_ns is not None and \
                     stamp_ns >= self.boundaries[self.config.actions - 1] + self.config.tail_s * 1e9:
@@ -104,29 +108,33 @@ class StopRule:
         if self.config.duration_s and self.first_wall_s is not None:
             return wall_s - self.first_wall_s >= self.config.duration_s
         if self._actions_reached():
-            if self._tail_seen >= {topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE}:
+            if self._tail_seen >= {JOINT_STATES, HAND_CAMERA_IMAGE}:
                 return True
             last = self.last_sensor_wall_s
             return last is not None and wall_s - last >= self.config.tail_timeout_s
         return False
 
 
-_STAMPED = {topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE, topics.ACTION_BOUNDARY}
+_STAMPED = {JOINT_STATES, HAND_CAMERA_IMAGE, ACTION_BOUNDARY}
 
 
 class RecordNode(Node):
     """Raw subscriptions into an AtomicBagWriter; the first message on a topic fixes its offered QoS."""
 
     def __init__(self, config: RecordConfig, writer: AtomicBagWriter) -> None:
-        super().__init__("robocap_record")
+        super().__init__("robocap_record", namespace=topics.DEFAULT_NAMESPACE)
         self.config = config
         self.writer = writer
         self.rule = StopRule(config)
         sensor_qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT if config.best_effort
                                 else ReliabilityPolicy.RELIABLE)
+        self._names: dict[str, str] = {}
         for topic in config.topics:
-            qos = EVENT_QOS if topic in (topics.GROUND_TRUTH, topics.ACTION_BOUNDARY) else sensor_qos
-            self.create_subscription(MESSAGE_CLASSES[TOPIC_TYPES[topic]], topic, partial(self._on_message, topic),
+            qos = EVENT_QOS if topic in (GROUND_TRUTH, ACTION_BOUNDARY) else sensor_qos
+            # relative, so that `-r __ns:=/robot2` records the second robot; the bag holds the resolved name
+            relative = topics.relative(topic)
+            self._names[topic] = self.resolve_topic_name(relative)
+            self.create_subscription(MESSAGE_CLASSES[TOPIC_TYPES[topic]], relative, partial(self._on_message, topic),
                                      qos, raw=True)
         self.get_logger().info(f"recording {len(config.topics)} topics into {writer.out}")
 
@@ -135,9 +143,10 @@ class RecordNode(Node):
         # order, so callback order is not arrival order (which pairs a stamp-less Twist with its JointState).
         log_ns = int(info.get("received_timestamp") or 0) or self.get_clock().now().nanoseconds
         qos: list[QoSProfile] = []
-        if topic not in self.writer.counts:
-            qos = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
-        self.writer.write(topic, log_ns, data, TOPIC_TYPES[topic], qos)
+        name = self._names[topic]
+        if name not in self.writer.counts:
+            qos = [info.qos_profile for info in self.get_publishers_info_by_topic(name)]
+        self.writer.write(name, log_ns, data, TOPIC_TYPES[topic], qos)
         stamp: int | None = None
         if topic in _STAMPED:
             try:

@@ -25,6 +25,8 @@ from sensor_msgs.msg import JointState
 from robocap_data.bags.io import (
     DEFAULT_QOS,
     EVENT_TOPICS,
+    HAND_CAMERA_IMAGE,
+    JOINT_STATES,
     MESSAGE_CLASSES,
     SENSOR_TOPICS,
     TOPIC_TYPES,
@@ -94,7 +96,7 @@ def plan_replay(config: ReplayConfig) -> ReplayPlan:
     info.require(SENSOR_TOPICS)
     present = tuple(t for t in (*SENSOR_TOPICS, *EVENT_TOPICS) if t in info.topics
                     and info.topics[t].msgtype == TOPIC_TYPES[t])
-    for message in read_messages(config.bag, [topics.JOINT_STATES], topic_map):
+    for message in read_messages(config.bag, [JOINT_STATES], topic_map):
         check_joint_state(message, joint_map, info)
         break
     return ReplayPlan(info, present, topic_map, joint_map)
@@ -121,31 +123,33 @@ def schedule(messages: Iterator[BagMessage], rate: float) -> Iterator[tuple[floa
 
 class ReplayNode(Node):
     def __init__(self) -> None:
-        super().__init__("robocap_replay")
+        super().__init__("robocap_replay", namespace=topics.DEFAULT_NAMESPACE)
         self.config = declare_config(self, ReplayConfig())
         if not self.config.bag:
             raise ValueError("bag: required; pass --ros-args -p bag:=PATH_TO_BAG")
         self.plan = plan_replay(self.config)
         self._topic_publishers: dict[str, Publisher] = {
-            t: self.create_publisher(MESSAGE_CLASSES[TOPIC_TYPES[t]], t, DEFAULT_QOS[t]) for t in self.plan.topics
+            # relative: `-r __ns:=/robot2` replays into the second robot's graph
+            t: self.create_publisher(MESSAGE_CLASSES[TOPIC_TYPES[t]], topics.relative(t), DEFAULT_QOS[t])
+            for t in self.plan.topics
         }
         self.published = 0
         info = self.plan.info
         self.get_logger().info(
             f"replaying {info.path} ({info.message_count} messages, {(info.end_ns - info.start_ns) / 1e9:.1f} s) "
-            f"at x{self.config.rate} on {', '.join(self.plan.topics)}")
+            f"at x{self.config.rate} on {', '.join(p.topic_name for p in self._topic_publishers.values())}")
 
     def subscribers_ready(self) -> bool:
         wanted = self.config.wait_for_subscribers
         return wanted == 0 or all(self._topic_publishers[t].get_subscription_count() >= wanted
-                                  for t in (topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE))
+                                  for t in (JOINT_STATES, HAND_CAMERA_IMAGE))
 
     def messages(self) -> Iterator[tuple[float, BagMessage]]:
         return schedule(read_messages(self.config.bag, self.plan.topics, self.plan.topic_map), self.config.rate)
 
     def publish(self, message: BagMessage) -> None:
         msg = message.msg
-        if message.topic == topics.JOINT_STATES:
+        if message.topic == JOINT_STATES:
             msg = check_joint_state(message, self.plan.joint_map, self.plan.info)
         self._topic_publishers[message.topic].publish(msg)
         self.published += 1
