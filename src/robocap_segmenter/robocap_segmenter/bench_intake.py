@@ -1,0 +1,119 @@
+"""Benchmark: the segmenter's CPU per frame on a robot's streams (issue 14's budget: <= 2 ms per frame with
+640x480 bgr8 at 15 Hz, <= 4 ms with CompressedImage jpeg).
+
+    python -m robocap_segmenter.bench_intake [--seconds 60] [--json docs/results/bench/intake.json]
+
+Feeds what the segmenter node's callbacks do, without DDS: 50 Hz JointStates with 14 joints in shuffled order
+(validated and picked by name), 50 Hz Odometry, a 15 Hz camera (raw bgr8 640x480: checked at arrival, converted
+for the frame that uses it; or CompressedImage jpeg), through the Resampler, and per frame the bundle's frame
+features and cluster id. CPU time (thread time) per frame, total over the run. Prints a table, writes JSON.
+"""
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import CompressedImage, Image, JointState
+
+from robocap_data.bundle import default_bundle_path, open_bundle
+from robocap_data.stream.resample import Resampler
+from robocap_msgs_py.conversions import (
+    check_compressed_image,
+    check_image,
+    compressed_image_to_rgb,
+    image_to_rgb,
+    joint_state_positions,
+    ns_to_stamp,
+    odometry_to_array,
+    stamp_to_ns,
+)
+from robocap_msgs_py.files import atomic_write_json
+from robocap_msgs_py.frame_layout import JOINT_NAMES
+from robocap_segmenter.frame_encoder import FrameEncoder
+
+T0 = 1_700_000_000_000_000_000
+
+
+def _messages(seconds: float, compressed: bool, rng: np.random.Generator) -> list[tuple[int, Any]]:
+    out: list[tuple[int, Any]] = []
+    extra = ["wheel_l", "wheel_r", "head_cam", "finger_l", "finger_r"]
+    for i in range(int(seconds * 50)):
+        stamp = T0 + i * 20_000_000
+        msg = JointState()
+        msg.header.stamp = ns_to_stamp(stamp)
+        names = [*JOINT_NAMES, *extra]
+        rng.shuffle(names)
+        msg.name = names
+        msg.position = [float(v) for v in rng.normal(size=len(names))]
+        out.append((stamp, msg))
+        odom = Odometry()
+        odom.header.stamp = ns_to_stamp(stamp)
+        odom.twist.twist.linear.x = 0.1
+        out.append((stamp + 1, odom))
+    base = rng.integers(0, 255, size=(480, 640, 3), dtype=np.uint8)
+    jpeg = cv2.imencode(".jpg", base)[1].tobytes()
+    for i in range(int(seconds * 15)):
+        stamp = T0 + round(i / 15 * 1e9) + 5_000_000
+        image: Image | CompressedImage
+        if compressed:
+            image = CompressedImage(format="jpeg", data=jpeg)
+        else:
+            image = Image(height=480, width=640, encoding="bgr8", step=640 * 3, data=base.tobytes())
+        image.header.stamp = ns_to_stamp(stamp)
+        out.append((stamp + 2, image))
+    out.sort(key=lambda e: e[0])
+    return out
+
+
+def _run(encoder: FrameEncoder, messages: list[tuple[int, Any]]) -> dict[str, float]:
+    def decode(msg: Image | CompressedImage) -> np.ndarray:
+        return compressed_image_to_rgb(msg) if isinstance(msg, CompressedImage) else image_to_rgb(msg)
+
+    resampler: Resampler[Image | CompressedImage] = Resampler(JOINT_NAMES, decode)
+    frames = 0
+    started = time.thread_time()
+    for _, msg in messages:
+        if isinstance(msg, JointState):
+            got = resampler.add_joints(stamp_to_ns(msg.header.stamp), joint_state_positions(msg))
+        elif isinstance(msg, Odometry):
+            got = resampler.add_twist(odometry_to_array(msg), stamp_to_ns(msg.header.stamp))
+        else:
+            (check_compressed_image if isinstance(msg, CompressedImage) else check_image)(msg)  # type: ignore[operator]
+            got = resampler.add_image(stamp_to_ns(msg.header.stamp), msg)
+        for frame in got:
+            features = encoder.features(frame.joints[None], frame.twist[None], frame.image[None])
+            encoder.cluster_ids(features)
+            frames += 1
+    cpu = time.thread_time() - started
+    return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="bench_intake", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="message time to simulate per case")
+    parser.add_argument("--json", type=Path, default=Path("docs/results/bench/intake.json"))
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    encoder = FrameEncoder.from_bundle(open_bundle(default_bundle_path(), {"variant": str}))
+    rng = np.random.default_rng(0)
+    results = {}
+    for name, compressed in (("bgr8_640x480_15hz", False), ("jpeg_640x480_15hz", True)):
+        results[name] = _run(encoder, _messages(args.seconds, compressed, rng))
+    print(f"{'case':<22} {'frames':>7} {'messages':>9} {'cpu ms/frame':>13}")
+    for name, r in results.items():
+        print(f"{name:<22} {r['frames']:>7} {r['messages']:>9} {r['cpu_ms_per_frame']:>13.3f}")
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(args.json, {"benchmark": "bench_intake", "seconds": args.seconds, "results": results,
+                                  "note": "thread CPU of the node's intake work without DDS (message validation, "
+                                          "resampling, one image conversion and the frame encoder per frame)"})
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
