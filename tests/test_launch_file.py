@@ -19,6 +19,7 @@ import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 from robocap_captioner.node import CaptionerNodeConfig
+from robocap_msgs_py import topics
 from robocap_msgs_py.config import ConfigError, check_value, get_path
 from robocap_msgs_py.parameters import ros_parameters
 from robocap_segmenter.node import SegmenterNodeConfig
@@ -165,3 +166,15 @@ def test_the_simulator_holds_still_longer_than_the_segmenters_hold_time(descript
             hold = section["ros__parameters"].get("hold_time_s", hold)
     assert isinstance(start_still, float) and start_still > hold
     assert _effective(nodes["robocap_sim"], "publish_boundaries", SimNodeConfig) is True
+
+
+def test_the_namespace_argument_defaults_to_the_nodes_own_namespace(description: list[Recorded]) -> None:
+    """`ros2 run` (no namespace given) and the launch file's default put the graph in the same namespace, and the
+    nodes' topics are relative, so the argument moves the whole graph (namespace:=/robot2 for a second robot)."""
+    arguments = {a.args[0]: a.kwargs for a in description if a.kind == "DeclareLaunchArgument"}
+    assert arguments["namespace"]["default_value"] == topics.DEFAULT_NAMESPACE == "/robot"
+    topics.check_namespace(arguments["namespace"]["default_value"])
+    names = [getattr(topics, n) for n in dir(topics) if n.isupper() and n != "DEFAULT_NAMESPACE"]
+    assert [n for n in names if n.startswith("/")] == [topics.DIAGNOSTICS]
+    assert topics.resolve(topics.CAPTION) == "/robot/caption"
+    assert topics.resolve(topics.CAPTION, "/robot2") == "/robot2/caption"
