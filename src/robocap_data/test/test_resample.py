@@ -135,8 +135,9 @@ def test_robot_streams_give_a_frame_every_period_with_each_source_as_of_the_tick
         np.testing.assert_allclose(frame.joints, [0.1 * j + 0.5 * t for j in range(9)], atol=1e-3 if split else 1e-9)
         latest = max((s, v) for s, v in images if s <= frame.stamp_ns + 2_000_000)
         assert np.array_equal(frame.image, latest[1])  # type: ignore[arg-type]  # the latest image not newer than the tick
-        # odometry vx = 0.2 t averaged over (T - period, T]: 50 Hz samples, so about 0.2 (t - 0.15)
-        assert frame.twist[0] == pytest.approx(0.2 * (t - 0.15), abs=0.01)
+        # odometry vx = 0.2 t averaged over (T - period, T] (from the stream's start for the first ticks): 50 Hz
+        # samples, so about 0.2 (t - 0.15) once a whole period has passed
+        assert frame.twist[0] == pytest.approx(0.2 * (max(t - 0.3, 0.0) + t) / 2, abs=0.01)
         assert frame.twist[2] == pytest.approx(0.1)
 
 
@@ -204,3 +205,26 @@ def test_bad_configs_are_refused() -> None:
     with pytest.raises(ValueError, match="snap_s"):
         Resampler(JOINT_NAMES, _identity, 0.3, ResampleConfig(snap_s=0.2))
     assert ResampleConfig(joint_map=("my_lift:=arm_lift_joint",)).rename == {"my_lift": "arm_lift_joint"}
+
+
+def test_an_unstamped_twist_goes_with_the_joint_state_published_before_it_whatever_the_arrival_order() -> None:
+    """A busy node's executor can hand over twist n after joint state n+1; the publication times (DDS source
+    timestamps) still place it on frame n. Without them it would go with the latest joint state (n+1)."""
+    joints = dict(zip(JOINT_NAMES, np.zeros(9), strict=True))
+    image = np.zeros((2, 2, 3), dtype=np.uint8)
+
+    def run(sourced: bool) -> list[Frame]:
+        resampler, out = _resampler(), []
+        for k in range(6):  # arrival per tick: joints k, image k, then twist k-1 (one tick late), published in order
+            published = 1_000 + 10 * k
+            out += resampler.add_joints(T0 + k * P, joints, source_ns=published if sourced else None)
+            out += resampler.add_image(T0 + k * P, image)
+            if k:
+                out += resampler.add_twist(np.full(3, float(k - 1)), source_ns=published - 9 if sourced else None)
+        return out
+
+    sourced = run(True)
+    assert [f.twist[0] for f in sourced] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert [f.stamp_ns for f in sourced] == [T0 + k * P for k in range(5)]
+    shifted = {(f.stamp_ns - T0) // P: f.twist[0] for f in run(False)}
+    assert shifted[1] == 0.0 and shifted[2] == 1.0  # without publication times: a frame late

@@ -14,7 +14,7 @@ import traceback
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -98,6 +98,15 @@ def _in_range(values: npt.NDArray[np.float64], reason: str, what: str) -> npt.ND
     return values
 
 
+def _source_timestamp(info: Any) -> int | None:
+    """The DDS source timestamp (ns) of a message info from rclpy, or None if it has none."""
+    try:
+        value = int(info["source_timestamp"])
+    except (TypeError, KeyError, ValueError):
+        return None
+    return value if value > 0 else None
+
+
 class SegmenterNode(Node):
     def __init__(self) -> None:
         super().__init__("robocap_segmenter", namespace=topics.DEFAULT_NAMESPACE)
@@ -114,6 +123,7 @@ class SegmenterNode(Node):
         self.end_model = _end_model(bundle_path, bundle.manifest.get(END_POSE_SECTION), len(self.layout.joint_names))
         self._segmenter = ActionSegmenter(boundary, self.end_model)
         self._session = time.time_ns()
+        self._source_ns: int | None = None
         self._next_action_id = 0
         self._frame_codes: dict[int, tuple[npt.NDArray[np.float32], int]] = {}
         self._live_bpe = self.encoder.incremental()
@@ -183,11 +193,14 @@ class SegmenterNode(Node):
 
     def _guard(self, topic: str, handler: Callable[[MsgT], list[Frame]]) -> Callable[[MsgT], None]:
         """Wraps a handler: rejected messages are counted and warned about (throttled), never fatal; so is an
-        exception no check foresaw (counted as callback_error, logged with its traceback)."""
+        exception no check foresaw (counted as callback_error, logged with its traceback). The callback takes the
+        message info too (rclpy passes it to a two-argument callback): `_source_ns` is the message's publication
+        time while the handler runs."""
 
-        def callback(msg: MsgT) -> None:
+        def callback(msg: MsgT, info: Any) -> None:
             resets = self._assembler.clock_resets
             try:
+                self._source_ns = _source_timestamp(info)
                 frames = handler(msg)
             except MessageRejected as exc:
                 self._counter.reject(topic, exc.reason, exc.detail)
@@ -213,7 +226,8 @@ class SegmenterNode(Node):
                 except Exception as exc:
                     self._callback_error(topic, exc)
 
-        return callback
+        # rclpy calls a two-argument callback with (message, message info); its type hints know only one argument
+        return cast("Callable[[MsgT], None]", callback)
 
     def _callback_error(self, topic: str, exc: Exception) -> None:
         self._counter.reject(topic, "callback_error", f"{type(exc).__name__}: {exc}")
@@ -225,10 +239,13 @@ class SegmenterNode(Node):
     def _on_joints(self, msg: JointState) -> list[Frame]:
         positions = joint_state_positions(msg, self.layout.joint_names, self._rename)
         _in_range(np.fromiter(positions.values(), dtype=np.float64), "joint_out_of_range", "joint position")
-        return self._assembler.add_joints(stamp_to_ns(msg.header.stamp), positions)
+        return self._assembler.add_joints(stamp_to_ns(msg.header.stamp), positions, source_ns=self._source_ns)
 
     def _on_twist(self, msg: Twist) -> list[Frame]:
-        return self._assembler.add_twist(_in_range(twist_to_array(msg), "twist_out_of_range", "base velocity"))
+        # No stamp: the twist goes with the joint state published last before it (DDS source timestamps), since the
+        # executor may hand it over after the next joint state.
+        return self._assembler.add_twist(_in_range(twist_to_array(msg), "twist_out_of_range", "base velocity"),
+                                         source_ns=self._source_ns)
 
     def _on_odometry(self, msg: Odometry) -> list[Frame]:
         twist = _in_range(odometry_to_array(msg), "twist_out_of_range", "base velocity")

@@ -20,7 +20,7 @@ Images are kept as given (e.g. a not yet decoded message) and converted by `deco
 one, so a 30 Hz camera costs one conversion per frame, not one per message.
 """
 
-from bisect import bisect_left, bisect_right
+from bisect import bisect_left, bisect_right, insort
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -95,6 +95,9 @@ MAX_SAMPLES = 4096
 """Samples kept per joint (about 4 s of a 1 kHz joint-state publisher); older ones are dropped first."""
 MAX_IMAGES = 64
 MAX_TWISTS = 4096
+MAX_JOINT_SOURCES = 256
+"""Publication times of recent joint states kept to place unstamped twists (about 5 s of a 50 Hz publisher)."""
+MAX_STAMP = 2**63
 
 
 @dataclass
@@ -178,6 +181,7 @@ class Resampler(Generic[ImageT]):
         self._newest_joint: int | None = None
         self._twisted_joint: int | None = None
         self._orphan_twists: list[npt.NDArray[np.float64]] = []
+        self._joint_sources: list[tuple[int, int]] = []  # (publication time, stamp) of recent joint states
         self._stale_joints: list[int] = []
         self._last_twist: npt.NDArray[np.float64] | None = None
 
@@ -209,8 +213,9 @@ class Resampler(Generic[ImageT]):
     def _seen(self, stamp: int) -> None:
         self._newest = stamp if self._newest is None else max(self._newest, stamp)
 
-    def add_joints(self, stamp_ns: int, positions: Mapping[str, float]) -> list[Frame]:
-        """Positions of some (or all) of the model's joints, by name, at `stamp_ns`; the frames now decided."""
+    def add_joints(self, stamp_ns: int, positions: Mapping[str, float], source_ns: int | None = None) -> list[Frame]:
+        """Positions of some (or all) of the model's joints, by name, at `stamp_ns`; the frames now decided.
+        `source_ns`: when the message was published (DDS source timestamp), which places unstamped twists."""
         unknown = [n for n in positions if n not in self._joints]
         if unknown:
             raise ValueError(f"not model joints: {unknown}")
@@ -230,13 +235,28 @@ class Resampler(Generic[ImageT]):
                     self._twists.add(stamp_ns, twist)
                 self._orphan_twists.clear()
                 self._twisted_joint = stamp_ns
+        if source_ns is not None:
+            insort(self._joint_sources, (source_ns, stamp_ns))
+            del self._joint_sources[:-MAX_JOINT_SOURCES]
         if self._next_tick is None:
             self._next_tick = stamp_ns
         return self._decide()
 
-    def add_twist(self, twist: npt.NDArray[np.float64], stamp_ns: int | None = None) -> list[Frame]:
-        """A base velocity (vx, vy, wz). Without a stamp (geometry_msgs/Twist) it is stamped with the latest joint
-        state that has no twist yet, else with the next joint state to come."""
+    def _sourced_stamp(self, source_ns: int) -> int | None:
+        """Stamp of the joint state published last at or before `source_ns`, if one is known."""
+        i = bisect_right(self._joint_sources, (source_ns, MAX_STAMP)) - 1
+        return self._joint_sources[i][1] if i >= 0 else None
+
+    def add_twist(self, twist: npt.NDArray[np.float64], stamp_ns: int | None = None,
+                  source_ns: int | None = None) -> list[Frame]:
+        """A base velocity (vx, vy, wz). Without a stamp (geometry_msgs/Twist) it is stamped with the joint state
+        published last before it, if `source_ns` (its publication time) is given and joint states came with theirs;
+        else with the latest joint state that has no twist yet, else with the next joint state to come."""
+        placed = None if stamp_ns is not None or source_ns is None else self._sourced_stamp(source_ns)
+        if placed is not None:
+            self._twists.add(placed, twist)
+            self._twisted_joint = placed
+            return self._decide()
         if stamp_ns is None:
             if self._newest_joint is not None and self._twisted_joint != self._newest_joint:
                 self._twists.add(self._newest_joint, twist)
