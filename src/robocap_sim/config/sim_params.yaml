@@ -21,7 +21,8 @@
     # (so that their side of discovery completes too) [s]; in [0, 60]; start-up only
     settle_s: 1.0
     # Simulated seconds the robot holds still before its first action; longer than the segmenter's hold_time_s
-    # (3 s), so a segmenter without an end-pose model also knows no action is open [s]; in [0, 600]; start-up only
+    # (3 s), so a segmenter without an end-pose model also knows no action is open
+    # (live until the first action starts: a shorter time starts it at the next tick) [s]; in [0, 600]; live
     start_still_s: 4.0
     # Publish the executive's boundary hint (/robot/executive/action_done) at the end of each action
     # (false: segmenters find ends from the stream alone, as with a robot without one); start-up only

@@ -38,8 +38,8 @@ from robocap_sim.simulator import HomeSimulator
 @dataclass(frozen=True)
 class SimNodeConfig:
     """The simulator node's parameters: what the node adds around the simulator, and the SimConfig fields it
-    exposes (flattened: period_s, action_mix, idle_between_actions_s). speed_factor and idle_between_actions_s
-    are live (`ros2 param set`), the rest start-up only."""
+    exposes (flattened: period_s, action_mix, idle_between_actions_s). speed_factor, idle_between_actions_s and
+    (until the first action) start_still_s are live (`ros2 param set`), the rest start-up only."""
 
     seed: int = setting(0, "Seed of the world layout and of every action drawn", range=(0, 2**31 - 1))
     num_actions: int = setting(0, "Actions to perform, then stop (0 = endless)", range=(0, None))
@@ -56,7 +56,9 @@ class SimNodeConfig:
                               range=(0.0, 60.0))
     start_still_s: float = setting(4.0, "Simulated seconds the robot holds still before its first action; longer "
                                         "than the segmenter's hold_time_s (3 s), so a segmenter without an "
-                                        "end-pose model also knows no action is open", unit="s", range=(0.0, 600.0))
+                                        "end-pose model also knows no action is open (live until the first action "
+                                        "starts: a shorter time starts it at the next tick)", unit="s",
+                                   range=(0.0, 600.0), live=True)
     publish_boundaries: bool = setting(True, "Publish the executive's boundary hint (/robot/executive/action_done) "
                                              "at the end of each action (false: segmenters find ends from the "
                                              "stream alone, as with a robot without one)")
@@ -113,8 +115,8 @@ class SimNode(Node):
         time between actions is read at each pause (it may change live)."""
         count = 0
         while self.config.num_actions == 0 or count < self.config.num_actions:
-            idle = self.config.start_still_s if count == 0 else self.config.sim.idle_between_actions_s
-            for obs in self._sim.idle(idle):
+            idle = self._start_still() if count == 0 else self._sim.idle(self.config.sim.idle_between_actions_s)
+            for obs in idle:
                 yield obs, None
             previous: Observation | None = None
             for obs in self._sim.perform(self._sim.sample_action()):
@@ -127,6 +129,17 @@ class SimNode(Node):
         # A still tail so a hold-time segmenter can close the last action too.
         for obs in self._sim.idle(self.config.sim.idle_between_actions_s):
             yield obs, None
+
+    def _start_still(self) -> Iterator[Observation]:
+        """The stillness before the first action: exactly idle(start_still_s) while start_still_s does not change; a
+        live change re-plans from the next tick (a time already reached ends it at once)."""
+        start, period = self._sim.sim_time, self.config.sim.period_s
+        while round((remaining := self.config.start_still_s - (self._sim.sim_time - start)) / period) > 0:
+            planned = self.config.start_still_s
+            for obs in self._sim.idle(remaining):
+                yield obs
+                if self.config.start_still_s != planned:
+                    break
 
     def _stamp_ns(self, sim_time: float) -> int:
         return self._t0_ns + seconds_to_ns(sim_time)
