@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end params clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end bench-end-live params clean
 
 setup: $(VENV)/.installed
 
@@ -90,6 +90,13 @@ bench-live: build
 bench-end: build
 	$(ENV)
 	scripts/ros2run robocap_sim bench_end $(if $(DATASET),--dataset $(DATASET))
+
+# The same live: caption latency after the end of motion with and without hints, split/merged/lost, at real time
+# (about 30 min). DATASET= fits the end-pose model into a temporary copy of the bundle (for a bundle without one).
+bench-end-live: build
+	$(ENV)
+	scripts/ros2run robocap_captioner bench_end_live --out docs/results/bench/end_live \
+	    $(if $(DATASET),--end-pose-dataset $(DATASET))
 
 bench: bench-generator bench-live
 

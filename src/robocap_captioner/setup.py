@@ -38,6 +38,7 @@ setup(
             "check_bundle = robocap_captioner.model_bundle:main",
             "verify_bundle = robocap_captioner.console_entries:verify_bundle",
             "bench_live = robocap_captioner.bench_live:main",
+            "bench_end_live = robocap_captioner.bench_end_live:main",
         ],
     },
 )
