@@ -2,8 +2,7 @@
 
 from typing import NoReturn
 
-from robocap_msgs_py.cli import run_console_main
-from robocap_msgs_py.node_main import node_program
+from robocap_msgs_py.entry import node_program, run_console_main
 
 
 def replay() -> NoReturn:

@@ -4,18 +4,16 @@ entry that keeps Ctrl-C reliable and quiet in the long offline CLIs (train, eval
 Two ways a Ctrl-C goes wrong in plain Python: while a heavy module (torch, nltk) is still importing, the console
 script cannot catch it yet and prints a traceback; and a KeyboardInterrupt that happens to be raised while the
 garbage collector runs some library's `__del__` is printed as "Exception ignored in ..." and then swallowed, so
-the program goes on as if nothing was pressed. `run_console_main` handles both.
+the program goes on as if nothing was pressed. robocap_msgs_py.entry.run_console_main and `run_main` handle both.
 """
 
 import _thread
 import argparse
 import contextlib
-import importlib
 import re
 import signal
 import sys
 from collections.abc import Callable
-from types import FrameType
 from typing import NoReturn
 
 
@@ -76,25 +74,12 @@ def redeliver_swallowed_interrupts() -> None:
     sys.unraisablehook = hook
 
 
-def run_console_main(module: str, program: str) -> NoReturn:
-    """Import `module` and exit with the status of its `main()`. A SIGINT while importing is only noted (so no
-    library sees a KeyboardInterrupt mid-import); once the import is done the program exits 130 with one line.
-    While `main()` runs, an interrupt swallowed by a `__del__` is delivered again (`redeliver_swallowed_interrupts`)."""
-    interrupted = False
-
-    def note(signum: int, frame: FrameType | None) -> None:
-        nonlocal interrupted
-        interrupted = True
-
-    previous = signal.signal(signal.SIGINT, note)
+def run_main(main: Callable[[], int | None], program: str) -> NoReturn:
+    """Exit with the status of `main()` (robocap_msgs_py.entry.run_console_main, the tools' console scripts, calls
+    this once everything is imported, a Ctrl-C meanwhile having been handled there). While `main()` runs, an
+    interrupt swallowed by a `__del__` is delivered again (`redeliver_swallowed_interrupts`)."""
     try:
-        main = importlib.import_module(module).main
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if interrupted:
-        fail(f"{program}: interrupted while starting; nothing was done", 130)
-    redeliver_swallowed_interrupts()
-    try:
+        redeliver_swallowed_interrupts()
         status = main()
     except KeyboardInterrupt:  # one that came before main() had its own handler in place
         fail(f"{program}: interrupted", 130)

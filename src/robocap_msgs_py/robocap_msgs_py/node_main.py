@@ -4,7 +4,7 @@ User mistakes (bad parameters, a missing model, a bad bag) end the process with 
 2; Ctrl-C, SIGTERM and external shutdown end it with 0 (also when they land while a callback is publishing);
 anything else is a bug and shows its traceback.
 
-Started as a program (`node_program`, the nodes' console scripts), a node also
+Started as a program (robocap_msgs_py.entry.node_program, the nodes' console scripts), a node also
 - exits promptly: once the node, the rclpy context and its DDS participant are destroyed (about 0.1 s after Ctrl-C),
   the process ends without the interpreter's own finalisation, which with torch loaded took 0.5 s more here;
 - ends with its parent: a launch process killed with SIGTERM does not stop its children (rclpy launch's known
@@ -14,12 +14,10 @@ Started as a program (`node_program`, the nodes' console scripts), a node also
 
 import ctypes
 import gc
-import importlib
 import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
-from types import FrameType
 from typing import NoReturn, TypeVar
 
 import rclpy
@@ -105,27 +103,17 @@ def _run(program: str, make_node: Callable[[], NodeT], run: Callable[[NodeT], No
     return 0
 
 
-def node_program(module: str, program: str) -> NoReturn:
-    """The console script of a node: import `module` (a Ctrl-C meanwhile stops quietly, exit 0), then run its
-    `main()` as a program (see the module docstring)."""
+def run_as_program(main: Callable[[], int], program: str) -> NoReturn:
+    """Run a node's `main()` as the process (robocap_msgs_py.entry.node_program, the nodes' console scripts, calls
+    this once everything is imported): it ends with its parent and right after the node's clean shutdown. A Ctrl-C
+    before the node's own handling is in place (e.g. inside rclpy.init) still ends it with one line and exit 0."""
     global _AS_PROGRAM
-    _end_with_parent()
-    interrupted = False
-
-    def note(signum: int, frame: FrameType | None) -> None:
-        nonlocal interrupted
-        interrupted = True
-
-    previous_int = signal.signal(signal.SIGINT, note)
-    previous_term = signal.signal(signal.SIGTERM, note)
     try:
-        main = importlib.import_module(module).main
-    finally:
-        signal.signal(signal.SIGINT, previous_int)
-        signal.signal(signal.SIGTERM, previous_term)
-    if interrupted:
+        _end_with_parent()
+        _AS_PROGRAM = True
+        code = main()
+    except KeyboardInterrupt:
         print(f"{program}: stopped while starting", file=sys.stderr)
         sys.stderr.flush()
         os._exit(0)
-    _AS_PROGRAM = True
-    sys.exit(main())
+    sys.exit(code)

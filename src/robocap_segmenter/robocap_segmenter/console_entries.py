@@ -1,8 +1,8 @@
-"""Entry points of the segmenter's console scripts (see robocap_msgs_py.node_main.node_program)."""
+"""Entry points of the segmenter's console scripts (see robocap_msgs_py.entry)."""
 
 from typing import NoReturn
 
-from robocap_msgs_py.node_main import node_program
+from robocap_msgs_py.entry import node_program
 
 
 def node() -> NoReturn:
