@@ -7,7 +7,9 @@ use_boundary_topic false: actions end by the bundle's end-pose model, else by st
 against the simulator's ground truth:
 - latency after the end of motion: wall time from the robot's last moving frame of the action to the caption (the
   caption's arrival minus the ground truth's, which the simulator publishes with the action's last frame, plus the
-  stamp time from the last moving frame to that last frame; at speed factor 1 stamp time is wall time);
+  stamp time from the last moving frame to that last frame; at speed factor 1 stamp time is wall time). Without
+  hints this "after last frame" part can be negative: some actions (a pick-up holding the object up) go on still
+  after the last motion, and the end-pose model closes them before the simulator calls them done;
 - latency after the closing frame with hints (the hint's frame is the action's last frame): the processing alone;
 - split (closed in several parts), merged (one closed action over two), lost (never closed), spurious (closed with
   no action), from the segmenter's closed actions; captions fully right.
@@ -21,6 +23,7 @@ import os
 import statistics
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -29,16 +32,17 @@ from std_msgs.msg import String
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
 from robocap_data.bundle import BundleError, copy_with_section, default_bundle_path, open_bundle
+from robocap_data.language.grading import grade_caption
 from robocap_data.stream.boundaries import BoundaryConfig, fit_end_pose
 from robocap_data.stream.end_pose import SECTION, moving_flags
 from robocap_msgs_py import topics
 from robocap_msgs_py.cli import OneLineParser, fail, int_option
 from robocap_msgs_py.conversions import MessageRejected
 from robocap_msgs_py.files import atomic_write_json, atomic_write_text
-from robocap_msgs_py.qos import ACTION_QOS
-from robocap_msgs_py.wire import ClosedAction
+from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS
+from robocap_msgs_py.wire import CaptionDetail, ClosedAction
 
-MODES = {"hints": True, "no hints": False}
+MODES = {"no hints": False, "hints": True}
 """Run name -> whether the executive's boundary hints are published and used."""
 
 
@@ -50,27 +54,36 @@ def _percentiles(values: list[float]) -> dict[str, float]:
             "n": len(values)}
 
 
-def _run(config: GraphConfig) -> tuple[GraphRecord, list[ClosedAction]]:
-    """One run of the graph; its record (with frames) and every action the segmenter closed."""
+def _run(config: GraphConfig) -> tuple[GraphRecord, list[ClosedAction], list[tuple[CaptionDetail, float]]]:
+    """One run of the graph; its record (with frames), every action the segmenter closed and every caption detail
+    with its arrival (time.monotonic). Without hints a caption may come before the action's ground truth (the
+    simulator's action goes on still after the robot's last motion, e.g. a pick-up holding the object up), which
+    LiveGraph then cannot pair: the judge pairs them by stamps."""
     closed: list[ClosedAction] = []
+    captions: list[tuple[CaptionDetail, float]] = []
 
     def on_closed(msg: String) -> None:
         with contextlib.suppress(MessageRejected):
             closed.append(ClosedAction.from_msg(msg))
 
+    def on_caption(msg: String) -> None:
+        with contextlib.suppress(MessageRejected):
+            captions.append((CaptionDetail.from_msg(msg), time.monotonic()))
+
     graph = LiveGraph(config)
     try:
         graph.node.create_subscription(String, topics.CLOSED_ACTION, on_closed, ACTION_QOS)
+        graph.node.create_subscription(String, topics.CAPTION_DETAIL, on_caption, EVENT_QOS)
         record = graph.run()
     finally:
         codes = graph.stop()
     if any(codes.values()):
         raise RuntimeError(f"a node exited with an error: {codes} (logs in {config.log_dir})")
-    return record, closed
+    return record, closed, captions
 
 
-def judge(record: GraphRecord, closed: list[ClosedAction], speed_factor: float,
-          boundary: BoundaryConfig) -> dict[str, Any]:
+def judge(record: GraphRecord, closed: list[ClosedAction], captions: list[tuple[CaptionDetail, float]],
+          speed_factor: float, boundary: BoundaryConfig) -> dict[str, Any]:
     """Per action latency after the end of motion and the split/merged/lost/spurious counts of one run."""
     stamps = np.array([f.stamp_ns for f in record.frames], dtype=np.int64)
     moving = (moving_flags(np.stack([f.joints for f in record.frames]), np.stack([f.twist for f in record.frames]),
@@ -85,11 +98,15 @@ def judge(record: GraphRecord, closed: list[ClosedAction], speed_factor: float,
         motion_end_ns = int(motion[-1]) if motion.size else end_ns
         parts = [c for c in closed if c.start_stamp_ns <= end_ns and c.end_stamp_ns >= start_ns]
         entry: dict[str, Any] = {"index": truth.index, "kind": truth.kind, "parts": len(parts),
-                                 "closed_by": [c.closed_by for c in parts], "grade": outcome.grade,
+                                 "closed_by": [c.closed_by for c in parts], "grade": None,
                                  "motion_end_to_last_frame_s": (end_ns - motion_end_ns) / 1e9 / speed_factor}
-        if outcome.latency_s is not None:
-            entry["after_last_frame_s"] = outcome.latency_s
-            entry["after_motion_end_s"] = outcome.latency_s + entry["motion_end_to_last_frame_s"]
+        mine = [(truth.overlap_ns(d.start_stamp_ns, d.end_stamp_ns), d, t) for d, t in captions]
+        mine = [m for m in mine if m[0] > 0]
+        if mine:
+            _, detail, arrived = max(mine, key=lambda m: m[0])
+            entry["grade"] = grade_caption(detail.caption, truth.slots)
+            entry["after_last_frame_s"] = arrived - outcome.truth_received_s
+            entry["after_motion_end_s"] = entry["after_last_frame_s"] + entry["motion_end_to_last_frame_s"]
         actions.append(entry)
 
     def overlapped(c: ClosedAction) -> int:
@@ -147,6 +164,11 @@ def markdown(figures: dict[str, Any]) -> str:
     return head + "\n\n" + "\n".join(rows) + "\n"
 
 
+def _write(figures: dict[str, Any], out: Path) -> None:
+    atomic_write_json(out.with_suffix(".json"), figures)
+    atomic_write_text(out.with_suffix(".md"), markdown(figures))
+
+
 def _bundle(model: str, dataset: str | None, scratch: Path) -> tuple[str, str]:
     """The bundle to run and what its end-pose model is."""
     path = model or str(default_bundle_path())
@@ -200,21 +222,20 @@ def main(argv: list[str] | None = None) -> int:
             config = GraphConfig(actions=actions, speed_factor=args.speed_factor, seed=seed, model=bundle,
                                  use_boundary_topic=hints, domain_id=domain, record_frames=True, log_dir=logs,
                                  parameters={"sim": {"publish_boundaries": hints}})
-            record, closed = _run(config)
-            run = {"seed": seed, **judge(record, closed, args.speed_factor, boundary)}
+            record, closed, captions = _run(config)
+            run = {"seed": seed, **judge(record, closed, captions, args.speed_factor, boundary)}
             runs.append(run)
             done = [a for a in run["actions"] if "after_motion_end_s" in a]
             print(f"  {len(done)}/{len(run['actions'])} captioned, after motion end p50 "
                   f"{statistics.median(a['after_motion_end_s'] for a in done) if done else float('nan'):.2f} s, "
                   f"split {run['split']} merged {run['merged']} lost {run['lost']}", flush=True)
-        figures["runs"][mode] = runs
-        figures["summary"][mode] = summarize(runs)
-    figures["load_average_end"] = round(os.getloadavg()[0], 1)
+            figures["runs"][mode] = runs
+            figures["summary"][mode] = summarize(runs)
+            figures["load_average_end"] = round(os.getloadavg()[0], 1)
+            _write(figures, Path(args.out))  # after every run: a long benchmark cut short keeps what it measured
     table = markdown(figures)
     print(table)
     out = Path(args.out)
-    atomic_write_json(out.with_suffix(".json"), figures)
-    atomic_write_text(out.with_suffix(".md"), table)
     print(f"written {out.with_suffix('.json')} and {out.with_suffix('.md')} (node logs in {scratch})")
     print(json.dumps({m: s["after_motion_end_ms"] for m, s in figures["summary"].items()}))
     return 0
