@@ -31,14 +31,14 @@ setup(
     entry_points={
         "console_scripts": [
             "node = robocap_captioner.console_entries:node",
-            "demo = robocap_captioner.demo:main",
-            "soak = robocap_captioner.soak:main",
+            "demo = robocap_captioner.console_entries:demo",
+            "soak = robocap_captioner.console_entries:soak",
             "train = robocap_captioner.console_entries:train",
             "evaluate = robocap_captioner.console_entries:evaluate",
-            "check_bundle = robocap_captioner.model_bundle:main",
+            "check_bundle = robocap_captioner.console_entries:check_bundle",
             "verify_bundle = robocap_captioner.console_entries:verify_bundle",
-            "bench_live = robocap_captioner.bench_live:main",
-            "bench_end_live = robocap_captioner.bench_end_live:main",
+            "bench_live = robocap_captioner.console_entries:bench_live",
+            "bench_end_live = robocap_captioner.console_entries:bench_end_live",
         ],
     },
 )

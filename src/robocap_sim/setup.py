@@ -23,8 +23,8 @@ setup(
         "console_scripts": [
             "node = robocap_sim.console_entries:node",
             "generate_dataset = robocap_sim.console_entries:generate_dataset",
-            "bench_generator = robocap_sim.bench_generator:main",
-            "bench_end = robocap_sim.bench_end:main",
+            "bench_generator = robocap_sim.console_entries:bench_generator",
+            "bench_end = robocap_sim.console_entries:bench_end",
             # The bag tools belong to robocap_data (no simulator needed); kept here too under their old names.
             "record = robocap_data.console_entries:record",
             "replay = robocap_data.console_entries:replay",

@@ -5,7 +5,12 @@ KeyboardInterrupt traceback). This module imports nothing at load time but built
 
 `node_program` (the nodes): interrupted while starting -> one line, exit 0; then robocap_msgs_py.node_main runs the
 node as a program. `run_console_main` (the offline tools): interrupted while starting -> one line, exit 130; then
-robocap_msgs_py.cli runs `main()` with Ctrl-C delivered reliably (see there).
+robocap_msgs_py.cli runs `main()` with Ctrl-C delivered reliably (see there). `run_plain_main` (demo, soak,
+benchmarks, check_bundle, which handle Ctrl-C themselves): interrupted while starting -> one line, exit 130; then
+`main()` as is.
+
+What is left before robocap's handler: the interpreter's start-up and setuptools' console-script loader (it imports
+importlib.metadata and scans the installed distributions: about 0.2 s on a loaded machine).
 """
 
 import _signal
@@ -58,3 +63,12 @@ def run_console_main(module: str, program: str) -> NoReturn:
         _stop(f"error: {program}: interrupted while starting; nothing was done", 130)
     run: Callable[[Callable[[], int | None], str], NoReturn] = cli.run_main
     run(target.main, program)
+
+
+def run_plain_main(module: str, program: str) -> NoReturn:
+    """The console script of a tool that handles Ctrl-C itself: import `module` (a Ctrl-C meanwhile: one line, exit
+    130), then exit with the status of its `main()`."""
+    (target,), interrupted = _import_noting([module], [_signal.SIGINT])
+    if interrupted:
+        _stop(f"error: {program}: interrupted while starting; nothing was done", 130)
+    sys.exit(target.main())

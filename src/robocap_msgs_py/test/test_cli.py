@@ -80,6 +80,13 @@ def test_interrupt_while_a_tool_is_importing_is_one_line_and_130(tmp_path: Path)
     assert (done.returncode, done.stderr) == (130, "error: slow: interrupted while starting; nothing was done\n")
 
 
+def test_interrupt_while_a_plain_tool_is_importing_is_one_line_and_130(tmp_path: Path) -> None:
+    (tmp_path / "slow_plain.py").write_text(_SLOW_IMPORT)
+    done = _python("from robocap_msgs_py.entry import run_plain_main; run_plain_main('slow_plain', 'plain')",
+                   tmp_path)
+    assert (done.returncode, done.stderr) == (130, "error: plain: interrupted while starting; nothing was done\n")
+
+
 def test_interrupt_or_sigterm_while_a_node_is_importing_is_one_line_and_0(tmp_path: Path) -> None:
     for sig in ("SIGINT", "SIGTERM"):
         (tmp_path / "slow_node.py").write_text(_SLOW_IMPORT.replace("SIGINT", sig))
