@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robocap_msgs_py.node_main import TRACE_STARTUP_ENV
+from robocap_msgs_py.entry import TRACE_STARTUP_ENV
 from robocap_msgs_py.ros2_run import RunningNode, find_executable, loopback_environment
 
 PACKAGES = ("robocap_msgs_py", "robocap_data", "robocap_sim", "robocap_segmenter", "robocap_captioner")
@@ -92,8 +92,8 @@ def test_a_ctrl_c_while_a_node_is_still_importing_is_one_line(package: str, scri
     env = {**loopback_environment(ros_domain), TRACE_STARTUP_ENV: "1"}
     node = RunningNode(package, script, [], env, log_path=log)
     try:
-        # Sent once robocap's start-up handling has begun (before that, only setuptools' wrapper script runs): the
-        # node module, and torch with it, is then importing. On a fast machine the import may be done already.
+        # Sent once robocap's start-up handling has begun (before that, only setuptools' wrapper script runs): rclpy,
+        # the node module and torch are then importing. On a fast machine the import may be done already.
         deadline = time.monotonic() + 300.0
         while "importing" not in (log.read_text() if log.exists() else ""):
             assert node.poll() is None, log.read_text()
