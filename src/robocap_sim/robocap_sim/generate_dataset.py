@@ -52,6 +52,10 @@ from robocap_msgs_py.jsonable import to_jsonable
 from robocap_sim.captions import CaptionConfig, CaptionError, generate_captions
 
 GENERATOR_NAME: Final[str] = "robocap_sim.generate_dataset"
+MODES: Final[tuple[str, ...]] = ("isolated", "stream")
+_MODE_FIELDS: Final[tuple[str, ...]] = ("workers", "mode", "stream_group")
+"""Not part of the manifest's generator config (an isolated dataset's episodes digest stays what it was); the mode
+and the stream settings are recorded beside it, as generator.mode and generator.stream."""
 MAX_EPISODES: Final[int] = 100_000
 """More is no dataset anyone can store (about 5 MB per episode)."""
 
@@ -70,9 +74,17 @@ class GeneratorConfig:
                                  "workers)")
     video_width: int = setting(320, "Width of the third-person video", unit="px", range=(16, 4096))
     video_height: int = setting(240, "Height of the third-person video", unit="px", range=(16, 4096))
+    mode: str = setting("isolated", "isolated: each episode one action from a fresh start (the paper); stream: "
+                                    "continuous runs of --stream-group actions, each following the last as live, "
+                                    "each episode the segment the segmenter closes (boundary hints, as the live "
+                                    "node), kinds as the live simulator draws them", choices=MODES)
+    stream_group: int = setting(10, "Stream mode: actions per continuous run (each run starts from a fresh world)",
+                                range=(1, 10_000))
 
     def __post_init__(self) -> None:
         validate(self)
+        if self.mode == "stream":
+            return
         if self.episodes % len(ACTION_KINDS):
             raise ConfigError(
                 "episodes", f"must be a positive multiple of {len(ACTION_KINDS)} (the same number of episodes for "
@@ -201,17 +213,23 @@ def generate(out: str | os.PathLike[str], config: GeneratorConfig | None = None,
     config = config or GeneratorConfig()
     caption_config = caption_config or CaptionConfig()
     sim_config = _sim_config_or_default(sim_config)
-    plan = plan_episodes(config.seed, config.episodes)
-    ids = [episode_id(p.index) for p in plan]
-    human = import_captions(captions_csv, ids) if captions_csv is not None else {}
     if getattr(sim_config, "image_width", IMAGE_WIDTH) != IMAGE_WIDTH or \
             getattr(sim_config, "image_height", IMAGE_HEIGHT) != IMAGE_HEIGHT:
         raise ValueError(f"sim_config: the dataset format needs {IMAGE_WIDTH}x{IMAGE_HEIGHT} images")
-    workers = config.resolved_workers()
     generator_info: dict[str, Any] = {
         "name": GENERATOR_NAME,
-        "config": {k: v for k, v in to_dict(config).items() if k != "workers"},
+        "config": {k: v for k, v in to_dict(config).items() if k not in _MODE_FIELDS},
+        "mode": config.mode,
     }
+    if config.mode == "stream":
+        if captions_csv is not None or config.video:
+            raise ValueError("mode: stream datasets take neither --captions-csv nor --video (episodes are known only "
+                             "once the segmenter has closed them)")
+        return _generate_stream(out, config, caption_config, sim_config, overwrite, progress, generator_info)
+    plan = plan_episodes(config.seed, config.episodes)
+    ids = [episode_id(p.index) for p in plan]
+    human = import_captions(captions_csv, ids) if captions_csv is not None else {}
+    workers = config.resolved_workers()
     if captions_csv is not None:
         generator_info["captions_csv_sha256"] = sha256_file(captions_csv)
     period = float(getattr(sim_config, "period_s", OBSERVATION_PERIOD_S))
@@ -252,6 +270,195 @@ def _write_episodes(writer: DatasetWriter, tasks: list[_Task], plan: list[Planne
             writer.add(recording, captions, caption_source=source, caption_seed=caption_seed,
                        video_file=tasks[index].video_path if has_video else None)
             bar.update(1)
+
+
+# ------------------------------------------------------------------------------------------ stream mode
+
+
+@dataclass(frozen=True)
+class PlannedGroup:
+    """One continuous run of the stream mode: its world and action seed, and its episodes' caption seeds."""
+
+    index: int
+    sim_seed: int
+    caption_seeds: tuple[int, ...]
+
+
+def plan_groups(seed: int, groups: int, group_size: int) -> list[PlannedGroup]:
+    """Per-group seeds derived from ``seed`` (numpy SeedSequence; independent of the number of workers)."""
+    out = []
+    for i, child in enumerate(np.random.SeedSequence(seed).spawn(groups)):
+        sim_ss, cap_ss = child.spawn(2)
+        # A run closes at most as many segments as it has actions, plus a few split pieces.
+        caption_seeds = tuple(int(x) for x in cap_ss.generate_state(2 * group_size + 8, np.uint32))
+        out.append(PlannedGroup(i, int(sim_ss.generate_state(1, np.uint32)[0]), caption_seeds))
+    return out
+
+
+@dataclass(frozen=True)
+class StreamSegment:
+    """One episode of the stream mode: the frames the segmenter closed, and the action they overlap most."""
+
+    recording: EpisodeRecording
+    action_index: int
+    """Index of the action in its run."""
+    closed_by: str
+
+
+@dataclass(frozen=True)
+class StreamRun:
+    """What one continuous run gave: its episodes, and how segmentation went against its ground truth."""
+
+    segments: tuple[StreamSegment, ...]
+    actions: int
+    split: int
+    """Actions closed as more than one segment."""
+    merged: int
+    """Segments overlapping more than one action."""
+    lost: int
+    """Actions no segment overlaps."""
+    spurious: int
+    """Segments overlapping no action (not written)."""
+
+
+_NO_IMAGE = np.zeros((0, 0, 3), dtype=np.uint8)
+
+
+def record_stream(seed: int, actions: int, config: Any = None, boundary: Any = None) -> StreamRun:
+    """One continuous run, as the simulator node performs it (idle, then a drawn action, ...; a still tail), cut into
+    episodes by the live segmenter's own code: robocap_data.stream.boundaries with the executive's boundary hint after
+    each action's last frame. Each segment is paired with the action it overlaps most (as the live graph pairs
+    captions); its ground truth times are clipped to the segment."""
+    import dataclasses as dc
+
+    from robocap_data.domain import GroundTruth
+    from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
+    from robocap_data.stream.frames import Frame
+    from robocap_sim.simulator import HomeSimulator
+
+    config = _sim_config_or_default(config)
+    segmenter = ActionSegmenter(boundary if boundary is not None else BoundaryConfig())
+    observations: list[Any] = []
+    truths: list[GroundTruth] = []
+    segments: list[ActionSegment] = []
+
+    def push(obs: Any) -> None:
+        observations.append(obs)
+        frame = Frame(round(obs.t * 1e9), obs.joints, obs.twist, _NO_IMAGE)
+        segments.extend(segmenter.push(frame))
+
+    with HomeSimulator(config, seed) as sim:
+        for index in range(actions):
+            for obs in sim.idle(config.idle_between_actions_s):
+                push(obs)
+            for obs in sim.perform(sim.sample_action()):
+                push(obs)
+            gt = sim.last_ground_truth
+            assert gt is not None
+            truths.append(gt)
+            segments.extend(segmenter.boundary(round(gt.end_time * 1e9), str(index)))
+        for obs in sim.idle(config.idle_between_actions_s):
+            push(obs)
+    segments.extend(segmenter.flush())
+    by_stamp = {round(o.t * 1e9): i for i, o in enumerate(observations)}
+    spans = [(round(t.start_time * 1e9), round(t.end_time * 1e9)) for t in truths]
+    covered: list[int] = [0] * len(truths)
+    out: list[StreamSegment] = []
+    merged = spurious = 0
+    for segment in segments:
+        overlaps = [min(segment.end_stamp_ns, e) - max(segment.start_stamp_ns, s) for s, e in spans]
+        touching = [i for i, o in enumerate(overlaps) if o >= 0]
+        if not touching:
+            spurious += 1
+            continue
+        merged += len(touching) > 1
+        for i in touching:
+            covered[i] += 1
+        index = max(touching, key=lambda i: overlaps[i])
+        rows = [by_stamp[f.stamp_ns] for f in segment.frames]
+        picked = [observations[r] for r in rows]
+        times = np.array([o.t for o in picked], dtype=np.float64)
+        gt = truths[index]
+        clipped = dc.replace(gt, start_time=max(gt.start_time, float(times[0])),
+                             end_time=min(gt.end_time, float(times[-1])))
+        recording = EpisodeRecording(
+            joints=np.stack([o.joints for o in picked]).astype(np.float32),
+            twist=np.stack([o.twist for o in picked]).astype(np.float32),
+            image=np.stack([o.image for o in picked]), times=times, ground_truth=clipped, seed=seed)
+        out.append(StreamSegment(recording, index, segment.closed_by))
+    return StreamRun(tuple(out), actions, split=sum(c > 1 for c in covered), merged=merged,
+                     lost=sum(c == 0 for c in covered), spurious=spurious)
+
+
+@dataclass(frozen=True)
+class _StreamTask:
+    group: PlannedGroup
+    actions: int
+    sim_config: Any
+
+
+def _record_group(task: _StreamTask) -> tuple[int, StreamRun]:
+    return task.group.index, record_stream(task.group.sim_seed, task.actions, task.sim_config)
+
+
+def _group_results(tasks: list[_StreamTask], workers: int) -> Generator[tuple[int, StreamRun], None, None]:
+    if workers <= 1:
+        for t in tasks:
+            yield _record_group(t)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(processes=workers) as pool:
+        yield from pool.imap(_record_group, tasks, chunksize=1)
+
+
+def _generate_stream(out: str | os.PathLike[str], config: GeneratorConfig, caption_config: CaptionConfig,
+                     sim_config: Any, overwrite: bool, progress: bool, generator_info: dict[str, Any]
+                     ) -> GenerationReport:
+    """Stream mode: whole groups of chained actions, their closed segments written in order until ``episodes``."""
+    group = config.stream_group
+    needed = -(-config.episodes // group)
+    max_groups = 2 * needed + 2
+    planned = plan_groups(config.seed, max_groups, group)
+    workers = max(1, min(config.workers or (os.cpu_count() or 1), needed))
+    period = float(getattr(sim_config, "period_s", OBSERVATION_PERIOD_S))
+    start = time.perf_counter()
+    layout = dataclasses.replace(DEFAULT_LAYOUT, period_s=period)
+    stats = {"runs": 0, "actions": 0, "split": 0, "merged": 0, "lost": 0, "spurious": 0}
+    with DatasetWriter(out, overwrite=overwrite, layout=layout) as writer, \
+            tqdm(total=config.episodes, desc="episodes", unit="ep", disable=not progress, file=sys.stderr) as bar:
+        # Runs in seed order until enough segments: first as many as could suffice, then more while short (lost
+        # segments); the output depends on the seed only.
+        batch = planned[:needed]
+        while batch and len(writer.entries) < config.episodes:
+            with closing(_group_results([_StreamTask(g, group, sim_config) for g in batch], workers)) as results:
+                for index, run in results:
+                    if len(writer.entries) >= config.episodes:
+                        continue
+                    stats["runs"] += 1
+                    for key in ("actions", "split", "merged", "lost", "spurious"):
+                        stats[key] += getattr(run, key)
+                    for j, segment in enumerate(run.segments):
+                        if len(writer.entries) >= config.episodes:
+                            break
+                        caption_seed = planned[index].caption_seeds[j % len(planned[index].caption_seeds)]
+                        rng = np.random.default_rng(caption_seed)
+                        captions = generate_captions(segment.recording.ground_truth, caption_config, rng)
+                        writer.add(segment.recording, captions, caption_source="grammar", caption_seed=caption_seed)
+                        bar.update(1)
+            done = batch[-1].index + 1
+            batch = planned[done:done + max(1, needed // 10)]
+        if len(writer.entries) < config.episodes:
+            raise RuntimeError(f"stream mode: {stats['runs']} runs of {group} actions closed only "
+                               f"{len(writer.entries)} segments, fewer than {config.episodes} episodes")
+        generator_info["stream"] = {"group_actions": group, "boundary": "executive hints (as the live node)",
+                                    **stats}
+        path = writer.commit(seed=config.seed, caption_config=caption_config, sim_config=sim_config,
+                             generator=to_jsonable(generator_info))
+    wall = time.perf_counter() - start
+    frames = sum(e.frames for e in writer.entries)
+    size = sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    return GenerationReport(path=path, episodes=len(writer.entries), frames=frames, simulated_seconds=frames * period,
+                            wall_seconds=wall, workers=workers, bytes_on_disk=size)
 
 
 # ------------------------------------------------------------------------------------------ CLI

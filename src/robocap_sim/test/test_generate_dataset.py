@@ -217,3 +217,54 @@ def test_generate_with_video_files(tmp_path: Path, fake_sim: None, monkeypatch: 
     with pytest.raises(DatasetError) as info:
         load_dataset(path)
     assert "ep_0003.mp4" in info.value.file and info.value.field == "sha256"
+
+
+# ------------------------------------------------------------------------------------------------ stream mode
+
+
+def test_isolated_manifest_records_the_mode_beside_an_unchanged_config(tmp_path: Path, fake_sim: None) -> None:
+    report = gd.generate(tmp_path / "ds", gd.GeneratorConfig(episodes=5, seed=3, workers=1), progress=False)
+    generator = load_dataset(report.path).manifest.generator
+    assert generator["mode"] == "isolated"
+    # (the episodes digest of an isolated dataset, which bundles record, reads this config: it must not change)
+    assert sorted(generator["config"]) == ["episodes", "seed", "video", "video_height", "video_width"]
+
+
+def test_stream_mode_takes_any_episode_count_but_no_video() -> None:
+    assert gd.GeneratorConfig(episodes=7, mode="stream").episodes == 7
+    with pytest.raises(ValueError, match="multiple of 5"):
+        gd.GeneratorConfig(episodes=7)
+    with pytest.raises(ValueError, match="stream"):
+        gd.generate("unused", gd.GeneratorConfig(episodes=5, mode="stream", video=True), progress=False)
+
+
+def test_stream_mode_chains_actions_loads_and_same_seed_same_bytes(tmp_path: Path) -> None:
+    sim = _fast_sim_config()
+    a = gd.generate(tmp_path / "a", gd.GeneratorConfig(episodes=6, seed=2, workers=2, mode="stream", stream_group=3),
+                    sim_config=sim, progress=False)
+    b = gd.generate(tmp_path / "b", gd.GeneratorConfig(episodes=6, seed=2, workers=1, mode="stream", stream_group=3),
+                    sim_config=sim, progress=False)
+    assert _files(a.path) == _files(b.path)
+    ds = load_dataset(a.path)
+    assert len(ds) == 6 and a.episodes == 6
+    generator = ds.manifest.generator
+    assert generator["mode"] == "stream" and "mode" not in generator["config"]
+    assert generator["stream"]["group_actions"] == 3 and generator["stream"]["runs"] == 2
+    assert generator["stream"]["split"] == generator["stream"]["merged"] == generator["stream"]["lost"] == 0
+    chained = 0
+    for prev, ep in zip(ds.episodes, ds.episodes[1:], strict=False):
+        if ep.recording.seed != prev.recording.seed:  # the next run: a fresh world
+            continue
+        # The robot starts where the last action left it: one frame of motion away (the segment opens on the
+        # first moving frame), except a put from an empty hand, which first puts the object into the gripper.
+        if ep.ground_truth.kind is not ActionKind.PUT:
+            assert float(np.max(np.abs(ep.recording.joints[0] - prev.recording.joints[-1]))) < 0.2
+        if prev.ground_truth.kind is ActionKind.PICK_UP:  # still holding it: only put or drop of that object
+            assert ep.ground_truth.kind in (ActionKind.PUT, ActionKind.DROP)
+            assert ep.ground_truth.object_name == prev.ground_truth.object_name
+            chained += 1
+        assert ep.recording.times[0] > prev.recording.times[-1]
+    assert chained >= 1  # (seed 2 has a pick-up followed by its drop)
+    for ep in ds:
+        assert ep.recording.times[0] <= ep.ground_truth.start_time <= ep.ground_truth.end_time
+        assert all(parse_caption(c).kind is ep.ground_truth.kind for c in ep.captions)
