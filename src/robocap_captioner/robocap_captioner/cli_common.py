@@ -96,12 +96,13 @@ def load_dataset_dir(path: str | Path, option: str = "--dataset") -> Any:
         raise CliError(option, str(e)) from None
 
 
-def generate_dataset(out: Path, episodes: int, seed: int, progress: bool, option: str = "--generate") -> Any:
+def generate_dataset(out: Path, episodes: int, seed: int, progress: bool, option: str = "--generate",
+                     mode: str = "isolated") -> Any:
     """Simulate a dataset into `out` (replaced if it holds one) and load it (robocap_captioner.simulated_data)."""
     from robocap_captioner.simulated_data import SimulatorMissing, simulate_dataset
 
     try:
-        simulate_dataset(out, episodes, seed, progress)
+        simulate_dataset(out, episodes, seed, progress, mode)
     except SimulatorMissing as e:
         raise CliError(option, str(e)) from None
     except ValueError as e:

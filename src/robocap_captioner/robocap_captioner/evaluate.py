@@ -157,6 +157,66 @@ def score_bundle_on(bundle_path: Path, dataset: Any, beam_size: int) -> tuple[Ca
     return scored, info
 
 
+FRESH_MODES = ("isolated", "stream", "both")
+
+
+def score_fresh_sets(bundle_path: Path, out: Path, mode: str, episodes: int, seed: int, beam_size: int,
+                     progress: bool, fresh_dataset: str | None = None) -> dict[str, dict[str, Any]]:
+    """The bundle's scores on fresh episodes of generator seed `seed`, per generator mode ('isolated', 'stream'):
+    simulated into out/fresh_dataset and out/fresh_stream_dataset (or `fresh_dataset` for the isolated set)."""
+    out_sets: dict[str, dict[str, Any]] = {}
+    for m in (("isolated", "stream") if mode == "both" else (mode,)):
+        if m == "isolated" and fresh_dataset is not None:
+            ds = load_dataset_dir(fresh_dataset, "--fresh-dataset")
+        else:
+            folder = out / ("fresh_dataset" if m == "isolated" else "fresh_stream_dataset")
+            ds = generate_dataset(folder, episodes, seed, progress, "--fresh", mode=m)
+        try:
+            scored, info = score_bundle_on(bundle_path, ds, beam_size)
+        except Exception as e:  # a broken bundle: BundleError names the file and field
+            raise CliError("--bundle", f"{e}") from None
+        out_sets[m] = {**info, "mode": m, "dataset_seed": ds.manifest.seed, "num_episodes": len(ds.episodes),
+                       "dataset_manifest_sha256": manifest_sha256(ds), "dataset": ds, **scored.to_dict()}
+    return out_sets
+
+
+def fresh_markdown(sets: dict[str, dict[str, Any]]) -> str:
+    """Isolated and in-stream fresh sets side by side."""
+    keys = [("fully correct", "fully_correct"), ("action", "action_accuracy"), ("object", "object_accuracy"),
+            ("place", "place_accuracy"), ("BLEU-4 (corpus)", "corpus_bleu4"), ("grade a-c", "grade_a-c")]
+    first = next(iter(sets.values()))
+    lines = [f"# Fresh episodes: bundle `{first['bundle']}` ({first['variant']})", "",
+             f"Generator seed {first['dataset_seed']}; isolated: each episode one action from a fresh start; stream: "
+             "the segments the live segmenter closes in continuous runs (each action starts where the last one "
+             "left the robot).", "",
+             "| figure | " + " | ".join(f"{m} ({s['num_episodes']} episodes)" for m, s in sets.items()) + " |",
+             "|---|" + "---|" * len(sets)]
+    lines += [f"| {name} | " + " | ".join(f"{s['metrics'][key]:.1f} %" if key != "corpus_bleu4"
+                                          else f"{s['metrics'][key]:.1f}" for s in sets.values()) + " |"
+              for name, key in keys]
+    for m, s in sets.items():
+        wrong = [(e, t, c, g) for e, c, t, g in zip(s["episodes"], s["captions"], s["truths"], s["grades"],
+                                                    strict=True) if g != "a"]
+        if wrong:
+            lines += ["", f"Not fully right ({m}):", "", "| episode | truth | caption | grade |", "|---|---|---|---|"]
+            lines += [f"| {e} | {' '.join(str(x) for x in t)} | {c} | {g} |" for e, t, c, g in wrong]
+    return "\n".join(lines) + "\n"
+
+
+def _fresh_only(args: argparse.Namespace, bundle_path: Path, beam_size: int) -> int:
+    out = Path(args.out)
+    sets = score_fresh_sets(bundle_path, out, args.fresh_mode, args.fresh, args.fresh_seed, beam_size,
+                            not args.quiet, args.fresh_dataset)
+    for m, s in sets.items():
+        print(summary_line(f"fresh seed {s['dataset_seed']}, {m} ({s['variant']} bundle)", s["metrics"]))
+    from robocap_msgs_py.files import atomic_write_json, atomic_write_text
+
+    atomic_write_json(out / "fresh.json", {m: {k: v for k, v in s.items() if k != "dataset"} for m, s in sets.items()})
+    atomic_write_text(out / "fresh.md", fresh_markdown(sets))
+    print(f"report: {out / 'fresh.md'}")
+    return 0
+
+
 # ----------------------------------------------------------------------------------------------------------
 # CLI
 
@@ -178,6 +238,13 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
     p.add_argument("--fresh-seed", type=int_option(0), default=DEFAULT_FRESH_SEED, help="seed of the fresh set")
     p.add_argument("--fresh-dataset", metavar="DIR", default=None, help="use this dataset as the fresh set")
     p.add_argument("--no-fresh", action="store_true", help="skip the fresh-seed test set")
+    p.add_argument("--fresh-mode", choices=FRESH_MODES, default="isolated",
+                   help="fresh episodes as recorded on their own (isolated, the paper's), as the live segmenter closes "
+                        "them in continuous runs (stream: each action starts where the last left the robot), or both "
+                        "side by side")
+    p.add_argument("--fresh-only", action="store_true",
+                   help="only caption the fresh set(s) with the bundle (no cross-validation, no --dataset); writes "
+                        "fresh.json and fresh.md into --out")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p, add_experiment_options(p, folds=True)
 
@@ -220,6 +287,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not args.no_fresh and not (bundle_path / "manifest.json").is_file():
                 raise CliError("--bundle", f"{bundle_path} is not a model bundle; train one with `train --dataset "
                                            "DIR --out DIR`, pass --bundle DIR, or --no-fresh")
+            if args.fresh_only:
+                if args.no_fresh:
+                    raise CliError("--fresh-only", "contradicts --no-fresh")
+                return _fresh_only(args, bundle_path, config.decode.beam_size)
+            if args.fresh_mode != "isolated" and args.fresh_dataset is not None and args.fresh_mode != "both":
+                raise CliError("--fresh-dataset", "is an isolated set; with --fresh-mode stream leave it out")
             only = _only_folds(args.only_folds, n_folds)
             t = time.perf_counter()
             if args.dataset is not None:
@@ -243,19 +316,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             fresh_ds: Any = None
             if not args.no_fresh:
                 t = time.perf_counter()
-                if args.fresh_dataset is not None:
-                    fresh_ds = load_dataset_dir(args.fresh_dataset, "--fresh-dataset")
-                else:
-                    fresh_ds = generate_dataset(out / "fresh_dataset", args.fresh, args.fresh_seed, progress, "--fresh")
-                timing["fresh_dataset_s"] = time.perf_counter() - t
-                t = time.perf_counter()
-                try:
-                    scored, info = score_bundle_on(bundle_path, fresh_ds, config.decode.beam_size)
-                except Exception as e:  # a broken bundle: BundleError names the file and field
-                    raise CliError("--bundle", f"{e}") from None
-                timing["fresh_scoring_s"] = time.perf_counter() - t
-                fresh = {**info, "dataset_seed": fresh_ds.manifest.seed, "num_episodes": len(fresh_ds.episodes),
-                         "dataset_manifest_sha256": manifest_sha256(fresh_ds), **scored.to_dict()}
+                sets = score_fresh_sets(bundle_path, out, args.fresh_mode, args.fresh, args.fresh_seed,
+                                        config.decode.beam_size, progress, args.fresh_dataset)
+                timing["fresh_s"] = time.perf_counter() - t
+                # The report's fresh set is the isolated one when there is one; the in-stream one goes beside it.
+                main_set = sets.get("isolated", sets.get("stream"))
+                assert main_set is not None
+                fresh_ds = main_set.pop("dataset")
+                fresh = dict(main_set)
+                if "stream" in sets and "isolated" in sets:
+                    fresh["stream"] = {k: v for k, v in sets["stream"].items() if k != "dataset"}
             timing["total_s"] = time.perf_counter() - start
             report_path = write_report(out, dataset=dataset, config=with_k(config, k), folds=results, pooled=pooled,
                                        elbow=elbow, fresh=fresh, fresh_dataset=fresh_ds,
@@ -273,7 +343,11 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{m['action_accuracy']:7.1f} {m['object_accuracy']:7.1f} {m['place_accuracy']:6.1f} "
               f"{m['fully_correct']:5.1f} {m['grade_a-c']:5.1f}")
     if fresh is not None:
-        print(summary_line(f"fresh seed {fresh['dataset_seed']} ({fresh['variant']} bundle)", fresh["metrics"]))
+        print(summary_line(f"fresh seed {fresh['dataset_seed']}, {fresh['mode']} ({fresh['variant']} bundle)",
+                           fresh["metrics"]))
+        if "stream" in fresh:
+            print(summary_line(f"fresh seed {fresh['dataset_seed']}, stream ({fresh['variant']} bundle)",
+                               fresh["stream"]["metrics"]))
     print(f"report: {report_path}")
     print(f"total wall time {timing['total_s']:.1f} s ({timing['total_s'] / 60:.1f} min) with {args.workers} "
           f"worker(s), k = {k}")

@@ -298,7 +298,8 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
     else:
         m = fresh["metrics"]
         lines += [f"Bundle `{fresh['bundle']}` (variant **{fresh['variant']}**) captioned {fresh['num_episodes']} "
-                  f"freshly simulated episodes (generator seed {fresh['dataset_seed']}, never seen in training).", ""]
+                  f"freshly simulated episodes (generator seed {fresh['dataset_seed']}, never seen in training"
+                  + (", in-stream segments" if fresh.get("mode") == "stream" else "") + ").", ""]
         lines += _table(["BLEU-2", "BLEU-3", "BLEU-4", "corpus BLEU-4", "action", "object", "place", "fully correct",
                          "a-c"],
                         [[_f(m["paper_bleu2"]), _f(m["paper_bleu3"]), _f(m["paper_bleu4"]), _f(m["corpus_bleu4"]),
@@ -310,6 +311,14 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
             lines += ["", "Captions not graded a:", ""]
             lines += _table(["episode", "truth", "caption", "grade"],
                             [[str(e), _truth_text(t), c or "(empty)", g] for e, c, t, g in wrong])
+        stream = fresh.get("stream")
+        if stream is not None:
+            sm = stream["metrics"]
+            lines += ["", f"In stream (`--fresh-mode both`): {stream['num_episodes']} segments closed by the live "
+                          "segmenter's code in continuous runs (each action starts where the last one left the robot): "
+                          f"fully correct {_f(sm['fully_correct'])} % (isolated {_f(m['fully_correct'])} %), action "
+                          f"{_f(sm['action_accuracy'])}, object {_f(sm['object_accuracy'])}, place "
+                          f"{_f(sm['place_accuracy'])}, corpus BLEU-4 {_f(sm['corpus_bleu4'])}."]
         lines += [""]
     # Per fold.
     lines += ["## Per fold", ""]

@@ -244,3 +244,32 @@ def test_a_bad_out_is_refused_before_any_work(case: str, tiny: Path, tmp_path: P
     line = _error_line(capsys)
     assert line.startswith("error: --out: ") and "choose another path" in line, line
     assert (tmp_path / "notes" / "mine.txt").read_text() == "keep me" and (tmp_path / "file").read_text() == "keep me"
+
+
+def test_evaluate_fresh_only_sets_isolated_and_stream_side_by_side(tiny: Path, tiny_fresh: Path, tmp_path: Path,
+                                                                    monkeypatch: pytest.MonkeyPatch,
+                                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    bundle = tmp_path / "bundle"
+    assert train.main(["--dataset", str(tiny), "--out", str(bundle), "--variant", "implicit", "--quiet",
+                       *TINY_OPTIONS]) == 0
+    asked: list[tuple[str, int, int]] = []
+
+    def simulated(out: Path, episodes: int, seed: int, progress: bool, option: str = "", mode: str = "") -> object:
+        # (the stream generator itself is tested in robocap_sim; here: what evaluate asks for and reports)
+        asked.append((mode, episodes, seed))
+        return load_dataset(tiny_fresh)
+
+    monkeypatch.setattr(evaluate, "generate_dataset", simulated)
+    out = tmp_path / "fresh"
+    code = evaluate.main(["--fresh-only", "--fresh-mode", "both", "--fresh", "5", "--fresh-seed", "7100", "--out",
+                          str(out), "--bundle", str(bundle), "--fresh-dataset", str(tiny_fresh), "--quiet"])
+    assert code == 0
+    assert asked == [("stream", 5, 7100)]  # the isolated set is the one given
+    text = capsys.readouterr().out
+    assert "isolated (implicit bundle)" in text and "stream (implicit bundle)" in text
+    results = json.loads((out / "fresh.json").read_text())
+    assert set(results) == {"isolated", "stream"}
+    assert results["stream"]["mode"] == "stream" and len(results["stream"]["captions"]) == 5
+    md = (out / "fresh.md").read_text()
+    assert "| figure | isolated (5 episodes) | stream (5 episodes) |" in md
+    assert not (out / "report.md").exists()  # no cross-validation

@@ -415,7 +415,7 @@ def _generate_stream(out: str | os.PathLike[str], config: GeneratorConfig, capti
                      sim_config: Any, overwrite: bool, progress: bool, generator_info: dict[str, Any]
                      ) -> GenerationReport:
     """Stream mode: whole groups of chained actions, their closed segments written in order until ``episodes``."""
-    group = config.stream_group
+    group = min(config.stream_group, config.episodes)
     needed = -(-config.episodes // group)
     max_groups = 2 * needed + 2
     planned = plan_groups(config.seed, max_groups, group)
