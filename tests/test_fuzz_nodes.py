@@ -241,7 +241,7 @@ def _counts(diag: dict[str, str], topic: str) -> tuple[int, int, int]:
 def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_path: Path) -> None:
     bundle = load_bundle(MODEL or default_bundle_path())
     sha = str(bundle.manifest["files"]["frame_encoder.safetensors"]["sha256"])
-    vocab = bundle.config.token_vocab_size if bundle.config.uses_tokens else 50
+    vocab = bundle.config.token_vocab_size if bundle.uses_tokens else 50
     diag_fast = {"diagnostics_period_s": 0.2, "warn_throttle_s": 5.0}
     graph = LiveGraph(GraphConfig(actions=1, speed_factor=5.0, seed=4, model=MODEL, domain_id=ros_domain,
                                   log_dir=tmp_path, parameters={"segmenter": diag_fast, "captioner": diag_fast}))

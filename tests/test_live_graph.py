@@ -70,7 +70,7 @@ def test_live_tokens_and_captions_equal_offline_on_the_same_frames(live_run: Liv
                                     np.stack([f.image for f in frames]))
         tokens = encoder.tokens(encoder.cluster_ids(features))
         assert tuple(tokens) == detail.tokens
-        inputs = np.asarray(tokens, dtype=np.int64) if bundle.config.uses_tokens else features
+        inputs = np.asarray(tokens, dtype=np.int64) if bundle.uses_tokens else features
         assert bundle.caption(inputs, beam_size=5).text == detail.caption
 
 

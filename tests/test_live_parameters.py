@@ -115,7 +115,7 @@ def test_captioner_decoding_changes_live_and_start_up_parameters_are_read_only(
     features = encoder.features(*golden_input(seed=0))
     ids = encoder.cluster_ids(features)
     tokens = tuple(int(t) for t in encoder.tokens(ids))
-    inputs = np.asarray(tokens, dtype=np.int64) if bundle.config.uses_tokens else features
+    inputs = np.asarray(tokens, dtype=np.int64) if bundle.uses_tokens else features
 
     details: list[CaptionDetail] = []
     ros.create_subscription(String, topics.CAPTION_DETAIL, lambda m: details.append(CaptionDetail.from_msg(m)),

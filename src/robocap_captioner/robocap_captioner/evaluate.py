@@ -156,7 +156,7 @@ def score_bundle_on(bundle_path: Path, dataset: Any, beam_size: int) -> tuple[Ca
 
     b = load_bundle(bundle_path)
     scored = caption_and_score(b.model, b.vocab, b.frame_encoder, list(dataset.episodes), beam_size)
-    info = {"bundle": str(bundle_path), "variant": b.config.variant, "bundle_provenance_dataset_seed":
+    info = {"bundle": str(bundle_path), "variant": b.variant, "bundle_provenance_dataset_seed":
             b.provenance.get("dataset_seed"), "bundle_train_seed": b.provenance.get("train_seed")}
     return scored, info
 
@@ -248,7 +248,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             slot_rows: dict[str, Any] = {}
             if not args.no_slot_rows:
                 t = time.perf_counter()
-                slot_rows = {v: run_slot_variant(dataset, folds, v) for v in SLOT_VARIANTS}
+                slot_rows = {v: run_slot_variant(dataset, folds, v, experiment=config) for v in SLOT_VARIANTS}
                 timing["slot_rows_s"] = time.perf_counter() - t
             fresh: dict[str, Any] | None = None
             fresh_ds: Any = None

@@ -1,15 +1,20 @@
-"""The captioner's side of a model bundle: the seq2seq weights and word vocabulary, beside the frame encoder.
+"""The captioner's side of a model bundle: the captioner and word vocabulary, beside the frame encoder.
 
 The bundle container (format, files, hashes, atomic writing, default location) is robocap_data.bundle; the frame
 encoder is an artifact it embeds (robocap_segmenter.frame_encoder: `FrameEncoder.artifact` / `from_bundle`). This
-module adds:
+module adds one of two captioners:
 
-    manifest.json   variant, model_config (Seq2SeqConfig), word_vocabulary, provenance (dataset_seed, fold,
-                    train_seed, ...), metrics, library_versions
-    seq2seq.safetensors   CaptionModel state_dict
+    seq2seq (vanilla, explicit, implicit, hybrid; `save_bundle`):
+      manifest.json   variant, model_config (Seq2SeqConfig), word_vocabulary, provenance (dataset_seed, fold,
+                      train_seed, ...), metrics, library_versions
+      seq2seq.safetensors   CaptionModel state_dict
+    slot classifier (`slots`, robocap_captioner.slot_classifier; `save_slot_bundle`):
+      manifest.json   the same fields, model_config = SlotConfig, and slot_model (classes, labels, closing step)
+      slot_model.safetensors   the tree ensembles as arrays and the training grasp signatures
 
-`load_bundle` checks every field and tensor (names, shapes against the config, finiteness) before the model is built
-at its real size, and raises `BundleError` naming the file and field.
+`load_bundle` reads both (bundles written before `slots` are seq2seq ones and load as before). It checks every field
+and tensor (names, shapes against the config, finiteness, tree links) before the model is built at its real size,
+and raises `BundleError` naming the file and field. `ModelBundle.caption` captions one closed action with either.
 
 CLI: `ros2 run robocap_captioner check_bundle check PATH` prints one summary line, or one `error: ...` line on
 stderr and exits 2.
@@ -26,11 +31,20 @@ from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
+import safetensors.numpy
 import safetensors.torch
 import torch
 from torch import Tensor
 
-from robocap_captioner.seq2seq import CaptionModel, Decoded, Seq2SeqConfig, beam_search, greedy_decode
+from robocap_captioner.seq2seq import (
+    CaptionModel,
+    Decoded,
+    Seq2SeqConfig,
+    beam_search,
+    check_input_sequence,
+    greedy_decode,
+)
+from robocap_captioner.slot_classifier import FRAME_VARIANTS, SlotConfig, SlotModel, slot_model_from, template_caption
 from robocap_captioner.vocabulary import WordVocabulary
 from robocap_data.bundle import BundleError, BundleReader, open_bundle, write_bundle
 from robocap_msgs_py.config import from_dict, to_dict
@@ -40,6 +54,8 @@ from robocap_msgs_py.provenance import library_versions
 from robocap_segmenter.frame_encoder import FRAME_ENCODER_FILE, FrameEncoder, read_tensors
 
 SEQ2SEQ_FILE: Final[str] = "seq2seq.safetensors"
+SLOT_MODEL_FILE: Final[str] = "slot_model.safetensors"
+SLOT_MODEL_SECTION: Final[str] = "slot_model"
 REQUIRED_PROVENANCE: Final[tuple[str, ...]] = ("dataset_seed", "fold", "train_seed")
 MAX_PARAMETERS: Final[int] = 50_000_000
 """Largest captioner loaded (the paper-sized one has about 0.5 M parameters)."""
@@ -59,10 +75,11 @@ FrameEncoderLoader = Callable[[BundleReader], Any]
 
 @dataclass(frozen=True, eq=False)
 class ModelBundle:
-    """A loaded bundle: the captioner in eval mode, its vocabulary and frame encoder, and the manifest."""
+    """A loaded bundle: the captioner (a seq2seq model in eval mode, or a `slots` SlotModel), its vocabulary and
+    frame encoder, and the manifest."""
 
     path: Path
-    model: CaptionModel
+    model: CaptionModel | SlotModel
     vocab: WordVocabulary
     frame_encoder: FrameEncoder
     provenance: dict[str, Any]
@@ -75,10 +92,45 @@ class ModelBundle:
 
     @property
     def config(self) -> Seq2SeqConfig:
+        """The seq2seq model's config; TypeError for a slot-classifier bundle (see `variant`, `uses_tokens`)."""
+        if isinstance(self.model, SlotModel):
+            raise TypeError(f"a {self.model.variant!r} bundle holds a slot classifier, not a seq2seq model")
         return self.model.config
 
+    @property
+    def variant(self) -> str:
+        return self.model.variant if isinstance(self.model, SlotModel) else self.model.config.variant
+
+    @property
+    def uses_tokens(self) -> bool:
+        """Whether the captioner reads BPE token ids [T] (else standardised frames [T, input_dim])."""
+        return False if isinstance(self.model, SlotModel) else self.model.config.uses_tokens
+
+    @property
+    def input_dim(self) -> int:
+        return self.model.input_dim if isinstance(self.model, SlotModel) else self.model.config.input_dim
+
+    def check_inputs(self, inputs: npt.NDArray[Any], where: str = "inputs") -> None:
+        """ValueError (naming `where`) unless `inputs` is what `caption` reads: token ids [T] in range, or finite
+        float frames [T, input_dim], T >= 1."""
+        if isinstance(self.model, SlotModel):
+            if not isinstance(inputs, np.ndarray) or inputs.ndim != 2 or inputs.shape[1] != self.input_dim \
+                    or inputs.shape[0] < 1 or not np.issubdtype(inputs.dtype, np.floating):
+                raise ValueError(f"{where}: expected float frames of shape [T >= 1, {self.input_dim}], got "
+                                 f"{getattr(inputs, 'dtype', type(inputs).__name__)} {getattr(inputs, 'shape', '')}")
+            if not np.isfinite(inputs).all():
+                raise ValueError(f"{where}: contains NaN or infinite values")
+            return
+        check_input_sequence(self.model.config, inputs, where)
+
     def caption(self, inputs: npt.NDArray[Any], beam_size: int = 5, length_penalty: float = 1.0) -> Decoded:
-        """Caption one encoded action (frames [T, input_dim] or token ids [T], by variant)."""
+        """Caption one encoded action (frames [T, input_dim] or token ids [T], by variant). A slot classifier
+        ignores the decoding settings: its caption is the template of its predicted slots, its score the mean
+        log-probability of the tree ensembles' choices."""
+        if isinstance(self.model, SlotModel):
+            slots, score = self.model.predict_scored(*self.model.frame_features(inputs))
+            words = template_caption(*slots).split()
+            return Decoded(ids=self.vocab.encode(words), words=words, score=score, attention=None, finished=True)
         if beam_size == 1:
             return greedy_decode(self.model, inputs, self.vocab)
         return beam_search(self.model, inputs, self.vocab, beam_size=beam_size, length_penalty=length_penalty)
@@ -86,9 +138,8 @@ class ModelBundle:
     def warm_up(self, beam_size: int = 5, length_penalty: float = 1.0, length: int = 16) -> float:
         """Caption one all-zero input of `length` steps and return its wall time (ms): torch's lazy first-call set-up
         then happens at start-up instead of delaying the first real caption."""
-        config = self.config
-        dummy = (np.zeros(length, dtype=np.int64) if config.uses_tokens
-                 else np.zeros((length, config.input_dim), dtype=np.float32))
+        dummy = (np.zeros(length, dtype=np.int64) if self.uses_tokens
+                 else np.zeros((length, self.input_dim), dtype=np.float32))
         started = time.perf_counter()
         self.caption(dummy, beam_size=beam_size, length_penalty=length_penalty)
         return 1000 * (time.perf_counter() - started)
@@ -144,6 +195,53 @@ def save_bundle(
                  layout if layout is not None else _default_layout(frame_encoder))
 
 
+def template_vocabulary(model: SlotModel) -> WordVocabulary:
+    """The words of every caption the slot model can write (its classes through the template)."""
+    objects: list[str | None] = [*sorted(set(model.object_labels)), None]
+    if model.object_trees is not None:
+        objects = [*(c for c in model.object_trees.classes if c != "none"), None]
+    captions = [template_caption(k, o, p).split() for k in model.action.classes for o in objects
+                for p in model.place.classes]
+    return WordVocabulary.build(captions)
+
+
+def save_slot_bundle(
+    path: str | os.PathLike[str],
+    model: SlotModel,
+    frame_encoder: Any,
+    provenance: Mapping[str, Any],
+    metrics: Mapping[str, Any],
+    layout: FrameLayout | None = None,
+) -> None:
+    """Write a slot-classifier bundle (`slots`: it reads the frame encoder's standardised frames) at `path`
+    atomically; arguments as `save_bundle`."""
+    if not model.reads_frames:
+        raise ValueError(f"model: variant {model.variant!r} reads camera images, which closed actions do not carry; "
+                         f"only {list(FRAME_VARIANTS)} can be bundled")
+    if model.input_dim != frame_encoder.frame_dim:
+        raise ValueError(f"model: reads {model.input_dim}-d frames but the frame encoder makes "
+                         f"{frame_encoder.frame_dim}-d ones")
+    for key in REQUIRED_PROVENANCE:
+        value = provenance.get(key)
+        if not isinstance(value, int | np.integer) or isinstance(value, bool):
+            raise ValueError(f"provenance.{key}: required integer, got {value!r}")
+    arrays, meta = model.artifact()
+    encoder_files, encoder_sections = frame_encoder.artifact()
+    slot_bytes = safetensors.numpy.save(arrays, metadata={"format": "robocap-slot-model"})
+    sections = {
+        **encoder_sections,
+        "variant": model.variant,
+        "model_config": to_dict(model.config),
+        SLOT_MODEL_SECTION: {k: v for k, v in meta.items() if k != "config"},
+        "word_vocabulary": template_vocabulary(model).to_dict(),
+        "provenance": to_jsonable(provenance, where="provenance"),
+        "metrics": to_jsonable(metrics, where="metrics"),
+        "library_versions": library_versions(("numpy", "scikit-learn", "safetensors")),
+    }
+    write_bundle(path, sections, {SLOT_MODEL_FILE: slot_bytes, **encoder_files},
+                 layout if layout is not None else _default_layout(frame_encoder))
+
+
 def _default_layout(frame_encoder: Any) -> FrameLayout:
     embedding = getattr(getattr(getattr(frame_encoder, "cae", None), "config", None), "embedding_dim", None)
     return FrameLayout() if embedding is None else FrameLayout(embedding_dim=int(embedding))
@@ -187,6 +285,8 @@ def load_bundle(path: str | os.PathLike[str], *, frame_encoder_loader: FrameEnco
     bundle = open_bundle(path, _MANIFEST_FIELDS)
     mpath = bundle.manifest_path
     _check_provenance(bundle)
+    if bundle.manifest["variant"] in FRAME_VARIANTS:
+        return _load_slot_bundle(bundle, frame_encoder_loader)
     try:
         config = from_dict(Seq2SeqConfig, bundle.manifest["model_config"])
     except (ValueError, TypeError) as e:
@@ -224,14 +324,53 @@ def load_bundle(path: str | os.PathLike[str], *, frame_encoder_loader: FrameEnco
                        manifest=bundle.manifest, layout=bundle.layout, encoder_sha256=bundle.sha256(FRAME_ENCODER_FILE))
 
 
+def _load_slot_bundle(bundle: BundleReader, frame_encoder_loader: FrameEncoderLoader | None) -> ModelBundle:
+    mpath = bundle.manifest_path
+    try:
+        config = from_dict(SlotConfig, bundle.manifest["model_config"])
+    except (ValueError, TypeError) as e:
+        raise BundleError(mpath, str(e), "model_config") from None
+    meta = bundle.section(SLOT_MODEL_SECTION)
+    if meta.get("variant") != bundle.manifest["variant"]:
+        raise BundleError(mpath, f"{meta.get('variant')!r:.40} but the bundle's variant is "
+                                 f"{bundle.manifest['variant']!r}", f"{SLOT_MODEL_SECTION}.variant")
+    for name in bundle.manifest["files"]:
+        if name not in (SLOT_MODEL_FILE, FRAME_ENCODER_FILE):
+            bundle.read(name)  # extra files must still be intact
+    spath = bundle.root / SLOT_MODEL_FILE
+    try:
+        arrays = safetensors.numpy.load(bundle.read(SLOT_MODEL_FILE))
+    except BundleError:
+        raise
+    except Exception as e:  # safetensors raises its own error types on a corrupt file
+        raise BundleError(spath, f"not a readable safetensors file ({type(e).__name__}: {e})") from None
+    try:
+        model = slot_model_from(arrays, {**meta, "config": to_dict(config)})
+    except (KeyError, TypeError, ValueError) as e:
+        raise BundleError(spath, f"not a slot model ({type(e).__name__}: {e})", SLOT_MODEL_SECTION) from None
+    try:
+        vocab = WordVocabulary.from_dict(bundle.manifest["word_vocabulary"])
+    except ValueError as e:
+        raise BundleError(mpath, str(e), "word_vocabulary") from None
+    missing = set(template_vocabulary(model).words) - set(vocab.words)
+    if missing:
+        raise BundleError(mpath, f"lacks words the model writes: {sorted(missing)[:5]}", "word_vocabulary")
+    frame_encoder = (frame_encoder_loader or FrameEncoder.from_bundle)(bundle)
+    if frame_encoder.frame_dim != model.input_dim:
+        raise BundleError(mpath, f"the slot model reads {model.input_dim}-d frames but the frame encoder produces "
+                                 f"{frame_encoder.frame_dim}-d ones", SLOT_MODEL_SECTION)
+    return ModelBundle(path=bundle.root, model=model, vocab=vocab, frame_encoder=frame_encoder,
+                       provenance=dict(bundle.manifest["provenance"]), metrics=dict(bundle.manifest["metrics"]),
+                       manifest=bundle.manifest, layout=bundle.layout, encoder_sha256=bundle.sha256(FRAME_ENCODER_FILE))
+
+
 def check_bundle(path: str | os.PathLike[str], *, frame_encoder_loader: FrameEncoderLoader | None = None) -> str:
     """Load `path` and return a one-line summary (raises BundleError)."""
     b = load_bundle(path, frame_encoder_loader=frame_encoder_loader)
-    cfg = b.config
-    inputs = f"tokens({cfg.token_vocab_size})" if cfg.uses_tokens else f"frames({cfg.input_dim})"
+    inputs = f"tokens({b.config.token_vocab_size})" if b.uses_tokens else f"frames({b.input_dim})"
     parts = [
         f"ok: {b.path}",
-        f"variant={cfg.variant}",
+        f"variant={b.variant}",
         f"input={inputs}",
         f"words={len(b.vocab)}",
         f"params={b.model.num_parameters()}",

@@ -1,8 +1,9 @@
 """ROS 2 node: captions every action the segmenter closes and publishes it on /robot/caption.
 
 `ros2 run robocap_captioner node` loads the default bundle shipped with the package (or the `model` parameter),
-runs its seq2seq variant on each closed action and publishes a std_msgs/String caption, plus a JSON detail record
-(action id, stamps, tokens, variant, decoding score, attention summary) on /robot/caption/detail.
+runs its captioner (a seq2seq variant, or the `slots` slot classifier) on each closed action and publishes a
+std_msgs/String caption, plus a JSON detail record (action id, stamps, tokens, variant, decoding score, attention
+summary) on /robot/caption/detail.
 """
 
 import sys
@@ -18,7 +19,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from robocap_captioner.model_bundle import ModelBundle, load_bundle
-from robocap_captioner.seq2seq import DecodeConfig, Decoded, check_input_sequence
+from robocap_captioner.seq2seq import DecodeConfig, Decoded
 from robocap_data.bundle import BundleError, default_bundle_path
 from robocap_msgs_py import topics
 from robocap_msgs_py.config import group, setting, validate
@@ -75,7 +76,7 @@ class CaptionerNode(Node):
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
         warm_up_ms = self.bundle.warm_up(self.config.decode.beam_size, self.config.decode.length_penalty)
         self.get_logger().info(
-            f"captioner ready: {self.bundle.config.variant} bundle {path} (warm-up caption {warm_up_ms:.0f} ms)"
+            f"captioner ready: {self.bundle.variant} bundle {path} (warm-up caption {warm_up_ms:.0f} ms)"
         )
 
     def _reconfigure(self, config: CaptionerNodeConfig) -> None:
@@ -91,13 +92,12 @@ class CaptionerNode(Node):
                 f"action {action.action_id} was tokenised by frame encoder {action.encoder_sha256[:12]}, this "
                 f"captioner's bundle has {self._encoder_sha256[:12]}; give both nodes the same `model` parameter",
             )
-        config = self.bundle.config
         try:
             # (A JSON integer beyond int64 raised OverflowError here and killed the node: found by fuzzing.)
             inputs: npt.NDArray[np.generic] = (
-                np.asarray(action.tokens, dtype=np.int64) if config.uses_tokens else action.features
+                np.asarray(action.tokens, dtype=np.int64) if self.bundle.uses_tokens else action.features
             )
-            check_input_sequence(config, inputs, where=f"action {action.action_id}")
+            self.bundle.check_inputs(inputs, where=f"action {action.action_id}")
         except OverflowError:
             raise MessageRejected("action_inputs", f"action {action.action_id}: token id out of range") from None
         except ValueError as exc:
@@ -138,7 +138,7 @@ class CaptionerNode(Node):
         self._detail_pub.publish(CaptionDetail(
             session=action.session, action_id=action.action_id, start_stamp_ns=action.start_stamp_ns,
             end_stamp_ns=action.end_stamp_ns, closed_by=action.closed_by, caption=text,
-            variant=self.bundle.config.variant, beam_size=decode.beam_size, score=decoded.score,
+            variant=self.bundle.variant, beam_size=decode.beam_size, score=decoded.score,
             finished=decoded.finished, num_frames=action.num_frames, tokens=action.tokens,
             attention=None if attention is None else tuple(attention), caption_ms=caption_ms,
         ).to_msg())
@@ -147,7 +147,7 @@ class CaptionerNode(Node):
     def _publish_diagnostics(self) -> None:
         extra = {
             "captions": str(self._captioned),
-            "variant": self.bundle.config.variant,
+            "variant": self.bundle.variant,
             "mean_cpu_ms_per_caption": f"{1000 * self._caption_cpu_s / max(self._captioned, 1):.3f}",
         }
         status = self._counter.to_status("robocap_captioner", "robot", extra)

@@ -38,6 +38,7 @@ from robocap_captioner.experiment import (
     read_experiment_config,
     run_slot_variant,
 )
+from robocap_captioner.slot_classifier import SLOT_VARIANTS
 from robocap_msgs_py.config import to_dict
 from robocap_msgs_py.files import atomic_save_figure, atomic_write_bytes, atomic_write_json
 
@@ -241,10 +242,13 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
                   " and validation episodes, no early stopping needs the latter): hand-made per-episode statistics "
                   "(joints and base twist at 5 points in time and their mean/std/min/max, colour histograms of the "
                   "camera over the episode's thirds), one extremely-randomized tree ensemble per slot and a sentence "
-                  "template (`robocap_captioner.slot_classifier`). `slots` is **beyond the paper**: the same trees "
-                  "for action and place, the object from a grasp signature (narrowest gripper opening and the colour "
-                  "the hand camera sees just before the gripper closes) by the nearest training episode, asked only "
-                  "for actions with an object. The four paper variants are the reproduction, unchanged.", ""]
+                  "template (`robocap_captioner.slot_classifier`). `slots` and `slots_image` are **beyond the "
+                  "paper**: trees for action and place, the object from a grasp signature (narrowest gripper opening "
+                  "and what the hand camera sees just before the gripper closes) by the nearest training episode, "
+                  "asked only for actions with an object. `slots` reads only what a closed action carries (the 22-d "
+                  "standardised frames: joints, twist and the 10-d CAE embedding of a frame encoder fitted per fold "
+                  "on the same episodes), so it also captions live from a model bundle; `slots_image` reads the "
+                  "camera's colours (offline only). The four paper variants are the reproduction, unchanged.", ""]
         rows = [[v, _f(allp[v].metrics["fully_correct"]), _f(allp[v].metrics["object_accuracy"]),
                  _f(allp[v].metrics["fully_correct"] - ref["fully_correct"])] for v in rows_order]
         lines += _table(["model", "fully correct", "object", "fully correct - reference (points)"], rows)
@@ -480,7 +484,9 @@ def rerender(out: str | os.PathLike[str], dataset_path: str | os.PathLike[str] |
         from robocap_captioner.cross_validation import Fold
 
         fold_splits = [Fold(fr.fold, fr.train, fr.validation, fr.test) for fr in folds]
-        slot_rows = {v: run_slot_variant(dataset, fold_splits, v) for v in results["slot_rows"]}
+        config = read_experiment_config(results["config"])
+        slot_rows = {v: run_slot_variant(dataset, fold_splits, v, experiment=config) for v in results["slot_rows"]
+                     if v in SLOT_VARIANTS}
     return write_report(root, dataset=dataset, config=read_experiment_config(results["config"]), folds=folds,
                         pooled=pooled, elbow=elbow, fresh=fresh, timing=results.get("timing", {}),
                         slot_rows=slot_rows)

@@ -1,20 +1,25 @@
 """Non-neural captioners: one classifier per slot (action, object, place) and a sentence template.
 
-Two models on whole episodes (joints [T,9], base twist [T,3], camera images [T,H,W,3]):
+Three models. Two read whole recorded episodes (joints [T,9], base twist [T,3], camera images [T,H,W,3]) and are
+offline only (evaluation); one reads what a closed action carries and also captions live:
 
 - `reference`: the plain classifier every variant is read against (issue 15). Hand-made per-episode statistics
   (`summary_features`: joints and twist at 5 points in time, their mean/std/min/max, the length, and per-channel
   colour histograms of the camera over the episode's thirds), one extremely-randomized tree ensemble per slot,
   the template. Nothing neural, nothing tuned to object identity.
-- `slots` (beyond the paper): the same trees for action and place; the object from a *grasp signature*
-  (`grasp_signature`: the gripper's narrowest opening, which is the object's width, and the mean colour of the
-  image centre on the frame before the gripper closes, when the object fills the hand camera) by the nearest
-  training episode, trained and asked only for actions that have an object (slot-aware).
+- `slots_image` (beyond the paper, offline): the same trees for action and place; the object from a *grasp
+  signature* (`grasp_signature`: the gripper's narrowest opening, which is the object's width, and the mean colour
+  of the image centre on the frame before the gripper closes, when the object fills the hand camera) by the
+  nearest training episode, trained and asked only for actions that have an object (slot-aware).
+- `slots` (beyond the paper, live): the same design on the action's standardised 22-d frames (9 joints, 3 twist,
+  the frame encoder's 10-d CAE embedding; `ClosedAction.features`): `frame_summary` for action and place,
+  `frame_grasp_signature` (narrowest gripper opening and the CAE embedding of the frame before the gripper
+  closes) for the object. It needs the frame encoder it was fitted with, so it ships in a model bundle beside it
+  (robocap_captioner.model_bundle).
 
-Both are deterministic given the seed. `SlotModel.save` / `load_slot_model` write safetensors + JSON (the trees as
-arrays, no pickle); prediction runs from those arrays (`TreeEnsemble.predict_proba`), so a saved model answers
-exactly as the fitted one. The camera images are needed: the segmenter's closed actions carry the 22-d frame
-features, not the images, so these models are offline only (evaluation), not live.
+All are deterministic given the seed. A model's arrays and metadata (`SlotModel.artifact` / `slot_model_from`) are
+safetensors + JSON, no pickle (the trees as arrays); prediction runs from those arrays
+(`TreeEnsemble.predict_proba`), so a saved model answers exactly as the fitted one.
 """
 
 from __future__ import annotations
@@ -32,12 +37,25 @@ from safetensors.numpy import load_file, save_file
 from robocap_data.domain import ActionKind, has_object
 from robocap_data.language.vocabulary import DEFAULT_VOCABULARY
 from robocap_msgs_py.config import setting, validate
+from robocap_segmenter.frame_features import NUM_JOINTS, NUM_TWIST
 
-SLOT_VARIANTS: Final[tuple[str, ...]] = ("reference", "slots")
-"""`reference`: the plain slot classifier row; `slots`: the variant beyond the paper."""
-SLOT_MODEL_FORMAT: Final[str] = "robocap-slot-model/1"
+SLOT_VARIANTS: Final[tuple[str, ...]] = ("reference", "slots_image", "slots")
+"""`reference`: the plain slot classifier row; `slots_image` and `slots`: the variant beyond the paper, on images
+(offline) and on the 22-d frames a closed action carries (live)."""
+FRAME_VARIANTS: Final[tuple[str, ...]] = ("slots",)
+"""The variants that read standardised frames [T, 22] (what `ClosedAction.features` carries), not whole episodes."""
+SLOT_MODEL_FORMAT: Final[str] = "robocap-slot-model/2"
+_OLD_FORMATS: Final[dict[str, dict[str, str]]] = {"robocap-slot-model/1": {"slots": "slots_image"}}
+"""Older formats and how their variant names map (format 1's image-based `slots` is now `slots_image`)."""
 HAND_JOINT: Final[int] = 8
 """Index of hand_motor_joint (the gripper opening) in the joint vector."""
+EMBEDDING_START: Final[int] = NUM_JOINTS + NUM_TWIST
+"""First column of the CAE embedding in a standardised frame."""
+CLOSING_STEP: Final[float] = 0.05
+"""A per-frame fall of the gripper opening larger than this (rad) is the gripper closing on an object."""
+GRIP_RESOLUTION: Final[float] = 0.01
+"""`slots` measures the grasp width in units of this (rad) beside the unit-variance CAE embedding, so the width
+decides the nearest grasp and the embedding only between objects of about the same width (chosen on seed 0)."""
 _TIME_POINTS: Final[tuple[float, ...]] = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 Slots = tuple[str, str | None, str]
@@ -95,6 +113,37 @@ def grasp_signature(joints: npt.NDArray[Any], images: npt.NDArray[Any]) -> npt.N
     return np.concatenate([[hand.min()], centre.mean(0) / 255.0])
 
 
+def _check_frames(frames: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
+    f = np.asarray(frames, np.float64)
+    if f.ndim != 2 or f.shape[0] < 1 or f.shape[1] <= EMBEDDING_START:
+        raise ValueError(f"frames: expected [T, >{EMBEDDING_START}] with T >= 1, got {list(f.shape)}")
+    if not np.isfinite(f).all():
+        raise ValueError("frames: contain NaN or infinite values")
+    return f
+
+
+def frame_summary(frames: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
+    """`slots`' per-action statistics of standardised frames [T, D]: the frame at 5 points in time, the mean, std,
+    min and max of every column, and the length."""
+    f = _check_frames(frames)
+    t = f.shape[0]
+    points = [f[min(t - 1, round(p * (t - 1)))] for p in _TIME_POINTS]
+    return np.concatenate([*points, f.mean(0), f.std(0), f.min(0), f.max(0), [float(t)]])
+
+
+def frame_grasp_signature(frames: npt.NDArray[Any], hand_std: float) -> npt.NDArray[np.float64]:
+    """(narrowest gripper opening in GRIP_RESOLUTION units, CAE embedding of the frame before the gripper closes
+    most steeply; the first frame when it never falls by more than CLOSING_STEP in one frame). `hand_std` is the
+    standardizer's std of the gripper column, which turns its standardised values back into radians."""
+    f = _check_frames(frames)
+    if not np.isfinite(hand_std) or hand_std <= 0:
+        raise ValueError(f"hand_std: must be finite and > 0, got {hand_std}")
+    hand = f[:, HAND_JOINT] * float(hand_std)  # rad, relative to the training mean
+    steps = np.diff(hand)
+    closing = int(np.argmin(steps)) if steps.size and steps.min() < -CLOSING_STEP else 0
+    return np.concatenate([[hand.min() / GRIP_RESOLUTION], f[closing, EMBEDDING_START:]])
+
+
 # ----------------------------------------------------------------------------------------------------------
 # Tree ensembles as arrays
 
@@ -135,7 +184,10 @@ class TreeEnsemble:
         return TreeEnsemble(tuple(str(c) for c in clf.classes_), np.asarray(roots, np.int64),
                             np.concatenate(left).astype(np.int64), np.concatenate(right).astype(np.int64),
                             np.concatenate(feature).astype(np.int64), np.concatenate(threshold),
-                            np.concatenate(value))
+                            np.concatenate(value), int(x.shape[1]))
+
+    input_width: int = 0
+    """Number of input columns the ensemble was fitted on."""
 
     def predict_proba(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """[n, n_classes] mean of the trees' class fractions (as sklearn's predict_proba)."""
@@ -155,12 +207,38 @@ class TreeEnsemble:
         return [self.classes[int(i)] for i in np.argmax(self.predict_proba(x), axis=1)]
 
     def arrays(self, prefix: str) -> dict[str, npt.NDArray[Any]]:
-        return {f"{prefix}.{k}": getattr(self, k) for k in ("roots", "left", "right", "feature", "threshold", "value")}
+        out = {f"{prefix}.{k}": getattr(self, k) for k in ("roots", "left", "right", "feature", "threshold", "value")}
+        out[f"{prefix}.input_width"] = np.asarray([self.input_width], np.int64)
+        return out
 
     @staticmethod
     def from_arrays(arrays: dict[str, npt.NDArray[Any]], prefix: str, classes: Sequence[str]) -> TreeEnsemble:
-        return TreeEnsemble(tuple(classes), *(arrays[f"{prefix}.{k}"] for k in
-                                              ("roots", "left", "right", "feature", "threshold", "value")))
+        """The ensemble of `arrays` (prefix `prefix.`), checked: ValueError unless the nodes form trees whose
+        children, features and class fractions fit (so prediction can neither index out of range nor loop)."""
+        roots, left, right, feature, threshold, value = (np.asarray(arrays[f"{prefix}.{k}"]) for k in
+                                                         ("roots", "left", "right", "feature", "threshold", "value"))
+        width_arr = arrays.get(f"{prefix}.input_width")
+        n = left.shape[0] if left.ndim == 1 else -1
+        ints = all(a.ndim == 1 and np.issubdtype(a.dtype, np.integer) for a in (roots, left, right, feature))
+        if not (ints and n > 0 and right.shape == feature.shape == threshold.shape == (n,) and roots.size >= 1
+                and value.shape == (n, len(classes)) and len(classes) >= 1):
+            raise ValueError(f"{prefix}: tree arrays of shapes {[list(np.shape(a)) for a in (roots, left, value)]} "
+                             f"do not fit together and {len(classes)} classes")
+        if not (np.isfinite(threshold).all() and np.isfinite(value).all()):
+            raise ValueError(f"{prefix}: NaN or infinite thresholds or class fractions")
+        inner = left >= 0
+        idx = np.arange(n)
+        # Children after their parent (as sklearn numbers them): every path ends, no cycles.
+        if (roots.min() < 0 or roots.max() >= n or (inner & ((left <= idx) | (left >= n) | (right <= idx)
+                                                             | (right >= n))).any() or (~inner & (right >= 0)).any()):
+            raise ValueError(f"{prefix}: node links out of range or not after their parent")
+        width = int(width_arr.reshape(-1)[0]) if width_arr is not None and width_arr.size == 1 else \
+            int(feature[inner].max(initial=-1)) + 1
+        if feature[inner].size and (feature[inner].min() < 0 or feature[inner].max() >= width):
+            raise ValueError(f"{prefix}: split features outside the {width} input columns")
+        return TreeEnsemble(tuple(str(c) for c in classes), roots.astype(np.int64), left.astype(np.int64),
+                            right.astype(np.int64), feature.astype(np.int64), threshold.astype(np.float64),
+                            value.astype(np.float64), width)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -178,49 +256,132 @@ class SlotModel:
     object_trees: TreeEnsemble | None
     """reference: object ensemble on the summary features (with 'none' for go_to_see)."""
     object_points: npt.NDArray[np.float64] | None
-    """slots: [n, 4] grasp signatures of the training episodes with an object."""
+    """slots, slots_image: [n, d] grasp signatures of the training episodes with an object."""
     object_labels: tuple[str, ...] = ()
+    hand_std: float = 1.0
+    """slots: the frame encoder's standardizer std of the gripper column (see `frame_grasp_signature`)."""
+
+    @property
+    def reads_frames(self) -> bool:
+        """Whether the model reads standardised frames [T, D] (`predict_frames`) rather than whole episodes."""
+        return self.variant in FRAME_VARIANTS
+
+    @property
+    def input_dim(self) -> int:
+        """Width of the frames it reads (0 for the episode variants)."""
+        return (self.action.input_width - 1) // (len(_TIME_POINTS) + 4) if self.reads_frames else 0
 
     def predict(self, joints: npt.NDArray[Any], twist: npt.NDArray[Any], images: npt.NDArray[Any]) -> Slots:
-        """(action, object | None, place) of one episode."""
+        """(action, object | None, place) of one recorded episode (the episode variants)."""
+        if self.reads_frames:
+            raise ValueError(f"variant {self.variant!r} reads standardised frames: use predict_frames")
         return self.predict_features(*episode_features(joints, twist, images, self.config))
 
+    def predict_frames(self, frames: npt.NDArray[Any]) -> Slots:
+        """(action, object | None, place) of one action's standardised frames [T, D] (the frame variants)."""
+        return self.predict_features(*self.frame_features(frames))
+
+    def frame_features(self, frames: npt.NDArray[Any]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """(frame_summary, frame_grasp_signature) of one action's frames, checked against the model's width."""
+        if not self.reads_frames:
+            raise ValueError(f"variant {self.variant!r} reads whole episodes (with images): use predict")
+        f = _check_frames(frames)
+        if f.shape[1] != self.input_dim:
+            raise ValueError(f"frames: expected [T, {self.input_dim}], got {list(f.shape)}")
+        return frame_summary(f), frame_grasp_signature(f, self.hand_std)
+
     def predict_features(self, summary: npt.NDArray[np.float64], grasp: npt.NDArray[np.float64]) -> Slots:
-        """(action, object | None, place) from an episode's `episode_features`."""
+        """(action, object | None, place) from an episode's (summary, grasp signature) features."""
+        return self.predict_scored(summary, grasp)[0]
+
+    def predict_scored(self, summary: npt.NDArray[np.float64],
+                       grasp: npt.NDArray[np.float64]) -> tuple[Slots, float]:
+        """The slots and the mean log-probability of the tree ensembles' choices (action, place, and the object
+        for `reference`; the nearest-neighbour object has no probability)."""
         x = np.asarray(summary, np.float64)[None]
-        kind = self.action.predict(x)[0]
-        place = self.place.predict(x)[0]
+        pa, pp = self.action.predict_proba(x)[0], self.place.predict_proba(x)[0]
+        kind, place = self.action.classes[int(np.argmax(pa))], self.place.classes[int(np.argmax(pp))]
+        chosen = [float(pa.max()), float(pp.max())]
         obj: str | None = None
         if has_object(kind):
             if self.object_trees is not None:
                 proba = self.object_trees.predict_proba(x)[0]
                 named = [(float(proba[i]), -i, c) for i, c in enumerate(self.object_trees.classes) if c != "none"]
-                obj = max(named)[2] if named else None
+                if named:
+                    best = max(named)
+                    obj = best[2]
+                    chosen.append(best[0])
             elif self.object_points is not None and len(self.object_labels):
                 d = np.linalg.norm(self.object_points - np.asarray(grasp, np.float64)[None], axis=1)
                 obj = self.object_labels[int(np.argmin(d))]
-        return kind, obj, place
+        return (kind, obj, place), float(np.mean(np.log(np.maximum(chosen, 1e-12))))
 
     def caption(self, joints: npt.NDArray[Any], twist: npt.NDArray[Any], images: npt.NDArray[Any]) -> str:
         return template_caption(*self.predict(joints, twist, images))
 
-    def save(self, directory: str | Path) -> None:
-        """slot_model.safetensors (arrays) + slot_model.json (classes, config, variant)."""
-        root = Path(directory)
-        root.mkdir(parents=True, exist_ok=True)
+    def caption_frames(self, frames: npt.NDArray[Any]) -> str:
+        return template_caption(*self.predict_frames(frames))
+
+    def num_parameters(self) -> int:
+        """Tree nodes of all ensembles plus the stored grasp-signature numbers."""
+        trees = [self.action, self.place] + ([self.object_trees] if self.object_trees is not None else [])
+        points = 0 if self.object_points is None else int(self.object_points.size)
+        return sum(int(t.left.size) for t in trees) + points
+
+    def artifact(self) -> tuple[dict[str, npt.NDArray[Any]], dict[str, Any]]:
+        """(arrays for a safetensors file, JSON-able metadata): everything `slot_model_from` needs."""
         arrays = {**self.action.arrays("action"), **self.place.arrays("place")}
         meta: dict[str, Any] = {"format": SLOT_MODEL_FORMAT, "variant": self.variant,
                                 "config": {"n_estimators": self.config.n_estimators,
                                            "colour_bins": self.config.colour_bins, "seed": self.config.seed},
-                                "action_classes": list(self.action.classes), "place_classes": list(self.place.classes)}
+                                "action_classes": list(self.action.classes), "place_classes": list(self.place.classes),
+                                "hand_std": self.hand_std}
         if self.object_trees is not None:
             arrays.update(self.object_trees.arrays("object"))
             meta["object_classes"] = list(self.object_trees.classes)
         if self.object_points is not None:
             arrays["object_points"] = self.object_points
             meta["object_labels"] = list(self.object_labels)
-        save_file({k: np.ascontiguousarray(v) for k, v in arrays.items()}, str(root / "slot_model.safetensors"))
+        return {k: np.ascontiguousarray(v) for k, v in arrays.items()}, meta
+
+    def save(self, directory: str | Path) -> None:
+        """slot_model.safetensors (arrays) + slot_model.json (classes, config, variant)."""
+        root = Path(directory)
+        root.mkdir(parents=True, exist_ok=True)
+        arrays, meta = self.artifact()
+        save_file(arrays, str(root / "slot_model.safetensors"))
         (root / "slot_model.json").write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
+
+
+def slot_model_from(arrays: dict[str, npt.NDArray[Any]], meta: dict[str, Any]) -> SlotModel:
+    """The model of `SlotModel.artifact`'s arrays and metadata; ValueError (or KeyError, TypeError) on bad ones:
+    unknown format or variant, missing arrays, or arrays that do not fit together."""
+    fmt = meta.get("format")
+    if fmt != SLOT_MODEL_FORMAT and fmt not in _OLD_FORMATS:
+        raise ValueError(f"format {fmt!r:.60}, expected {SLOT_MODEL_FORMAT!r}")
+    variant = meta["variant"]
+    variant = _OLD_FORMATS.get(fmt, {}).get(variant, variant)
+    if variant not in SLOT_VARIANTS:
+        raise ValueError(f"variant {variant!r:.40}, expected one of {list(SLOT_VARIANTS)}")
+    config = SlotConfig(**meta["config"])
+    trees = None
+    if "object_classes" in meta:
+        trees = TreeEnsemble.from_arrays(arrays, "object", meta["object_classes"])
+    points = arrays.get("object_points")
+    labels = tuple(str(v) for v in meta.get("object_labels", ()))
+    if variant != "reference" and (points is None or points.ndim != 2 or points.shape[0] != len(labels)):
+        raise ValueError(f"object_points: {None if points is None else list(points.shape)} for {len(labels)} labels")
+    hand_std = float(meta.get("hand_std", 1.0))
+    if not np.isfinite(hand_std) or hand_std <= 0:
+        raise ValueError(f"hand_std: must be finite and > 0, got {hand_std}")
+    model = SlotModel(variant, config, TreeEnsemble.from_arrays(arrays, "action", meta["action_classes"]),
+                      TreeEnsemble.from_arrays(arrays, "place", meta["place_classes"]), trees,
+                      None if points is None else points.astype(np.float64), labels, hand_std)
+    if model.reads_frames and (model.input_dim <= EMBEDDING_START or model.object_points is None
+                               or model.object_points.shape[1] != model.input_dim - EMBEDDING_START + 1):
+        raise ValueError(f"trees read {model.action.input_width} numbers and object points have "
+                         f"{None if points is None else points.shape[1]}: not a frame model's sizes")
+    return model
 
 
 def load_slot_model(directory: str | Path) -> SlotModel:
@@ -228,29 +389,23 @@ def load_slot_model(directory: str | Path) -> SlotModel:
     root = Path(directory)
     try:
         meta = json.loads((root / "slot_model.json").read_text(encoding="utf-8"))
-        arrays = load_file(str(root / "slot_model.safetensors"))
-        if meta.get("format") != SLOT_MODEL_FORMAT:
-            raise ValueError(f"format {meta.get('format')!r}, expected {SLOT_MODEL_FORMAT!r}")
-        config = SlotConfig(**meta["config"])
-        trees = None
-        if "object_classes" in meta:
-            trees = TreeEnsemble.from_arrays(arrays, "object", meta["object_classes"])
-        return SlotModel(meta["variant"], config, TreeEnsemble.from_arrays(arrays, "action", meta["action_classes"]),
-                         TreeEnsemble.from_arrays(arrays, "place", meta["place_classes"]), trees,
-                         arrays.get("object_points"), tuple(meta.get("object_labels", ())))
+        return slot_model_from(load_file(str(root / "slot_model.safetensors")), meta)
     except (OSError, KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
         raise ValueError(f"{root}: not a slot model ({exc})") from None
 
 
 def episode_features(joints: npt.NDArray[Any], twist: npt.NDArray[Any], images: npt.NDArray[Any],
                      config: SlotConfig = SlotConfig()) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """(summary_features, grasp_signature) of one episode."""
+    """(summary_features, grasp_signature) of one episode (the episode variants' inputs)."""
     return summary_features(joints, twist, images, config.colour_bins), grasp_signature(joints, images)
 
 
 def fit_slot_model(features: Sequence[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]],
-                   truths: Sequence[Slots], variant: str, config: SlotConfig = SlotConfig()) -> SlotModel:
-    """Fit `variant` ('reference' or 'slots') on the `episode_features` of training episodes and their truths."""
+                   truths: Sequence[Slots], variant: str, config: SlotConfig = SlotConfig(),
+                   hand_std: float = 1.0) -> SlotModel:
+    """Fit `variant` on the training episodes' (summary, grasp signature) features and their truths: for
+    `reference` and `slots_image` their `episode_features`, for `slots` the `frame_features` of their standardised
+    frames with `hand_std` (which the model keeps, to compute the same features when it predicts)."""
     if variant not in SLOT_VARIANTS:
         raise ValueError(f"variant: expected one of {list(SLOT_VARIANTS)}, got {variant!r}")
     if len(features) != len(truths) or not features:
@@ -263,8 +418,16 @@ def fit_slot_model(features: Sequence[tuple[npt.NDArray[np.float64], npt.NDArray
         objects = TreeEnsemble.fit(x, [t[1] or "none" for t in truths], config.n_estimators, config.seed + 2)
         return SlotModel(variant, config, action, place, objects, None)
     with_object = [i for i, t in enumerate(truths) if t[1] is not None and has_object(t[0])]
-    points = np.stack([features[i][1] for i in with_object]) if with_object else np.zeros((0, 4))
-    return SlotModel(variant, config, action, place, None, points, tuple(str(truths[i][1]) for i in with_object))
+    width = int(np.asarray(features[0][1]).size)
+    points = np.stack([features[i][1] for i in with_object]) if with_object else np.zeros((0, width))
+    return SlotModel(variant, config, action, place, None, points.astype(np.float64),
+                     tuple(str(truths[i][1]) for i in with_object), float(hand_std))
+
+
+def frame_features(frames: npt.NDArray[Any], hand_std: float) -> tuple[npt.NDArray[np.float64],
+                                                                      npt.NDArray[np.float64]]:
+    """(frame_summary, frame_grasp_signature) of one action's standardised frames (the `slots` inputs)."""
+    return frame_summary(frames), frame_grasp_signature(frames, hand_std)
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -24,7 +24,7 @@ from robocap_captioner.experiment import (
     train_validation_split,
 )
 from robocap_captioner.model_bundle import check_bundle, load_bundle
-from robocap_captioner.seq2seq import VARIANTS
+from robocap_captioner.seq2seq import VARIANTS, CaptionModel
 from robocap_captioner.training import CaptionExample, TrainConfig, _epoch_batches
 from robocap_data.dataset import load_dataset
 from robocap_msgs_py.config import replace_path, to_dict
@@ -153,6 +153,7 @@ def test_train_cli_writes_a_loadable_bundle_with_golden_caption(tiny: Path, tiny
     prov = b.provenance
     assert prov["dataset_seed"] == 3 and prov["train_seed"] == 0 and len(prov["split"]["validation"]) == 1
     assert len(prov["dataset_manifest_sha256"]) == 64 and "val_paper_bleu4" in b.metrics
+    assert isinstance(b.model, CaptionModel)
     golden = golden_caption(b.model, b.vocab, b.frame_encoder, beam_size=prov["golden"]["beam_size"])
     assert golden == prov["golden"]
 
@@ -182,9 +183,10 @@ def test_evaluate_cli_writes_the_whole_report(tiny: Path, tiny_fresh: Path, tmp_
     for heading in ("Table 1", "Table 2", "Semantic accuracy", "Diversity", "Table 3", "Fresh-seed test set"):
         assert heading in md
     assert "| hybrid |" in md and "23.4" in md  # the paper's hybrid BLEU-2 beside ours
-    assert set(results["slot_rows"]) == {"reference", "slots"}  # the non-neural rows, on the same folds
+    assert set(results["slot_rows"]) == {"reference", "slots_image", "slots"}  # the non-neural rows, on the same folds
     assert sorted(results["slot_rows"]["reference"]["episodes"]) == list(range(10))
-    assert "Read against the reference row" in md and "| reference |" in md and "| slots |" in md
+    assert "Read against the reference row" in md and "| reference |" in md
+    assert "| slots |" in md and "| slots_image |" in md
     assert "held-out BLEU-4" in md and 0.0 <= results["variants"]["hybrid"]["metrics"]["heldout_paper_bleu4"] <= 100
     assert not list(out.glob(".*tmp*"))  # atomic writes leave no temporaries
 

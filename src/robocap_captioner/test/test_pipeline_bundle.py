@@ -13,7 +13,7 @@ import pytest
 from robocap_captioner import train, verify_bundle
 from robocap_captioner.experiment import golden_caption, read_experiment_config
 from robocap_captioner.model_bundle import check_bundle, load_bundle, main
-from robocap_captioner.seq2seq import Seq2SeqConfig
+from robocap_captioner.seq2seq import CaptionModel, Seq2SeqConfig
 from robocap_captioner.training import TrainConfig
 from robocap_data.bundle import default_bundle_path
 from robocap_msgs_py.config import from_dict, to_dict
@@ -50,6 +50,7 @@ def test_shipped_bundle_loads_and_is_small(capsys: pytest.CaptureFixture[str]) -
 def test_shipped_bundle_reproduces_its_golden_caption() -> None:
     b = load_bundle(SHIPPED)
     stored = b.provenance["golden"]
+    assert isinstance(b.model, CaptionModel)
     again = golden_caption(b.model, b.vocab, b.frame_encoder, beam_size=stored["beam_size"], seed=stored["seed"])
     assert again["caption"] == stored["caption"]
     # Cluster ids may flip at exact K-means ties on another CPU; allow a few.

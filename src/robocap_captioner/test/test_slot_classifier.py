@@ -1,6 +1,8 @@
-"""Non-neural slot captioners: trees exported to arrays, the grasp signature, save/load, the template, folds."""
+"""Non-neural slot captioners: trees exported to arrays, the grasp signatures (images and frames), save/load, the
+template, folds."""
 
 import itertools
+import json
 from pathlib import Path
 
 import numpy as np
@@ -9,13 +11,19 @@ from sklearn.ensemble import ExtraTreesClassifier
 
 from robocap_captioner.experiment import ExperimentConfig, make_folds, run_slot_variant
 from robocap_captioner.slot_classifier import (
+    EMBEDDING_START,
+    GRIP_RESOLUTION,
     HAND_JOINT,
     SlotConfig,
     TreeEnsemble,
     episode_features,
     fit_slot_model,
+    frame_features,
+    frame_grasp_signature,
+    frame_summary,
     grasp_signature,
     load_slot_model,
+    slot_model_from,
     template_caption,
 )
 from robocap_data.dataset import load_dataset
@@ -23,6 +31,7 @@ from robocap_data.domain import ActionKind, has_object
 from robocap_data.language.grading import grade_caption
 from robocap_data.language.vocabulary import DEFAULT_VOCABULARY
 from robocap_msgs_py.config import replace_path
+from robocap_testing.captioner import GRASP_HAND_STD, grasp_action, grasp_frames
 from robocap_testing.episodes import write_synthetic_dataset
 
 
@@ -69,7 +78,7 @@ def _training_set(seed: int) -> tuple[list, list]:
     return [episode_features(*e) for e in eps], truths
 
 
-@pytest.mark.parametrize("variant", ["reference", "slots"])
+@pytest.mark.parametrize("variant", ["reference", "slots_image"])
 def test_saved_models_answer_like_the_fitted_ones_and_fits_are_deterministic(variant: str, tmp_path: Path) -> None:
     feats, truths = _training_set(2)
     cfg = SlotConfig(n_estimators=20, seed=3)
@@ -81,11 +90,85 @@ def test_saved_models_answer_like_the_fitted_ones_and_fits_are_deterministic(var
     loaded = load_slot_model(tmp_path / "m")
     probe, _ = _training_set(9)
     assert [loaded.predict_features(*f) for f in probe] == [model.predict_features(*f) for f in probe]
-    if variant == "slots":  # the grasp signature names the object of unseen episodes
+    if variant == "slots_image":  # the grasp signature names the object of unseen episodes
         assert [model.predict_features(*f)[1] for f in probe] == [t[1] for t in _training_set(9)[1]]
     (tmp_path / "m" / "slot_model.json").write_text("{}")
     with pytest.raises(ValueError, match="not a slot model"):
         load_slot_model(tmp_path / "m")
+
+
+HAND_STD = GRASP_HAND_STD
+
+
+def _frames(rng: np.random.Generator, width: float, code: np.ndarray, t: int = 30) -> np.ndarray:
+    return grasp_action(rng, width, code, t)
+
+
+_frame_set = grasp_frames
+
+
+def test_frame_grasp_signature_reads_the_width_and_the_embedding_before_the_grip_closes() -> None:
+    code = np.arange(10) / 10.0
+    frames = _frames(np.random.default_rng(1), 0.12, code)
+    sig = frame_grasp_signature(frames, HAND_STD)
+    np.testing.assert_allclose(sig, [0.12 / GRIP_RESOLUTION, *code], rtol=1e-5)
+    held = frames.copy()
+    held[:, HAND_JOINT] = 0.12 / HAND_STD  # already holding: the first frame's embedding
+    np.testing.assert_allclose(frame_grasp_signature(held, HAND_STD)[1:], held[0, EMBEDDING_START:])
+    with pytest.raises(ValueError, match="frames"):
+        frame_summary(frames[:, :10])
+    bad = frames.copy()
+    bad[3, 4] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        frame_features(bad, HAND_STD)
+    with pytest.raises(ValueError, match="hand_std"):
+        frame_grasp_signature(frames, 0.0)
+
+
+def test_the_frame_model_names_objects_of_equal_width_and_saves_exactly(tmp_path: Path) -> None:
+    frames, truths = _frame_set(2)
+    cfg = SlotConfig(n_estimators=20, seed=3)
+    model = fit_slot_model([frame_features(f, HAND_STD) for f in frames], truths, "slots", cfg, HAND_STD)
+    assert model.reads_frames and model.input_dim == 22 and model.hand_std == HAND_STD
+    probe, probe_truths = _frame_set(9)
+    assert [model.predict_frames(f)[1] for f in probe] == [t[1] for t in probe_truths]
+    model.save(tmp_path / "m")
+    loaded = load_slot_model(tmp_path / "m")
+    assert [loaded.caption_frames(f) for f in probe] == [model.caption_frames(f) for f in probe]
+    assert [loaded.predict_scored(*loaded.frame_features(f)) for f in probe] == \
+        [model.predict_scored(*model.frame_features(f)) for f in probe]
+    with pytest.raises(ValueError, match="predict_frames"):
+        model.predict(*_episode(np.random.default_rng(0), 0.1, (1, 2, 3)))
+    with pytest.raises(ValueError, match=r"\[T, 22\]"):
+        model.predict_frames(probe[0][:, :20])
+
+
+def test_format_1_models_load_with_their_image_variant(tmp_path: Path) -> None:
+    feats, truths = _training_set(2)
+    model = fit_slot_model(feats, truths, "slots_image", SlotConfig(n_estimators=5))
+    model.save(tmp_path / "m")
+    meta = json.loads((tmp_path / "m" / "slot_model.json").read_text())
+    meta.update(format="robocap-slot-model/1", variant="slots")
+    del meta["hand_std"]
+    (tmp_path / "m" / "slot_model.json").write_text(json.dumps(meta))
+    old = load_slot_model(tmp_path / "m")
+    assert old.variant == "slots_image" and not old.reads_frames
+    assert [old.predict_features(*f) for f in feats] == [model.predict_features(*f) for f in feats]
+
+
+def test_damaged_tree_arrays_are_refused() -> None:
+    feats, truths = _training_set(2)
+    arrays, meta = fit_slot_model(feats, truths, "slots_image", SlotConfig(n_estimators=3)).artifact()
+    assert slot_model_from(arrays, meta).action.input_width == feats[0][0].size
+    for key, damage in (("action.left", lambda a: np.where(a >= 0, 0, a)),  # a loop back to the root
+                        ("action.feature", lambda a: a + 10_000),  # a column the input does not have
+                        ("place.value", lambda a: a[:, :1]),  # fewer classes than named
+                        ("place.threshold", lambda a: np.full_like(a, np.nan))):
+        bad = {**arrays, key: damage(arrays[key])}
+        with pytest.raises(ValueError, match=r"place|action"):
+            slot_model_from(bad, meta)
+    with pytest.raises(ValueError, match="variant"):
+        slot_model_from(arrays, {**meta, "variant": "lstm"})
 
 
 def test_bad_fits_are_refused() -> None:
@@ -93,7 +176,7 @@ def test_bad_fits_are_refused() -> None:
     with pytest.raises(ValueError, match="variant"):
         fit_slot_model(feats, truths, "lstm")
     with pytest.raises(ValueError, match="truths"):
-        fit_slot_model(feats, truths[:-1], "slots")
+        fit_slot_model(feats, truths[:-1], "slots_image")
 
 
 def test_the_template_is_graded_right_for_every_combination() -> None:
@@ -105,12 +188,14 @@ def test_the_template_is_graded_right_for_every_combination() -> None:
 def test_slot_rows_test_every_episode_once_on_the_report_folds(tmp_path: Path) -> None:
     ds = load_dataset(write_synthetic_dataset(tmp_path / "tiny", per_kind=2, seed=3))
     folds = make_folds(ds, replace_path(ExperimentConfig(), {"folds.n_folds": 3}))
-    for variant in ("reference", "slots"):
-        pooled = run_slot_variant(ds, folds, variant, SlotConfig(n_estimators=10))
+    tiny = replace_path(ExperimentConfig(), {"folds.n_folds": 3, "encoder.cae.epochs": 1,
+                                             "encoder.cae.max_train_images": 32})
+    for variant in ("reference", "slots_image", "slots"):
+        pooled = run_slot_variant(ds, folds, variant, SlotConfig(n_estimators=10), tiny)
         assert sorted(pooled.episodes) == list(range(10))
         assert len(pooled.fold_metrics) == 3 and 0.0 <= pooled.metrics["fully_correct"] <= 100.0
         assert pooled.metrics["parsed_rate"] == 100.0  # template captions always parse
-        assert run_slot_variant(ds, folds, variant, SlotConfig(n_estimators=10)).captions == pooled.captions
+        assert run_slot_variant(ds, folds, variant, SlotConfig(n_estimators=10), tiny).captions == pooled.captions
 
 
 def test_heldout_references_are_another_style_that_the_strict_scorer_grades_right() -> None:

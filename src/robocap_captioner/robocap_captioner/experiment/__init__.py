@@ -26,6 +26,8 @@ from robocap_captioner.experiment.deployment import (
 )
 from robocap_captioner.experiment.folds import (
     elbow_k,
+    fit_slot_frame_encoder,
+    fit_slot_variant,
     fold_seed,
     make_folds,
     pool_results,
@@ -58,7 +60,8 @@ __all__ = [
     "FLAT_EXPERIMENT", "GOLDEN_FRAMES", "RESULT_FORMAT", "CaptionedSet", "ElbowResult", "EncodedEpisode",
     "ExperimentConfig", "FoldResult", "PooledResult", "TrainedEncoder", "TrainedModel", "Truth", "VariantResult",
     "build_examples", "build_vocabulary", "caption_and_score", "decode", "elbow_k", "encode_episodes",
-    "fit_deployment_encoder", "fit_fold_encoder", "fold_seed", "golden_caption", "golden_input", "make_folds",
-    "pool_results", "read_experiment_config", "reference_tokens", "run_fold", "run_slot_variant", "score_captions",
-    "train_deployment_model", "train_validation_split", "train_variant", "with_k",
+    "fit_deployment_encoder", "fit_fold_encoder", "fit_slot_frame_encoder", "fit_slot_variant", "fold_seed",
+    "golden_caption", "golden_input", "make_folds", "pool_results", "read_experiment_config", "reference_tokens",
+    "run_fold", "run_slot_variant", "score_captions", "train_deployment_model", "train_validation_split",
+    "train_variant", "with_k",
 ]

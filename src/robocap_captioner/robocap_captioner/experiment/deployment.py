@@ -12,6 +12,7 @@ from robocap_captioner.experiment.steps import (
     build_vocabulary,
     decode,
     encode_episodes,
+    episode_arrays,
     fit_fold_encoder,
     reference_tokens,
     score_captions,
@@ -19,6 +20,7 @@ from robocap_captioner.experiment.steps import (
     truth_of,
 )
 from robocap_captioner.seq2seq import CaptionModel
+from robocap_captioner.slot_classifier import SlotModel
 from robocap_captioner.training import TrainHistory
 from robocap_captioner.vocabulary import WordVocabulary
 from robocap_data.dataset import Dataset, DatasetEpisode
@@ -83,17 +85,21 @@ def train_deployment_model(dataset: Dataset, train_ids: Sequence[int], val_ids: 
 
 
 
-def caption_and_score(model: CaptionModel, vocab: WordVocabulary, encoder: FrameEncoder,
+def caption_and_score(model: CaptionModel | SlotModel, vocab: WordVocabulary, encoder: FrameEncoder,
                       episodes: Sequence[DatasetEpisode], beam_size: int = 5,
                       length_penalty: float = 1.0) -> CaptionedSet:
-    """Caption each episode (whole action, offline) with a model and its frame encoder, and score them."""
+    """Caption each episode (whole action, offline) with a model (seq2seq, or a frame-reading slot classifier)
+    and its frame encoder, and score them."""
     if not episodes:
         raise ValueError("episodes: empty")
-    variant = model.config.variant
-    decoded = [decode(model, e.inputs(variant), vocab, beam_size, length_penalty)
-               for e in encode_episodes(encoder, episodes)]
+    if isinstance(model, SlotModel):
+        words = [model.caption_frames(encoder.features(*episode_arrays(ep))).split() for ep in episodes]
+    else:
+        variant = model.config.variant
+        words = [decode(model, e.inputs(variant), vocab, beam_size, length_penalty).words
+                 for e in encode_episodes(encoder, episodes)]
     truths = tuple(truth_of(ep) for ep in episodes)
-    metrics, grades = score_captions([d.words for d in decoded], [reference_tokens(ep) for ep in episodes], truths)
-    return CaptionedSet(tuple(ep.index for ep in episodes), truths, tuple(d.text for d in decoded), tuple(grades),
-                        metrics)
+    metrics, grades = score_captions(words, [reference_tokens(ep) for ep in episodes], truths)
+    return CaptionedSet(tuple(ep.index for ep in episodes), truths, tuple(" ".join(w) for w in words),
+                        tuple(grades), metrics)
 

@@ -21,8 +21,10 @@ No ROS here; `evaluate.py` runs the folds in parallel and `report.py` writes the
 import time
 import warnings
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
+import numpy.typing as npt
 from sklearn.exceptions import ConvergenceWarning
 
 from robocap_captioner.cross_validation import Fold, stratified_folds
@@ -39,9 +41,20 @@ from robocap_captioner.experiment.steps import (
     train_variant,
     truth_of,
 )
-from robocap_captioner.slot_classifier import SlotConfig, episode_features, fit_slot_model, template_caption
-from robocap_data.dataset import Dataset
+from robocap_captioner.slot_classifier import (
+    FRAME_VARIANTS,
+    HAND_JOINT,
+    SlotConfig,
+    SlotModel,
+    episode_features,
+    fit_slot_model,
+    frame_features,
+    template_caption,
+)
+from robocap_data.dataset import Dataset, DatasetEpisode
 from robocap_data.language.tokens import normalize_caption
+from robocap_segmenter.bpe import BPEConfig
+from robocap_segmenter.frame_encoder import FrameEncoder, fit_frame_encoder
 from robocap_segmenter.quantizer import choose_k_by_elbow, elbow_curve
 
 
@@ -178,23 +191,66 @@ def pool_results(dataset: Dataset, folds: Sequence[FoldResult], variant: str) ->
 # Non-neural slot rows (robocap_captioner.slot_classifier)
 
 
+def fit_slot_frame_encoder(episodes: Sequence[DatasetEpisode], config: ExperimentConfig, seed: int) -> FrameEncoder:
+    """The frame encoder the `slots` row reads frames through: the experiment's CAE and standardizer fitted on
+    `episodes` with `seed`. `slots` reads only the standardised frames, so K-means and BPE are fitted at their
+    smallest (k = 2, no merges) to save time; the CAE and standardizer do not depend on them."""
+    n = sum(ep.frames for ep in episodes)
+    encoder, _ = fit_frame_encoder([episode_arrays(ep) for ep in episodes], config.cae_config(seed),
+                                   replace(config.kmeans_config(seed, min(2, n)), n_init=1), BPEConfig(num_merges=0),
+                                   seed=seed, progress=False)
+    return encoder
+
+
+def slot_features(variant: str, episodes: Sequence[DatasetEpisode], config: SlotConfig,
+                  encoder: FrameEncoder | None = None) -> list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]]:
+    """The (summary, grasp signature) inputs of `variant` for each episode: `episode_features` for the episode
+    variants, the `frame_features` of the encoder's standardised frames for `slots` (which needs `encoder`)."""
+    if variant not in FRAME_VARIANTS:
+        return [episode_features(*episode_arrays(ep), config) for ep in episodes]
+    if encoder is None:
+        raise ValueError(f"variant {variant!r} reads standardised frames: give the frame encoder")
+    hand_std = float(encoder.scaler.std[HAND_JOINT])
+    return [frame_features(encoder.features(*episode_arrays(ep)), hand_std) for ep in episodes]
+
+
+def fit_slot_variant(variant: str, episodes: Sequence[DatasetEpisode], config: SlotConfig,
+                     encoder: FrameEncoder | None = None) -> SlotModel:
+    """`variant` fitted on `episodes` (for `slots`, on frames through `encoder`)."""
+    hand_std = float(encoder.scaler.std[HAND_JOINT]) if encoder is not None else 1.0
+    return fit_slot_model(slot_features(variant, episodes, config, encoder), [truth_of(ep) for ep in episodes],
+                          variant, config, hand_std)
+
+
 def run_slot_variant(dataset: Dataset, folds: Sequence[Fold], variant: str,
-                     config: SlotConfig | None = None) -> PooledResult:
-    """A slot classifier variant ('reference' or 'slots') on the same folds, pooled like `pool_results`.
+                     config: SlotConfig | None = None, experiment: ExperimentConfig | None = None) -> PooledResult:
+    """A slot classifier variant (`slot_classifier.SLOT_VARIANTS`) on the same folds, pooled like `pool_results`.
 
     Each fold fits on its training and validation episodes (no early stopping needs the validation split) and
-    captions its test episodes with the template; the captions are scored like the neural variants'.
+    captions its test episodes with the template; the captions are scored like the neural variants'. `slots` reads
+    frames through a frame encoder fitted on the same episodes per fold (`fit_slot_frame_encoder`, seed
+    `experiment.seed + fold`, the experiment's CAE).
     """
     cfg = config if config is not None else SlotConfig()
+    exp = experiment if experiment is not None else ExperimentConfig()
     eps = dataset.episodes
     needed = sorted({i for f in folds for i in (*f.train, *f.validation, *f.test)})
-    features = {i: episode_features(*episode_arrays(eps[i]), cfg) for i in needed}
+    shared = ({} if variant in FRAME_VARIANTS else
+              dict(zip(needed, slot_features(variant, [eps[i] for i in needed], cfg), strict=True)))
     episodes: list[int] = []
     captions: list[str] = []
     fold_metrics: list[dict[str, float]] = []
     for f in sorted(folds, key=lambda f: f.index):
         fit_ids = [*f.train, *f.validation]
-        model = fit_slot_model([features[i] for i in fit_ids], [truth_of(eps[i]) for i in fit_ids], variant, cfg)
+        if variant in FRAME_VARIANTS:
+            encoder = fit_slot_frame_encoder([eps[i] for i in fit_ids], exp, fold_seed(exp, f.index))
+            ids = [*fit_ids, *f.test]
+            features = dict(zip(ids, slot_features(variant, [eps[i] for i in ids], cfg, encoder), strict=True))
+            hand_std = float(encoder.scaler.std[HAND_JOINT])
+        else:
+            features, hand_std = shared, 1.0
+        model = fit_slot_model([features[i] for i in fit_ids], [truth_of(eps[i]) for i in fit_ids], variant, cfg,
+                               hand_std)
         fold_caps = [template_caption(*model.predict_features(*features[i])) for i in f.test]
         m, _ = score_captions([normalize_caption(c) for c in fold_caps], [reference_tokens(eps[i]) for i in f.test],
                               [truth_of(eps[i]) for i in f.test])
