@@ -1,6 +1,6 @@
 """Train a deployable captioner and write it as a model bundle.
 
-    train --dataset DIR --out BUNDLE_DIR [--variant {vanilla,explicit,implicit,hybrid,all}] [--seed S]
+    train --dataset DIR --out BUNDLE_DIR [--variant {vanilla,explicit,implicit,hybrid,slots,all}] [--seed S]
     train --generate 50 --dataset-seed 0 --out BUNDLE_DIR ...
 
 (`ros2 run robocap_captioner train ...` once installed.) The episodes are split 45/5 (stratified by action:
@@ -9,7 +9,9 @@ fitted on the 45 training episodes only, the seq2seq variant is trained on them 
 validation episodes, and the bundle is written atomically (robocap_captioner.model_bundle.save_bundle) with its
 provenance (dataset seed and manifest sha256, split, seeds, configs, training history, library versions),
 its validation metrics and, with `--fresh N`, the metrics on N freshly generated episodes (another seed,
-never seen). `--variant all` writes one bundle per variant under BUNDLE_DIR/<variant>.
+never seen). `--variant all` writes one bundle per seq2seq variant under BUNDLE_DIR/<variant>. `--variant slots`
+writes the slot classifier beyond the paper (robocap_captioner.slot_classifier, seed `--seed`) fitted on the same
+45 training episodes through the same frame encoder, and validated on the same 5.
 
 Errors in the arguments print one line `error: --option: problem; fix` and exit 2.
 """
@@ -50,6 +52,7 @@ from robocap_captioner.experiment import (
     train_validation_split,
 )
 from robocap_captioner.seq2seq import VARIANTS
+from robocap_captioner.slot_classifier import FRAME_VARIANTS, SlotConfig
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
 from robocap_msgs_py.config import OptionTable, to_dict
@@ -69,8 +72,9 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     add_dataset_options(p, bags=True)
     p.add_argument("--out", required=True, metavar="BUNDLE_DIR", help="bundle directory to write (replaced)")
-    p.add_argument("--variant", choices=[*VARIANTS, "all"], default=DEFAULT_VARIANT,
-                   help="captioner variant; 'all' writes BUNDLE_DIR/<variant> for each")
+    p.add_argument("--variant", choices=[*VARIANTS, *FRAME_VARIANTS, "all"], default=DEFAULT_VARIANT,
+                   help="captioner variant ('slots': the slot classifier beyond the paper); 'all' writes "
+                        "BUNDLE_DIR/<variant> for each seq2seq variant")
     p.add_argument("--val-group", type=int_option(0), default=0,
                    help="which of the 10 stratified groups validates (the rest trains)")
     p.add_argument("--split-seed", type=int_option(0), default=0, help="seed of the stratified split")
@@ -84,7 +88,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
 
 def experiment_config(table: OptionTable, args: argparse.Namespace) -> ExperimentConfig:
     """The ExperimentConfig of the options (a bad value exits 2 with one line naming its option)."""
-    variants = tuple(VARIANTS) if args.variant == "all" else (args.variant,)
+    # A slot-classifier bundle trains no seq2seq variant; the config's variants are then unused.
+    variants = tuple(VARIANTS) if args.variant in ("all", *FRAME_VARIANTS) else (args.variant,)
     return table.build(ExperimentConfig, args, ExperimentConfig(variants=variants))
 
 
@@ -130,6 +135,8 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
     train_ids, val_ids = train_validation_split(dataset, 10, args.split_seed, args.val_group)
     fitted = fit_deployment_encoder(dataset, train_ids, config, progress=progress)
     val_eps = [dataset.episodes[i] for i in val_ids]
+    if args.variant in FRAME_VARIANTS:
+        return [_train_slot_bundle(args, config, dataset, fresh, saving, train_ids, val_ids, fitted)]
     out: list[tuple[Path, str]] = []
     decoding = config.decode
     for variant in config.variants:
@@ -178,6 +185,67 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
         save_bundle(path, trained.model, trained.vocab, fitted.encoder, provenance, metrics)
         out.append((path, "\n".join(lines)))
     return out
+
+
+def _provenance(args: argparse.Namespace, config: ExperimentConfig, dataset: Any, train_ids: Sequence[int],
+                val_ids: Sequence[int], fitted: Any) -> dict[str, Any]:
+    """The provenance fields every bundle of `train` has (data, split, segmenter, machine, command)."""
+    from robocap_data.dataset import episodes_sha256
+
+    return {
+        "dataset_seed": int(dataset.manifest.seed) if dataset.manifest.seed is not None else -1,
+        "fold": -1,
+        "train_seed": config.seed,
+        "dataset_manifest_sha256": manifest_sha256(dataset),
+        "dataset_episodes_sha256": episodes_sha256(dataset.manifest),
+        "dataset_episodes": len(dataset.episodes),
+        "split": {"scheme": f"stratified 10 groups, seed {args.split_seed}, group {args.val_group} validates",
+                  "split_seed": args.split_seed, "val_group": args.val_group, "train": list(train_ids),
+                  "validation": list(val_ids)},
+        "segmenter_fit": fitted.report.to_dict(),
+        "git_commit": git_commit(Path(__file__).resolve().parent),
+        "command": ["train", *getattr(args, "argv", [])],
+        "torch_threads": torch.get_num_threads(),
+        "cpu": cpu_model(),
+    }
+
+
+def _train_slot_bundle(args: argparse.Namespace, config: ExperimentConfig, dataset: Any, fresh: Any | None,
+                       saving: list[tuple[Path, bytes | None]] | None, train_ids: Sequence[int],
+                       val_ids: Sequence[int], fitted: Any) -> tuple[Path, str]:
+    """Fit the slot classifier `args.variant` on the training episodes through the fitted frame encoder, score it
+    on the validation (and fresh) episodes, and save it as a slot-classifier bundle."""
+    from robocap_captioner.experiment import fit_slot_variant
+    from robocap_captioner.model_bundle import save_slot_bundle, template_vocabulary
+
+    start = time.perf_counter()
+    slot_config = SlotConfig(seed=config.seed)
+    model = fit_slot_variant(args.variant, [dataset.episodes[i] for i in train_ids], slot_config, fitted.encoder)
+    fit_seconds = time.perf_counter() - start
+    vocab = template_vocabulary(model)
+    val = caption_and_score(model, vocab, fitted.encoder, [dataset.episodes[i] for i in val_ids])
+    metrics: dict[str, Any] = flat_metrics("val_", val.metrics)
+    lines = [summary_line(f"{args.variant} validation", val.metrics)]
+    provenance = _provenance(args, config, dataset, train_ids, val_ids, fitted)
+    provenance.update({
+        "slot_variant": args.variant,
+        "slot_config": to_dict(slot_config),
+        "experiment_config": to_dict(config),
+        "seconds": {"segmenter": fitted.seconds, "slot_model": fit_seconds},
+        "validation": val.to_dict(),
+    })
+    if fresh is not None:
+        fresh_set = caption_and_score(model, vocab, fitted.encoder, list(fresh.episodes))
+        metrics.update(flat_metrics("fresh_", fresh_set.metrics))
+        lines.append(summary_line(f"{args.variant} fresh seed {fresh.manifest.seed}", fresh_set.metrics))
+        provenance["fresh"] = {"dataset_seed": fresh.manifest.seed, "num_episodes": len(fresh.episodes),
+                               "dataset_manifest_sha256": manifest_sha256(fresh), **fresh_set.to_dict()}
+    path = Path(args.out)
+    if saving is not None:
+        manifest = path / "manifest.json"
+        saving.append((path, manifest.read_bytes() if manifest.is_file() else None))
+    save_slot_bundle(path, model, fitted.encoder, provenance, metrics)
+    return path, "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

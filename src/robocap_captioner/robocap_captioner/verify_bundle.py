@@ -53,11 +53,12 @@ def recipe_arguments(provenance: dict[str, Any]) -> list[str]:
     from robocap_captioner.experiment import read_experiment_config
 
     config = read_experiment_config(provenance["experiment_config"])
-    if len(config.variants) != 1:
+    slot_variant = provenance.get("slot_variant")  # a slot-classifier bundle: its config's variants are unused
+    if slot_variant is None and len(config.variants) != 1:
         raise ConfigError("variants", f"a bundle holds one variant, its recipe names {list(config.variants)}")
     split = provenance["split"]
     _, table = train.build_parser()
-    args = ["--variant", config.variants[0], "--split-seed", str(split["split_seed"]),
+    args = ["--variant", str(slot_variant or config.variants[0]), "--split-seed", str(split["split_seed"]),
             "--val-group", str(split["val_group"]), *table.argv(config)]
     fresh = provenance.get("fresh")
     if fresh:
@@ -93,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """0: every metric reproduced; 1: a mismatch; 2: bad arguments or bundle."""
     from robocap_captioner import train
     from robocap_captioner.cli_common import CliError, load_dataset_dir
-    from robocap_captioner.model_bundle import SEQ2SEQ_FILE, load_bundle
+    from robocap_captioner.model_bundle import SEQ2SEQ_FILE, SLOT_MODEL_FILE, load_bundle
     from robocap_data.bundle import BundleError, default_bundle_path
     from robocap_data.dataset import episodes_sha256
 
@@ -132,7 +133,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return status
         again = load_bundle(out)
         same_data = again.provenance["dataset_episodes_sha256"] == prov["dataset_episodes_sha256"]
-        same_weights = sha256_file(out / SEQ2SEQ_FILE) == sha256_file(bundle_path / SEQ2SEQ_FILE)
+        weights = SLOT_MODEL_FILE if "slot_variant" in prov else SEQ2SEQ_FILE
+        same_weights = sha256_file(out / weights) == sha256_file(bundle_path / weights)
         checks = compare(shipped.metrics, again.metrics, args.bleu_tolerance)
     seconds = time.perf_counter() - started
 
@@ -141,7 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         value = "missing" if c.reproduced is None else f"{c.reproduced:.2f}"
         print(f"{c.name:<24} {c.recorded:>9.2f} {value:>11}  {'yes' if c.ok else 'NO'}")
     recorded_cpu = str(prov.get("cpu", "not recorded"))
-    print(f"same episodes: {'yes' if same_data else 'NO'}; bit-identical seq2seq weights: "
+    print(f"same episodes: {'yes' if same_data else 'NO'}; bit-identical weights: "
           f"{'yes' if same_weights else 'no'}; {seconds:.0f} s")
     if not same_data:
         print(f"the simulator made other episodes than the bundle was trained on: the simulator changed, or this CPU "

@@ -189,3 +189,30 @@ def test_the_captioner_node_captions_closed_actions_with_a_slots_bundle(tmp_path
         probe.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_train_writes_a_slots_bundle_whose_recipe_replays(tmp_path: Path) -> None:
+    from robocap_captioner import train, verify_bundle
+    from robocap_data.dataset import load_dataset
+    from robocap_testing.captioner import TINY_OPTIONS
+    from robocap_testing.episodes import write_synthetic_dataset
+
+    data = write_synthetic_dataset(tmp_path / "tiny", per_kind=2, seed=3)
+    argv = ["--dataset", str(data), "--out", str(tmp_path / "b"), "--variant", "slots", "--quiet", *TINY_OPTIONS]
+    assert train.main(argv) == 0
+    b = load_bundle(tmp_path / "b")
+    assert b.variant == "slots" and b.input_dim == b.frame_encoder.frame_dim
+    prov = b.provenance
+    assert prov["slot_variant"] == "slots" and len(prov["split"]["validation"]) == 1
+    assert "val_fully_correct" in b.metrics
+    recipe = verify_bundle.recipe_arguments(prov)
+    assert recipe[:2] == ["--variant", "slots"]
+    ds = load_dataset(data)
+    from robocap_captioner.experiment.steps import episode_arrays
+
+    # Live and offline agree: the bundle captions the frame encoder's frames of an episode as the model does.
+    feats = b.frame_encoder.features(*episode_arrays(ds.episodes[0]))
+    assert isinstance(b.model, SlotModel) and b.caption(feats).text == b.model.caption_frames(feats)
+    # The recorded recipe replays to the same bundle: the slot model file is bit-identical.
+    assert train.main(["--dataset", str(data), "--out", str(tmp_path / "again"), "--quiet", *recipe]) == 0
+    assert (tmp_path / "again" / SLOT_MODEL_FILE).read_bytes() == (tmp_path / "b" / SLOT_MODEL_FILE).read_bytes()
