@@ -72,7 +72,7 @@ def test_live_tokens_and_captions_equal_offline_on_the_same_frames(live_run: Liv
         assert tuple(encoder.cluster_ids(closed.features)) == closed.cluster_ids
         tokens = encoder.tokens(closed.cluster_ids)
         assert tuple(tokens) == detail.tokens == closed.tokens
-        inputs = np.asarray(tokens, dtype=np.int64) if bundle.config.uses_tokens else closed.features
+        inputs = np.asarray(tokens, dtype=np.int64) if bundle.uses_tokens else closed.features
         assert bundle.caption(inputs, beam_size=5).text == detail.caption
         # Those frames are the simulator's: the same ticks, joints and image embeddings. A Twist has no stamp, so
         # on a loaded machine one can be read after the next JointState and go with that frame instead.
