@@ -51,6 +51,7 @@ from robocap_captioner.experiment import (
 )
 from robocap_captioner.seq2seq import VARIANTS
 from robocap_data.stream.boundaries import fit_end_pose
+from robocap_data.stream.end_pose import EndPoseModel
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
 from robocap_msgs_py.config import OptionTable, to_dict
@@ -131,7 +132,12 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
     train_ids, val_ids = train_validation_split(dataset, 10, args.split_seed, args.val_group)
     fitted = fit_deployment_encoder(dataset, train_ids, config, progress=progress)
     val_eps = [dataset.episodes[i] for i in val_ids]
-    end_pose = fit_end_pose(dataset.episodes[i].recording for i in train_ids)
+    try:
+        end_pose: EndPoseModel | None = fit_end_pose(dataset.episodes[i].recording for i in train_ids)
+    except ValueError as exc:  # e.g. no action pauses inside: nothing tells its end from a pause; stillness only
+        end_pose = None
+        if progress:
+            print(f"no end-pose model ({exc}): the segmenter will close actions by stillness only")
     out: list[tuple[Path, str]] = []
     decoding = config.decode
     for variant in config.variants:

@@ -125,6 +125,8 @@ def test_the_same_seed_trains_bit_identical_weights_on_a_tiny_recipe(tmp_path: P
         assert train.main(["--dataset", str(dataset), "--out", str(bundles[name]), "--variant", "hybrid", "--quiet",
                            *TINY_OPTIONS, "--seed", seed]) == 0
     assert _digest(bundles["a"]) == _digest(bundles["b"])
+    # The synthetic actions never pause inside: no end-pose model can be fitted, the bundle closes by stillness only.
+    assert "end_pose_model" not in json.loads((bundles["a"] / "manifest.json").read_text())
     assert _digest(bundles["a"])["seq2seq.safetensors"] != _digest(bundles["c"])["seq2seq.safetensors"]
 
 
