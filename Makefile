@@ -92,7 +92,7 @@ bench-end: build
 	scripts/ros2run robocap_sim bench_end $(if $(DATASET),--dataset $(DATASET))
 
 # The same live: caption latency after the end of motion with and without hints, split/merged/lost, at real time
-# (about 30 min). DATASET= fits the end-pose model into a temporary copy of the bundle (for a bundle without one).
+# (about 35 min on 2 loaded cores). DATASET= fits the end-pose model into a temporary copy of the bundle (for a bundle without one).
 bench-end-live: build
 	$(ENV)
 	scripts/ros2run robocap_captioner bench_end_live --out docs/results/bench/end_live \
