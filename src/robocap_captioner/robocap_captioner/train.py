@@ -54,6 +54,7 @@ from robocap_captioner.experiment import (
 from robocap_captioner.seq2seq import VARIANTS
 from robocap_captioner.slot_classifier import FRAME_VARIANTS, SlotConfig
 from robocap_data.stream.boundaries import fit_end_pose
+from robocap_data.stream.end_pose import EndPoseModel
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
 from robocap_msgs_py.config import OptionTable, to_dict
@@ -137,11 +138,11 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
     fitted = fit_deployment_encoder(dataset, train_ids, config, progress=progress)
     val_eps = [dataset.episodes[i] for i in val_ids]
     try:
-        end_pose = fit_end_pose(dataset.episodes[i].recording for i in train_ids)
-    except ValueError as e:  # e.g. a tiny dataset without pauses: the segmenter then closes actions by stillness
+        end_pose: EndPoseModel | None = fit_end_pose(dataset.episodes[i].recording for i in train_ids)
+    except ValueError as exc:  # e.g. no action pauses inside: nothing tells its end from a pause; stillness only
         end_pose = None
-        print(f"note: no end-pose model in the bundle ({e}); without hints, actions end after hold_time_s",
-              file=sys.stderr)
+        if progress:
+            print(f"no end-pose model ({exc}): the segmenter will close actions by stillness only")
     if args.variant in FRAME_VARIANTS:
         return [_train_slot_bundle(args, config, dataset, fresh, saving, train_ids, val_ids, fitted)]
     out: list[tuple[Path, str]] = []
