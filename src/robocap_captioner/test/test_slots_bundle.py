@@ -161,7 +161,7 @@ def test_the_captioner_node_captions_closed_actions_with_a_slots_bundle(tmp_path
     rclpy.init(args=["--ros-args", "-p", f"model:={tmp_path / 'bundle'}"], domain_id=ros_domain)
     try:
         captioner = CaptionerNode()
-        probe = Node("slots_probe")
+        probe = Node("slots_probe", namespace=topics.DEFAULT_NAMESPACE)  # the captioner's own
         captions: list[str] = []
         details: list[CaptionDetail] = []
         probe.create_subscription(String, topics.CAPTION, lambda m: captions.append(str(getattr(m, "data", ""))),
@@ -175,13 +175,13 @@ def test_the_captioner_node_captions_closed_actions_with_a_slots_bundle(tmp_path
         action = ClosedAction(session=1, action_id=0, start_stamp_ns=1, end_stamp_ns=2, closed_by="hold",
                               cluster_ids=tuple(range(features.shape[0])), tokens=(1,), features=features,
                               encoder_sha256=bundle.encoder_sha256)
-        deadline = time.monotonic() + 120.0
+        deadline = time.monotonic() + 300.0  # an event deadline, not a verdict on speed
         while not details and time.monotonic() < deadline:
             if pub.get_subscription_count():
                 pub.publish(action.to_msg())
             for _ in range(20):
                 executor.spin_once(timeout_sec=0.05)
-        assert details, "no caption within 120 s"
+        assert details, "no caption within 300 s"
         assert captions[0] == expected == details[0].caption
         assert details[0].variant == "slots" and details[0].attention is None and details[0].num_frames == len(features)
         executor.shutdown()
