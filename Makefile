@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live params clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval learning-curve verify-bundle bench bench-generator bench-live params clean
 
 setup: $(VENV)/.installed
 
@@ -70,6 +70,19 @@ eval: build
 	test -f data/dataset/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 50 \
 	    --captions-per-episode 20 --seed 0 --out data/dataset
 	scripts/ros2run robocap_captioner evaluate --dataset data/dataset --out out/eval
+
+# Fully right vs training episodes for every variant (not part of `make eval`: the paper variants at 250 episodes
+# train for a long time on 2 cores). Pool: the 250 episodes of `make train`; test: 50 episodes of seed 5 (untuned).
+# SIZES=10,25 VARIANTS=reference,slots REPEATS=3 narrow it; `--merge` pools separate runs into one curve.
+learning-curve: build
+	$(ENV)
+	test -f data/dataset_250/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 250 \
+	    --captions-per-episode 20 --seed 2000 --out data/dataset_250
+	test -f data/dataset_seed5/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 50 \
+	    --captions-per-episode 20 --seed 5 --out data/dataset_seed5
+	python -m robocap_captioner.learning_curve --pool data/dataset_250 --test data/dataset_seed5 \
+	    --out out/learning_curve $(if $(SIZES),--sizes $(SIZES)) $(if $(VARIANTS),--variants $(VARIANTS)) \
+	    $(if $(REPEATS),--repeats $(REPEATS))
 
 # Before changing the shipped bundle or the training code: retrain the shipped recipe, compare its recorded metrics.
 # It regenerates the bundle's dataset; `make verify-bundle DATASET=data/dataset_250` reuses one with the same episodes.
