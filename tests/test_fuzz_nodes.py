@@ -27,7 +27,6 @@ from std_msgs.msg import Header, String
 
 from robocap_captioner.live_graph import GraphConfig, LiveGraph
 from robocap_captioner.model_bundle import load_bundle
-from robocap_captioner.seq2seq import check_input_sequence
 from robocap_data.bundle import default_bundle_path
 from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import (
@@ -195,7 +194,7 @@ class Fuzzer:
         return String(data=json.dumps(self._json_value()))
 
 
-def _invalid_in_itself(topic: str, msg: Any, config: Any, sha: str) -> bool:
+def _invalid_in_itself(topic: str, msg: Any, bundle: Any, sha: str) -> bool:
     """Whether the node must reject this message whatever came before (its content alone is bad)."""
     try:
         if topic == topics.JOINT_STATES:
@@ -211,8 +210,8 @@ def _invalid_in_itself(topic: str, msg: Any, config: Any, sha: str) -> bool:
             if action.encoder_sha256 != sha:
                 return True
             try:
-                inputs = np.asarray(action.tokens, dtype=np.int64) if config.uses_tokens else action.features
-                check_input_sequence(config, inputs)
+                inputs = np.asarray(action.tokens, dtype=np.int64) if bundle.uses_tokens else action.features
+                bundle.check_inputs(inputs)
             except (ValueError, OverflowError):
                 return True
     except MessageRejected:
@@ -301,7 +300,7 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
                 for topic, (pub, make) in pubs.items():
                     msg = make()
                     sent[topic] += 1
-                    invalid[topic] += _invalid_in_itself(topic, msg, bundle.config, sha)
+                    invalid[topic] += _invalid_in_itself(topic, msg, bundle, sha)
                     pub.publish(msg)
             before = graph.record.diagnostics_received
             # Flow control: every message counted before the next batch. The sensor subscriptions are best effort,
