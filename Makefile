@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval learning-curve verify-bundle bench bench-generator bench-live params clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live params clean
 
 setup: $(VENV)/.installed
 
@@ -74,6 +74,7 @@ eval: build
 # Fully right vs training episodes for every variant (not part of `make eval`: the paper variants at 250 episodes
 # train for a long time on 2 cores). Pool: the 250 episodes of `make train`; test: 50 episodes of seed 5 (untuned).
 # SIZES=10,25 VARIANTS=reference,slots REPEATS=3 narrow it; `--merge` pools separate runs into one curve.
+.PHONY: learning-curve
 learning-curve: build
 	$(ENV)
 	test -f data/dataset_250/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 250 \
