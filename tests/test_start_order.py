@@ -55,9 +55,9 @@ def _segmenter(graph: LiveGraph) -> dict[str, str]:
 
 
 def _release_first_action(graph: LiveGraph) -> None:
-    """`ros2 param set /robocap_sim start_still_s 0.0` (and speed_factor 5.0): the robot, at rest so far, starts its
-    first action."""
-    client = graph.node.create_client(SetParameters, "/robocap_sim/set_parameters")
+    """`ros2 param set /robot/robocap_sim start_still_s 0.0` (and speed_factor 5.0): the robot, at rest so far,
+    starts its first action."""
+    client = graph.node.create_client(SetParameters, "robocap_sim/set_parameters")  # in the graph's namespace
     try:
         graph.wait_until(lambda: client.service_is_ready(), EVENT_TIMEOUT_S, "the simulator's parameter service")
         request = SetParameters.Request(parameters=[Parameter("speed_factor", value=5.0).to_parameter_msg(),
