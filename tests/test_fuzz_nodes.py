@@ -46,8 +46,9 @@ pytestmark = pytest.mark.ros
 
 MODEL = os.environ.get("ROBOCAP_TEST_MODEL", "")
 MESSAGES = int(os.environ.get("ROBOCAP_FUZZ_MESSAGES", "100"))
-"""Per topic. 100 in `make test`: since the resampling intake, a batch's flow control takes up to 20 s on a loaded
-machine (not yet understood), and 200 ran past pytest's 600 s; the long mode sends 10,000."""
+"""Per topic; 100 in `make test` (22 s here). KNOWN OPEN DEFECT: with seed 0 and 200 per topic the run never ends
+since the resampling intake (one of messages 101-200 is never counted, or stops a node's reports); to be found with
+ROBOCAP_FUZZ_MESSAGES=200 before the long mode (10,000) is rerun."""
 SEED = int(os.environ.get("ROBOCAP_FUZZ_SEED", "0"))
 BATCH = 10
 S = 1_000_000_000
