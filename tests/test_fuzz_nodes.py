@@ -45,12 +45,12 @@ from robocap_testing.plugin import node_logs
 pytestmark = pytest.mark.ros
 
 MODEL = os.environ.get("ROBOCAP_TEST_MODEL", "")
-MESSAGES = int(os.environ.get("ROBOCAP_FUZZ_MESSAGES", "100"))
-"""Per topic; 100 in `make test` (22 s here). KNOWN OPEN DEFECT: with seed 0 and 200 per topic the run never ends
-since the resampling intake (one of messages 101-200 is never counted, or stops a node's reports); to be found with
-ROBOCAP_FUZZ_MESSAGES=200 before the long mode (10,000) is rerun."""
+MESSAGES = int(os.environ.get("ROBOCAP_FUZZ_MESSAGES", "200"))
+"""Per topic; 200 in `make test` (about 25 s here)."""
 SEED = int(os.environ.get("ROBOCAP_FUZZ_SEED", "0"))
 BATCH = 10
+BATCH_DEADLINE_S = 120.0
+"""A batch is counted in about 1 s here (20 s under load); this bounds a stall with a message saying what."""
 S = 1_000_000_000
 PERIOD = 300_000_000
 FLOATS = [0.0, -0.0, 1e-300, -1e300, 1e308, math.nan, math.inf, -math.inf, 0.5, -3.0]
@@ -247,8 +247,13 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
     sha = str(bundle.manifest["files"]["frame_encoder.safetensors"]["sha256"])
     vocab = bundle.config.token_vocab_size if bundle.uses_tokens else 50
     diag_fast = {"diagnostics_period_s": 0.2, "warn_throttle_s": 5.0}
+    # The fuzzed boundary hints leave the segmenter with hints in use and out of sync (the fuzz ends on a clock
+    # reset or a gap), and a joiner with hints in use syncs after hold_time_s x boundary_fallback_factor of
+    # stillness (3 s x 4), not 3 s: the simulator holds still for longer than that before its one real action.
+    sim = {"start_still_s": 14.0}
     graph = LiveGraph(GraphConfig(actions=1, speed_factor=5.0, seed=4, model=MODEL, domain_id=ros_domain,
-                                  log_dir=tmp_path, parameters={"segmenter": diag_fast, "captioner": diag_fast}))
+                                  log_dir=tmp_path, parameters={"segmenter": diag_fast, "captioner": diag_fast,
+                                                                "sim": sim}))
     fuzzer = Fuzzer(SEED)
     sent: Counter[str] = Counter()
     invalid: Counter[str] = Counter()
@@ -313,9 +318,14 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
             # reporting (each sent 3 reports with unchanged counts, so it is idle, its queues empty) is taken as
             # such a loss (allowed on best-effort topics only, and bounded below). `missing()` is cumulative.
             last, stuck_since, reports_then = missing(), time.monotonic(), report_counts()
+            batch_deadline = time.monotonic() + BATCH_DEADLINE_S
             while any(n != lost[t] for t, n in last.items()) or graph.record.diagnostics_received <= before:
                 for name in ("segmenter", "captioner"):
                     assert graph.processes[name].poll() is None, f"the {name} died"
+                assert time.monotonic() < batch_deadline, (
+                    f"batch {start // BATCH}: waited {BATCH_DEADLINE_S:.0f} s for every message to be counted; "
+                    f"still missing {last} (lost so far {dict(lost)}), reports {report_counts()} "
+                    f"(at the last change {reports_then}); diagnostics {graph.record.diagnostics}")
                 graph.spin_for(0.05)
                 now = missing()
                 if now != last:
@@ -352,7 +362,8 @@ def test_fuzzed_messages_on_every_topic_never_break_a_node(ros_domain: int, tmp_
         codes = graph.stop()
     logs = node_logs(tmp_path)
     assert codes == {"sim": 0, "captioner": 0, "segmenter": 0}, logs
-    assert len(record.outcomes) == 1 and record.outcomes[0].caption is not None, logs
+    assert len(record.outcomes) == 1 and record.outcomes[0].caption is not None, (
+        logs + f"\nsegmenter diagnostics after the real action: {record.diagnostics.get('robocap_segmenter')}")
     outcome = record.outcomes[0]
     assert outcome.caption is not None
     print(f"afterwards: {outcome.truth.kind} {outcome.truth.object_name} {outcome.truth.place} -> "

@@ -190,6 +190,30 @@ def test_stale_duplicate_and_reset_stamps() -> None:
     assert [f.stamp_ns for f in resampler.add_image(T0 - 100 * 10**9, image)] == [T0 - 100 * 10**9]
 
 
+def test_a_far_future_stamp_on_any_source_costs_no_walk_through_empty_ticks() -> None:
+    """One message stamped 100 years ahead (a hostile or broken publisher) is decided at once: the grid does not
+    step through the ~1e10 empty ticks up to it (this hung the segmenter in tests/test_fuzz_nodes.py)."""
+    joints = dict(zip(JOINT_NAMES, np.zeros(9), strict=True))
+    image = np.zeros((2, 2, 3), dtype=np.uint8)
+    future = T0 + 100 * 365 * 86_400 * 10**9
+    for source in ("image", "twist", "joints"):
+        resampler = _resampler()
+        frames: list[Frame] = []
+        for k in range(4):
+            frames += resampler.add_joints(T0 + k * P, joints)
+            frames += resampler.add_twist(np.zeros(3))
+            frames += resampler.add_image(T0 + k * P, image)
+        if source == "image":
+            frames += resampler.add_image(future, image)
+        elif source == "twist":
+            frames += resampler.add_twist(np.zeros(3), stamp_ns=future)
+        else:
+            frames += resampler.add_joints(future, joints)
+        frames += resampler.flush()
+        assert [f.stamp_ns for f in frames][:4] == [T0 + k * P for k in range(4)], source
+        assert sum(resampler.dropped.values()) < 10, (source, resampler.dropped)
+
+
 def test_memory_stays_bounded_under_a_flood_of_joint_states() -> None:
     resampler = _resampler()
     for i in range(20_000):  # 20 kHz of joint states, no camera

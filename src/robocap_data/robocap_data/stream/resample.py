@@ -317,6 +317,11 @@ class Resampler(Generic[ImageT]):
         out: list[Frame] = []
         while self._next_tick is not None:
             tick, nominal = self._place(self._next_tick)
+            if self._reference().first_after(tick - max(self._joint_age_ns, self._snap_ns)) is None:
+                # No joint state can give this tick (or a later one) a position until a newer one arrives, and
+                # that one restarts the grid (see _place). Without this, a far-future stamp on any source would
+                # walk the grid through every empty tick up to it: 1e10 steps for a stamp 100 years ahead.
+                break
             timed_out = self._newest is not None and self._newest - tick > self._wait_ns
             forced = force_until is not None and tick <= force_until
             if not (self._ready(tick) or timed_out or forced):
