@@ -16,12 +16,12 @@ from robocap_data.bags.io import (
     BagError,
     UnknownJoints,
     open_bag,
-    parse_joint_map,
     parse_topic_map,
     read_messages,
     remap_joint_state,
     write_bag,
 )
+from robocap_data.stream.resample import parse_joint_map
 from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 
@@ -161,14 +161,14 @@ def test_topic_map_renames_and_validates(tmp_path: Path) -> None:
 def test_joint_map_renames_into_the_model_order() -> None:
     names = [f"my_{n}" for n in reversed(JOINT_NAMES)] + ["wheel"]
     msg = JointState(name=names, position=[float(i) for i in range(10)], velocity=[], effort=[])
-    mapping = parse_joint_map([f"my_{n}:={n}" for n in JOINT_NAMES])
+    mapping = parse_joint_map([f"my_{n}:={n}" for n in JOINT_NAMES], model_joints=JOINT_NAMES)
     out = remap_joint_state(msg, mapping)
     assert list(out.name) == [*JOINT_NAMES, "wheel"]
     assert list(out.position) == [8.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0, 0.0, 9.0]
     with pytest.raises(UnknownJoints, match=r"missing.*joint_map"):
         remap_joint_state(msg, {})
     with pytest.raises(ValueError, match="not a model joint"):
-        parse_joint_map(["my_arm:=elbow"])
+        parse_joint_map(["my_arm:=elbow"], model_joints=JOINT_NAMES)
     with pytest.raises(ValueError, match="same model joint"):
         parse_joint_map(["a:=arm_lift_joint", "b:=arm_lift_joint"])
 

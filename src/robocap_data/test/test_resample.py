@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robocap_data.stream.frames import Frame, FrameAssembler
-from robocap_data.stream.resample import ResampleConfig, Resampler
+from robocap_data.stream.resample import ResampleConfig, Resampler, parse_joint_map
 from robocap_msgs_py.config import ConfigError
 from robocap_msgs_py.conversions import MessageRejected
 from robocap_msgs_py.frame_layout import JOINT_NAMES
@@ -228,7 +228,10 @@ def test_bad_configs_are_refused() -> None:
         ResampleConfig(joint_sampling="cubic")
     with pytest.raises(ValueError, match="snap_s"):
         Resampler(JOINT_NAMES, _identity, 0.3, ResampleConfig(snap_s=0.2))
-    assert ResampleConfig(joint_map=("my_lift:=arm_lift_joint",)).rename == {"my_lift": "arm_lift_joint"}
+    config = ResampleConfig(joint_map=("my_lift:=arm_lift_joint",))
+    assert parse_joint_map(config.joint_map) == {"my_lift": "arm_lift_joint"}
+    with pytest.raises(ValueError, match=r"joint_map\[0\]: 'elbow' is not a model joint"):
+        parse_joint_map(["my_arm:=elbow"], model_joints=JOINT_NAMES)
 
 
 def test_an_unstamped_twist_goes_with_the_joint_state_published_before_it_whatever_the_arrival_order() -> None:

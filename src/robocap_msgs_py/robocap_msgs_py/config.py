@@ -825,3 +825,19 @@ def wrap(text: str, width: int, indent: str) -> list[str]:
     lines = textwrap.wrap(glued, width=width, initial_indent=indent, subsequent_indent=indent,
                           break_on_hyphens=False)
     return [line.replace("\0", " ") for line in lines] or [indent.rstrip()]
+
+
+def parse_mapping(entries: Sequence[str], what: str, example: str = "FROM:=TO") -> dict[str, str]:
+    """A ROS remap-style list ``["FROM:=TO", ...]`` as a dict (topic maps, joint maps). ValueError naming `what`,
+    the entry and the form expected (`example`)."""
+    out: dict[str, str] = {}
+    for i, entry in enumerate(entries):
+        source, sep, target = str(entry).partition(":=")
+        source, target = source.strip(), target.strip()
+        if not sep or not source or not target or ":=" in target:
+            raise ValueError(f"{what}[{i}]: {entry!r} is not FROM:=TO (e.g. \"{example}\")")
+        if source in out:
+            raise ValueError(f"{what}[{i}]: {source!r} is mapped twice")
+        out[source] = target
+    return out
+

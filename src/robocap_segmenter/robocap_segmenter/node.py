@@ -31,7 +31,7 @@ from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, Bound
 from robocap_data.stream.end_pose import SECTION as END_POSE_SECTION
 from robocap_data.stream.end_pose import EndPoseModel
 from robocap_data.stream.frames import AssemblyConfig, Frame
-from robocap_data.stream.resample import ResampleConfig, Resampler
+from robocap_data.stream.resample import ResampleConfig, Resampler, parse_joint_map
 from robocap_msgs_py import topics
 from robocap_msgs_py.config import group, setting, to_dict, validate
 from robocap_msgs_py.conversions import (
@@ -117,7 +117,7 @@ class SegmenterNode(Node):
         bundle = open_bundle(bundle_path, {"variant": str})
         self.encoder: FrameEncoder = FrameEncoder.from_bundle(bundle)
         self.layout = bundle.layout
-        self._rename = self.config.resample.rename
+        self._rename = parse_joint_map(self.config.resample.joint_map, model_joints=self.layout.joint_names)
         self._encoder_sha256 = bundle.sha256(FRAME_ENCODER_FILE)
         self._assembler = self._resampler(self.config.resample, assembly)
         self.end_model = _end_model(bundle_path, bundle.manifest.get(END_POSE_SECTION), len(self.layout.joint_names))

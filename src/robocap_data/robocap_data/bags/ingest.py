@@ -41,7 +41,6 @@ from robocap_data.bags.io import (
     BagError,
     UnknownJoints,
     open_bag,
-    parse_joint_map,
     parse_topic_map,
     read_messages,
     remap_joint_state,
@@ -51,6 +50,7 @@ from robocap_data.domain import ActionKind, EpisodeRecording, GroundTruth, has_o
 from robocap_data.language.vocabulary import DEFAULT_VOCABULARY
 from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
 from robocap_data.stream.frames import Frame, FrameAssembler
+from robocap_data.stream.resample import parse_joint_map
 from robocap_msgs_py.cli import OneLineParser, fail
 from robocap_msgs_py.conversions import (
     MessageRejected,
@@ -61,7 +61,7 @@ from robocap_msgs_py.conversions import (
 )
 from robocap_msgs_py.diagnostics import cap
 from robocap_msgs_py.files import sha256_file
-from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, OBSERVATION_PERIOD_S
+from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, JOINT_NAMES, OBSERVATION_PERIOD_S
 from robocap_msgs_py.wire import ActionRecord
 
 CSV_COLUMNS: Final[tuple[str, ...]] = ("bag", "start", "end", "caption")
@@ -469,7 +469,8 @@ def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], o
                     overwrite: bool = False) -> BagDatasetReport:
     """Write the standard robocap dataset made of the CSV's rows over `bags`, atomically.
     Raises BagDatasetError (rows), BagError (a bag), DatasetError (the output) or ValueError (a map)."""
-    tmap, jmap = parse_topic_map(topic_map, "--topic-map"), parse_joint_map(joint_map, "--joint-map")
+    tmap = parse_topic_map(topic_map, "--topic-map")
+    jmap = parse_joint_map(joint_map, "--joint-map", JOINT_NAMES)
     rows, row_problems = _read_rows(Path(captions_csv))
     loaded = {b: load_bag_frames(b, tmap, jmap) for b in bags}
     try:
@@ -547,7 +548,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.list:
             tmap = parse_topic_map(args.topic_map, "--topic-map")
-            jmap = parse_joint_map(args.joint_map, "--joint-map")
+            jmap = parse_joint_map(args.joint_map, "--joint-map", JOINT_NAMES)
             for b in args.bag:
                 print("\n".join(describe_bag(load_bag_frames(b, tmap, jmap))))
             return 0

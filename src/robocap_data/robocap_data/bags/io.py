@@ -7,7 +7,8 @@
 * :class:`AtomicBagWriter` writes a bag into a temporary sibling and moves it into place with ``os.replace`` only
   when it is finalised, with the publishers' offered QoS in metadata.yaml so a stock ``ros2 bag play`` re-offers it.
 * :func:`open_bag` / :func:`read_messages` read a bag in log-time order, renaming topics through a topic map.
-* :func:`parse_mapping` and :func:`remap_joint_state` implement ``FROM:=TO`` topic and joint maps.
+* :func:`parse_topic_map` and :func:`remap_joint_state` apply ``FROM:=TO`` topic and joint maps (the joint map is
+  parsed by robocap_data.stream.resample.parse_joint_map, as the live node does).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from std_msgs.msg import Header, String
 
 from robocap_data.bags.rosbag2_format import JazzyWriter
 from robocap_msgs_py import topics
+from robocap_msgs_py.config import parse_mapping
 from robocap_msgs_py.files import temporary_sibling_directory
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.qos import EVENT_QOS, SENSOR_PUBLISHER_QOS
@@ -392,24 +394,11 @@ def read_messages(path: str | os.PathLike[str], wanted: Sequence[str],
 # ------------------------------------------------------------------------------------------- name mapping
 
 
-def parse_mapping(entries: Sequence[str], what: str) -> dict[str, str]:
-    """``["FROM:=TO", ...]`` as a dict. Raises ValueError naming `what` and the entry."""
-    out: dict[str, str] = {}
-    for i, entry in enumerate(entries):
-        source, sep, target = str(entry).partition(":=")
-        source, target = source.strip(), target.strip()
-        if not sep or not source or not target or ":=" in target:
-            raise ValueError(f"{what}[{i}]: {entry!r} is not FROM:=TO (e.g. \"/my/joint_states:=/robot/joint_states\")")
-        if source in out:
-            raise ValueError(f"{what}[{i}]: {source!r} is mapped twice")
-        out[source] = target
-    return out
-
-
 def parse_topic_map(entries: Sequence[str], what: str = "topic_map") -> dict[str, str]:
     """A topic map: every target must be one of robocap's topics (absolute, "/robot/joint_states", or relative,
     "joint_states"), every source absolute."""
-    mapping = {source: topics.resolve(target) for source, target in parse_mapping(entries, what).items()}
+    pairs = parse_mapping(entries, what, example="/my/joint_states:=/robot/joint_states")
+    mapping = {source: topics.resolve(target) for source, target in pairs.items()}
     for i, (source, target) in enumerate(mapping.items()):
         if not source.startswith("/"):
             raise ValueError(f"{what}[{i}]: topic {source!r} must be absolute (start with '/')")
@@ -422,17 +411,6 @@ def namespace_map(namespace: str) -> dict[str, str]:
     """The topic map that reads a bag recorded in another namespace ("/robot2/joint_states" -> robocap's)."""
     return {topics.resolve(topics.relative(t), namespace): t for t in TOPIC_TYPES
             if topics.resolve(topics.relative(t), namespace) != t}
-
-
-def parse_joint_map(entries: Sequence[str], what: str = "joint_map") -> dict[str, str]:
-    """A joint map: every target must be one of the model's joints (robocap_msgs_py.frame_layout.JOINT_NAMES)."""
-    mapping = parse_mapping(entries, what)
-    for i, target in enumerate(mapping.values()):
-        if target not in JOINT_NAMES:
-            raise ValueError(f"{what}[{i}]: {target!r} is not a model joint; use one of {list(JOINT_NAMES)}")
-    if len(set(mapping.values())) != len(mapping):
-        raise ValueError(f"{what}: two joints map onto the same model joint")
-    return mapping
 
 
 class UnknownJoints(ValueError):

@@ -35,14 +35,15 @@ from robocap_data.bags.io import (
     BagMessage,
     UnknownJoints,
     open_bag,
-    parse_joint_map,
     parse_topic_map,
     read_messages,
     remap_joint_state,
 )
+from robocap_data.stream.resample import parse_joint_map
 from robocap_msgs_py import topics
 from robocap_msgs_py.config import ConfigError, setting, validate
 from robocap_msgs_py.conversions import MessageRejected, joint_state_to_array
+from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config, parameters_text
 
@@ -71,7 +72,7 @@ class ReplayConfig:
         validate(self)
         for name, parse in (("topic_map", parse_topic_map), ("joint_map", parse_joint_map)):
             try:
-                parse(getattr(self, name), name)
+                parse(getattr(self, name), name, *((JOINT_NAMES,) if name == "joint_map" else ()))
             except ValueError as exc:
                 path, _, problem = str(exc).partition(": ")
                 raise ConfigError(path, problem) from None
@@ -91,7 +92,7 @@ def plan_replay(config: ReplayConfig) -> ReplayPlan:
     """Open and check the bag (readable, sensor topics present, the first JointState has the model's joints).
     Raises BagError, ValueError or UnknownJoints with a message that says what is wrong."""
     topic_map = parse_topic_map(config.topic_map)
-    joint_map = parse_joint_map(config.joint_map)
+    joint_map = parse_joint_map(config.joint_map, model_joints=JOINT_NAMES)
     info = open_bag(config.bag, topic_map)
     info.require(SENSOR_TOPICS)
     present = tuple(t for t in (*SENSOR_TOPICS, *EVENT_TOPICS) if t in info.topics

@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robocap_data.stream.frames import AssemblyConfig, Frame
-from robocap_msgs_py.config import ConfigError, fmt, setting, validate
+from robocap_msgs_py.config import ConfigError, fmt, parse_mapping, setting, validate
 from robocap_msgs_py.conversions import MessageRejected
 from robocap_msgs_py.frame_layout import OBSERVATION_PERIOD_S
 
@@ -68,27 +68,22 @@ class ResampleConfig:
         try:
             parse_joint_map(self.joint_map)
         except ValueError as exc:
-            raise ConfigError("joint_map", str(exc)) from None
-
-    @property
-    def rename(self) -> dict[str, str]:
-        return parse_joint_map(self.joint_map)
+            path, _, problem = str(exc).partition(": ")  # "joint_map[1]: ..." keeps the entry's index
+            raise ConfigError(path, problem) from None
 
 
-def parse_joint_map(entries: Sequence[str]) -> dict[str, str]:
-    """``["ROBOT_NAME:=MODEL_NAME", ...]`` as a dict; ValueError naming the bad entry."""
-    out: dict[str, str] = {}
-    for i, entry in enumerate(entries):
-        source, sep, target = str(entry).partition(":=")
-        source, target = source.strip(), target.strip()
-        if not sep or not source or not target or ":=" in target:
-            raise ValueError(f"[{i}] {entry!r} is not ROBOT_NAME:=MODEL_NAME")
-        if source in out:
-            raise ValueError(f"[{i}] {source!r} is renamed twice")
-        out[source] = target
-    if len(set(out.values())) != len(out):
-        raise ValueError("two robot joints are renamed onto the same model joint")
-    return out
+def parse_joint_map(entries: Sequence[str], what: str = "joint_map",
+                    model_joints: Sequence[str] | None = None) -> dict[str, str]:
+    """A joint map ``["ROBOT_NAME:=MODEL_NAME", ...]`` (robot name -> model name) as a dict; with `model_joints`,
+    every target must be one of them. ValueError naming `what` and the bad entry."""
+    mapping = parse_mapping(entries, what, example="my_arm_lift:=arm_lift_joint")
+    if model_joints is not None:
+        for i, target in enumerate(mapping.values()):
+            if target not in model_joints:
+                raise ValueError(f"{what}[{i}]: {target!r} is not a model joint; use one of {list(model_joints)}")
+    if len(set(mapping.values())) != len(mapping):
+        raise ValueError(f"{what}: two joints map onto the same model joint")
+    return mapping
 
 
 MAX_SAMPLES = 4096
