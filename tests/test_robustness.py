@@ -153,3 +153,36 @@ def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros
     assert record.outcomes[0].correct, (record.outcomes[0].truth, record.outcomes[0].caption)  # seeded: stable
     # Warnings were throttled: far fewer lines than rejected messages.
     assert (tmp_path / "segmenter.log").read_text().count("rejected a message") < 12
+
+
+def test_a_robot_that_never_names_a_model_joint_gets_one_error_line_naming_it(ros_domain: int,
+                                                                              tmp_path: Path) -> None:
+    """Joint states from a robot that calls one of the model's joints otherwise: no frame can be formed, and after
+    missing_joint_after_s of joint states the segmenter says which joint, once, with the fix (joint_map); the
+    /diagnostics report turns ERROR. Once a joint state names it, the error clears."""
+    missing = JOINT_NAMES[-1]
+    graph = LiveGraph(GraphConfig(actions=1, model=MODEL, domain_id=ros_domain, log_dir=tmp_path,
+                                  parameters={"segmenter": {"diagnostics_period_s": 0.2}}))
+    try:
+        graph.start_node("segmenter")
+        joints = graph.node.create_publisher(JointState, topics.JOINT_STATES, SENSOR_PUBLISHER_QOS)
+        graph.wait_until(lambda: joints.get_subscription_count() >= 1, 300, "the segmenter to subscribe")
+        names = [*JOINT_NAMES[:-1], "my_wrist_roll", "left_wheel"]
+        stamp = iter(range(BASE, BASE + 10**6 * S, S // 10))  # 10 Hz of message time
+        graph.confirm_delivery(joints, lambda: _joints(next(stamp), [0.0] * 10, names),
+                               lambda: "accepted//robot/joint_states" in graph.record.diagnostics.get(
+                                   "robocap_segmenter", {}), "the segmenter")
+        for _ in range(30):  # 3 s of joint states, more than missing_joint_after_s (2 s)
+            joints.publish(_joints(next(stamp), [0.0] * 10, names))
+        graph.wait_until(lambda: graph.record.diagnostics.get("robocap_segmenter", {}).get("missing_joints")
+                         == missing, 300, f"missing_joints: {missing} on /diagnostics")
+        joints.publish(_joints(next(stamp), [0.0], [missing]))  # a partial JointState that names it
+        graph.wait_until(lambda: graph.record.diagnostics.get("robocap_segmenter", {}).get("missing_joints") == "",
+                         300, "missing_joints to clear")
+    finally:
+        codes = graph.stop()
+    log = (tmp_path / "segmenter.log").read_text()
+    assert codes == {"segmenter": 0}, log
+    errors = [line for line in log.splitlines() if "never name the model joint" in line]
+    assert len(errors) == 1 and f"['{missing}']" in errors[0] and f'ITS_NAME:={missing}' in errors[0], log
+    assert "my_wrist_roll" in errors[0] and "now name every model joint" in log, log

@@ -44,6 +44,9 @@
     max_image_age_s: 0.5
     # The latest base velocity older than this at a tick holds the frame back [s]; in (0, 60]; start-up only
     max_twist_age_s: 1.0
+    # A model joint that no joint state has named after this long of joint states is reported missing
+    # (one error line; /diagnostics missing_joints) [s]; in (0, 3600]; start-up only
+    missing_joint_after_s: 2.0
     # A joint state this close to a tick is taken as the tick (lockstep publishers keep their own stamps) [s]; in
     # [0, 1]; start-up only
     snap_s: 0.002

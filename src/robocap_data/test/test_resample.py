@@ -161,6 +161,18 @@ def test_a_joint_the_robot_never_publishes_gives_no_frame() -> None:
     assert out == [] and resampler.dropped["joints_missing"] >= 15
 
 
+def test_a_model_joint_the_robot_never_names_is_reported_after_the_coverage_window() -> None:
+    resampler = _resampler(missing_joint_after_s=1.0)
+    for k in range(10):  # 50 Hz: 0.18 s, then 1.2 s of joint states
+        resampler.add_joints(T0 + k * 20_000_000, dict(zip(JOINT_NAMES[:-1], np.zeros(8), strict=True)))
+    assert resampler.missing_joints() == ()  # too early to tell: a slower partial publisher may still come
+    for k in range(10, 61):
+        resampler.add_joints(T0 + k * 20_000_000, dict(zip(JOINT_NAMES[:-1], np.zeros(8), strict=True)))
+    assert resampler.missing_joints() == (JOINT_NAMES[-1],)
+    resampler.add_joints(T0 + 61 * 20_000_000, {JOINT_NAMES[-1]: 0.0})  # a late, partial JointState names it
+    assert resampler.missing_joints() == ()
+
+
 def test_hold_mode_takes_the_latest_joint_state_before_the_tick() -> None:
     rng = np.random.default_rng(1)
     frames = _feed(_resampler(joint_sampling="hold"), _robot_stream(rng, 3.0))

@@ -118,6 +118,7 @@ class SegmenterNode(Node):
         self.encoder: FrameEncoder = FrameEncoder.from_bundle(bundle)
         self.layout = bundle.layout
         self._rename = parse_joint_map(self.config.resample.joint_map, model_joints=self.layout.joint_names)
+        self._missing_joints: tuple[str, ...] = ()
         self._encoder_sha256 = bundle.sha256(FRAME_ENCODER_FILE)
         self._assembler = self._resampler(self.config.resample, assembly)
         self.end_model = _end_model(bundle_path, bundle.manifest.get(END_POSE_SECTION), len(self.layout.joint_names))
@@ -239,7 +240,26 @@ class SegmenterNode(Node):
     def _on_joints(self, msg: JointState) -> list[Frame]:
         positions = joint_state_positions(msg, self.layout.joint_names, self._rename)
         _in_range(np.fromiter(positions.values(), dtype=np.float64), "joint_out_of_range", "joint position")
-        return self._assembler.add_joints(stamp_to_ns(msg.header.stamp), positions, source_ns=self._source_ns)
+        frames = self._assembler.add_joints(stamp_to_ns(msg.header.stamp), positions, source_ns=self._source_ns)
+        self._check_joint_coverage(msg)
+        return frames
+
+    def _check_joint_coverage(self, msg: JointState) -> None:
+        """One error line when the robot's joint states turn out never to name a model joint (no frame can be
+        formed without it), one info line when they do after all."""
+        missing = self._assembler.missing_joints()
+        if missing == self._missing_joints:
+            return
+        self._missing_joints = missing
+        if not missing:
+            self.get_logger().info("the robot's joint states now name every model joint")
+            return
+        others = sorted({n for n in msg.name[:200] if self._rename.get(n, n) not in self.layout.joint_names})
+        self.get_logger().error(
+            f"the robot's joint states never name the model joint(s) {list(missing)} "
+            f"({self.config.resample.missing_joint_after_s:g} s of joint states so far): no frame can be formed; "
+            f"if the robot calls it otherwise, rename it with -p joint_map:='[\"ITS_NAME:={missing[0]}\"]'"
+            + (f" (its other joints: {cap(str(others[:12]), 300)})" if others else ""))
 
     def _on_twist(self, msg: Twist) -> list[Frame]:
         # No stamp: the twist goes with the joint state published last before it (DDS source timestamps), since the
@@ -372,12 +392,16 @@ class SegmenterNode(Node):
             "stream_stalls": str(self._stalls),
             "uncaptioned_actions": str(self._uncaptioned),
             "awaiting_caption": str(len(self._awaiting_caption)),
+            "missing_joints": ",".join(self._missing_joints),
         }
         extra.update({f"lost_actions/{k}": str(v) for k, v in sorted(self._segmenter.lost.items())})
         extra.update({f"dropped_frames/{k}": str(v) for k, v in sorted(self._assembler.dropped.items())})
         status = self._counter.to_status("robocap_segmenter", topics.hardware_id(self.get_namespace()), extra)
         faults = sum(self._segmenter.lost.values()) + self._uncaptioned + self._assembler.clock_resets
-        if self._stalled or faults:
+        if self._missing_joints:
+            status.level = DiagnosticStatus.ERROR
+            status.message += f"; the robot never names model joint(s) {', '.join(self._missing_joints)}"
+        elif self._stalled or faults:
             status.level = DiagnosticStatus.WARN
             status.message += (f"; {faults} stream faults (lost actions, clock resets)"
                                + ("; sensor stream stalled" if self._stalled else ""))

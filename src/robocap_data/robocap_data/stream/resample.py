@@ -60,6 +60,10 @@ class ResampleConfig:
                                      unit="s", range=(0.0, 60.0), open=(True, False))
     max_twist_age_s: float = setting(1.0, "The latest base velocity older than this at a tick holds the frame back",
                                      unit="s", range=(0.0, 60.0), open=(True, False))
+    missing_joint_after_s: float = setting(2.0, "A model joint that no joint state has named after this long of "
+                                                "joint states is reported missing (one error line; /diagnostics "
+                                                "missing_joints)", unit="s", range=(0.0, 3600.0),
+                                           open=(True, False))
     snap_s: float = setting(0.002, "A joint state this close to a tick is taken as the tick (lockstep publishers "
                                    "keep their own stamps)", unit="s", range=(0.0, 1.0))
 
@@ -163,6 +167,7 @@ class Resampler(Generic[ImageT]):
         self._joint_age_ns = round(self.config.max_joint_age_s * 1e9)
         self._image_age_ns = round(self.config.max_image_age_s * 1e9)
         self._twist_age_ns = round(self.config.max_twist_age_s * 1e9)
+        self._named: set[str] = set()  # model joints some joint state has named (kept across clock resets)
         self.reset()
 
     def reset(self) -> None:
@@ -179,6 +184,7 @@ class Resampler(Generic[ImageT]):
         self._joint_sources: list[tuple[int, int]] = []  # (publication time, stamp) of recent joint states
         self._stale_joints: list[int] = []
         self._last_twist: npt.NDArray[np.float64] | None = None
+        self._first_joint: int | None = None
 
     # --- intake --------------------------------------------------------------------------------------------
 
@@ -222,6 +228,9 @@ class Resampler(Generic[ImageT]):
         self._stale_joints.clear()
         for name, value in positions.items():
             self._joints[name].add(stamp_ns, float(value))
+        self._named.update(positions)
+        if self._first_joint is None or stamp_ns < self._first_joint:
+            self._first_joint = stamp_ns
         self._seen(stamp_ns)
         if self._newest_joint is None or stamp_ns > self._newest_joint:
             self._newest_joint = stamp_ns
@@ -236,6 +245,15 @@ class Resampler(Generic[ImageT]):
         if self._next_tick is None:
             self._next_tick = stamp_ns
         return self._decide()
+
+    def missing_joints(self) -> tuple[str, ...]:
+        """Model joints that no joint state has named, once joint states have come for `missing_joint_after_s`
+        of message time (before that, and once every joint was named: ())."""
+        if self._first_joint is None or self._newest_joint is None or len(self._named) == len(self.joint_names):
+            return ()
+        if self._newest_joint - self._first_joint < self.config.missing_joint_after_s * 1e9:
+            return ()
+        return tuple(n for n in self.joint_names if n not in self._named)
 
     def _sourced_stamp(self, source_ns: int) -> int | None:
         """Stamp of the joint state published last at or before `source_ns`, if one is known."""
