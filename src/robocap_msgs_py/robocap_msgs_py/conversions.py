@@ -123,8 +123,10 @@ def image_to_rgb(msg: Image, height: int = IMAGE_HEIGHT, width: int = IMAGE_WIDT
     flat = np.frombuffer(msg.data if isinstance(msg.data, bytes | memoryview) else bytes(msg.data),
                          dtype=np.uint8).reshape(msg.height, msg.step)
     pixels = flat[:, :msg.width * channels].reshape(msg.height, msg.width, channels)
-    rgb = pixels if code is None else cv2.cvtColor(np.ascontiguousarray(pixels), code)
-    return _to_size(rgb, height, width)
+    # Resize first, then convert the colours of the small image: the same pixels (area averaging acts on each
+    # channel alike, and the conversions only reorder, drop or copy channels), at a fraction of the cost.
+    small = _to_size(pixels if channels > 1 else pixels[:, :, 0], height, width)
+    return small if code is None else np.ascontiguousarray(cv2.cvtColor(small, code))
 
 
 def check_compressed_image(msg: CompressedImage) -> None:
@@ -139,12 +141,57 @@ def check_compressed_image(msg: CompressedImage) -> None:
                                                  f"{MAX_COMPRESSED_BYTES}")
 
 
+_REDUCED = ((8, cv2.IMREAD_REDUCED_COLOR_8), (4, cv2.IMREAD_REDUCED_COLOR_4), (2, cv2.IMREAD_REDUCED_COLOR_2))
+_JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
+
+
+def jpeg_size(data: bytes | memoryview) -> tuple[int, int] | None:
+    """(height, width) from a JPEG's frame header, None if `data` is not a JPEG with a readable one."""
+    if len(data) < 4 or data[0] != 0xFF or data[1] != 0xD8:
+        return None
+    i = 2
+    while i + 9 <= len(data):
+        if data[i] != 0xFF:
+            return None
+        marker = data[i + 1]
+        if marker == 0xFF:  # fill byte
+            i += 1
+            continue
+        if marker in (0x01, *range(0xD0, 0xD8)):  # markers without a length
+            i += 2
+            continue
+        length = (data[i + 2] << 8) | data[i + 3]
+        if marker in _JPEG_SOF:
+            return (data[i + 5] << 8) | data[i + 6], (data[i + 7] << 8) | data[i + 8]
+        if marker == 0xDA or length < 2:  # image data before any frame header
+            return None
+        i += 2 + length
+    return None
+
+
+def _jpeg_reduction(data: bytes | memoryview, height: int, width: int) -> int:
+    """The imdecode flag that decodes a JPEG at the smallest power-of-two reduction still at least height x width
+    (libjpeg scales in the DCT: a 640x480 camera decoded straight to 160x120 costs a fraction of a full decode)."""
+    size = jpeg_size(data)
+    if size is not None:
+        for factor, flag in _REDUCED:
+            if size[0] // factor >= height and size[1] // factor >= width:
+                return flag
+    return cv2.IMREAD_COLOR
+
+
 def compressed_image_to_rgb(msg: CompressedImage, height: int = IMAGE_HEIGHT,
                             width: int = IMAGE_WIDTH) -> npt.NDArray[np.uint8]:
-    """A jpeg/png CompressedImage (decoded by OpenCV) as a [height, width, 3] uint8 RGB array."""
+    """A jpeg/png CompressedImage (decoded by OpenCV) as a [height, width, 3] uint8 RGB array. A large JPEG is
+    decoded at a reduced scale first (`_jpeg_reduction`), then resized as a raw image is."""
     check_compressed_image(msg)
-    data = np.frombuffer(msg.data if isinstance(msg.data, bytes | memoryview) else bytes(msg.data), dtype=np.uint8)
-    decoded = cv2.imdecode(data, cv2.IMREAD_COLOR)
+    raw = msg.data if isinstance(msg.data, bytes | memoryview) else bytes(msg.data)
+    size = jpeg_size(raw)
+    if size is not None and max(size) > MAX_IMAGE_SIDE:  # refused before decoding
+        raise MessageRejected("image_size", f"JPEG image is {size[1]}x{size[0]}; each side must be at most "
+                                            f"{MAX_IMAGE_SIDE}")
+    data = np.frombuffer(raw, dtype=np.uint8)
+    decoded = cv2.imdecode(data, _jpeg_reduction(raw, height, width))
     if decoded is None or decoded.ndim != 3 or decoded.shape[2] != 3:
         raise MessageRejected("image_decode", f"OpenCV could not decode the {len(msg.data)} bytes as "
                                               f"'{cap_text(msg.format)}'")

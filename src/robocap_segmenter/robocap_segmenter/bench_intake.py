@@ -5,7 +5,8 @@
 
 Feeds what the segmenter node's callbacks do, without DDS: 50 Hz JointStates with 14 joints in shuffled order
 (validated and picked by name), 50 Hz Odometry, a 15 Hz camera (raw bgr8 640x480: checked at arrival, converted
-for the frame that uses it; or CompressedImage jpeg), through the Resampler, and per frame the bundle's frame
+for the frame that uses it; or CompressedImage jpeg, of pure noise (the worst case for a decoder) and of a
+camera-like scene), through the Resampler, and per frame the bundle's frame
 features and cluster id. CPU time (thread time) per frame, total over the run. Prints a table, writes JSON.
 """
 
@@ -39,7 +40,21 @@ from robocap_segmenter.frame_encoder import FrameEncoder
 T0 = 1_700_000_000_000_000_000
 
 
-def _messages(seconds: float, compressed: bool, rng: np.random.Generator) -> list[tuple[int, Any]]:
+def _scene(rng: np.random.Generator) -> np.ndarray:
+    """A camera-like 640x480 bgr8 picture: smooth shading, a few flat-coloured boxes, edges, mild sensor noise (a
+    jpeg of it is ~10x smaller than one of pure noise, as real camera frames are)."""
+    yy, xx = np.mgrid[0:480, 0:640].astype(np.float32)
+    img = np.stack([90 + 60 * xx / 640, 110 + 50 * yy / 480, 140 - 40 * (xx + yy) / 1120], axis=2)
+    for _ in range(12):
+        x0, y0 = int(rng.integers(0, 560)), int(rng.integers(0, 400))
+        w, h = int(rng.integers(20, 200)), int(rng.integers(20, 160))
+        img[y0:y0 + h, x0:x0 + w] = rng.integers(0, 255, 3)
+    img += rng.normal(0, 3, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _messages(seconds: float, compressed: bool, rng: np.random.Generator,
+              scene: bool = False) -> list[tuple[int, Any]]:
     out: list[tuple[int, Any]] = []
     extra = ["wheel_l", "wheel_r", "head_cam", "finger_l", "finger_r"]
     for i in range(int(seconds * 50)):
@@ -55,7 +70,7 @@ def _messages(seconds: float, compressed: bool, rng: np.random.Generator) -> lis
         odom.header.stamp = ns_to_stamp(stamp)
         odom.twist.twist.linear.x = 0.1
         out.append((stamp + 1, odom))
-    base = rng.integers(0, 255, size=(480, 640, 3), dtype=np.uint8)
+    base = _scene(rng) if scene else rng.integers(0, 255, size=(480, 640, 3), dtype=np.uint8)
     jpeg = cv2.imencode(".jpg", base)[1].tobytes()
     for i in range(int(seconds * 15)):
         stamp = T0 + round(i / 15 * 1e9) + 5_000_000
@@ -102,15 +117,21 @@ def main(argv: list[str] | None = None) -> int:
     encoder = FrameEncoder.from_bundle(open_bundle(default_bundle_path(), {"variant": str}))
     rng = np.random.default_rng(0)
     results = {}
-    for name, compressed in (("bgr8_640x480_15hz", False), ("jpeg_640x480_15hz", True)):
-        results[name] = _run(encoder, _messages(args.seconds, compressed, rng))
-    print(f"{'case':<22} {'frames':>7} {'messages':>9} {'cpu ms/frame':>13}")
+    cases = (("bgr8_640x480_15hz", False, False), ("jpeg_640x480_15hz", True, False),
+             ("jpeg_scene_640x480_15hz", True, True))
+    for name, compressed, scene in cases:
+        messages = _messages(args.seconds, compressed, rng, scene)
+        results[name] = _run(encoder, messages)
+        images = [m for _, m in messages if isinstance(m, CompressedImage | Image)]
+        results[name]["image_bytes"] = len(images[0].data)
+    print(f"{'case':<24} {'frames':>7} {'messages':>9} {'image bytes':>12} {'cpu ms/frame':>13}")
     for name, r in results.items():
-        print(f"{name:<22} {r['frames']:>7} {r['messages']:>9} {r['cpu_ms_per_frame']:>13.3f}")
+        print(f"{name:<24} {r['frames']:>7} {r['messages']:>9} {r['image_bytes']:>12} {r['cpu_ms_per_frame']:>13.3f}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.json, {"benchmark": "bench_intake", "seconds": args.seconds, "results": results,
                                   "note": "thread CPU of the node's intake work without DDS (message validation, "
-                                          "resampling, one image conversion and the frame encoder per frame)"})
+                                          "resampling, one image conversion and the frame encoder per frame); "
+                                          "jpeg = pure noise (worst case), jpeg_scene = camera-like picture"})
     print(f"wrote {args.json}")
     return 0
 
