@@ -159,33 +159,17 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
                                           decoding.beam_size, decoding.length_penalty)
             metrics.update(flat_metrics("fresh_", fresh_set.metrics))
             lines.append(summary_line(f"{variant} fresh seed {fresh.manifest.seed}", fresh_set.metrics))
-        from robocap_data.dataset import episodes_sha256
-
-        provenance: dict[str, Any] = {
-            "dataset_seed": int(dataset.manifest.seed) if dataset.manifest.seed is not None else -1,
-            "fold": -1,
-            "train_seed": config.seed,
-            "dataset_manifest_sha256": manifest_sha256(dataset),
-            "dataset_episodes_sha256": episodes_sha256(dataset.manifest),
-            "dataset_episodes": len(dataset.episodes),
-            "split": {"scheme": f"stratified 10 groups, seed {args.split_seed}, group {args.val_group} validates",
-                      "split_seed": args.split_seed, "val_group": args.val_group, "train": list(train_ids),
-                      "validation": list(val_ids)},
+        provenance = _provenance(args, config, dataset, train_ids, val_ids, fitted)
+        provenance.update({
             "experiment_config": to_dict(replace(config, variants=(variant,))),
             "train_config": to_dict(config.train_config(config.seed)),
             "train_history": trained.history.to_dict(),
-            "segmenter_fit": fitted.report.to_dict(),
             "seconds": {"segmenter": fitted.seconds, "seq2seq": trained.seconds},
             "validation": val.to_dict(),
             "golden": golden_caption(trained.model, trained.vocab, fitted.encoder, decoding.beam_size),
-            "git_commit": git_commit(Path(__file__).resolve().parent),
-            "command": ["train", *getattr(args, "argv", [])],
-            "torch_threads": torch.get_num_threads(),
-            "cpu": cpu_model(),
-        }
+        })
         if fresh is not None and fresh_set is not None:
-            provenance["fresh"] = {"dataset_seed": fresh.manifest.seed, "num_episodes": len(fresh.episodes),
-                                   "dataset_manifest_sha256": manifest_sha256(fresh), **fresh_set.to_dict()}
+            provenance["fresh"] = _fresh_provenance(fresh, fresh_set)
         path = Path(args.out) / variant if args.variant == "all" else Path(args.out)
         if saving is not None:
             manifest = path / "manifest.json"
@@ -219,6 +203,12 @@ def _provenance(args: argparse.Namespace, config: ExperimentConfig, dataset: Any
     }
 
 
+def _fresh_provenance(fresh: Any, scored: CaptionedSet) -> dict[str, Any]:
+    """The provenance of a bundle's fresh-episode check (which data, and how the bundle did on it)."""
+    return {"dataset_seed": fresh.manifest.seed, "num_episodes": len(fresh.episodes),
+            "dataset_manifest_sha256": manifest_sha256(fresh), **scored.to_dict()}
+
+
 def _train_slot_bundle(args: argparse.Namespace, config: ExperimentConfig, dataset: Any, fresh: Any | None,
                        saving: list[tuple[Path, bytes | None]] | None, train_ids: Sequence[int],
                        val_ids: Sequence[int], fitted: Any) -> tuple[Path, str]:
@@ -247,8 +237,7 @@ def _train_slot_bundle(args: argparse.Namespace, config: ExperimentConfig, datas
         fresh_set = caption_and_score(model, vocab, fitted.encoder, list(fresh.episodes))
         metrics.update(flat_metrics("fresh_", fresh_set.metrics))
         lines.append(summary_line(f"{args.variant} fresh seed {fresh.manifest.seed}", fresh_set.metrics))
-        provenance["fresh"] = {"dataset_seed": fresh.manifest.seed, "num_episodes": len(fresh.episodes),
-                               "dataset_manifest_sha256": manifest_sha256(fresh), **fresh_set.to_dict()}
+        provenance["fresh"] = _fresh_provenance(fresh, fresh_set)
     path = Path(args.out)
     if saving is not None:
         manifest = path / "manifest.json"
