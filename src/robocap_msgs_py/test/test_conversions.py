@@ -151,8 +151,9 @@ def test_a_large_jpeg_is_decoded_at_a_reduced_scale_close_to_a_full_decode(progr
     msg = CompressedImage(format="jpeg", data=data)
     msg.header.stamp = STAMP
     got = compressed_image_to_rgb(msg)
-    full = cv2.resize(cv2.cvtColor(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR),
-                                   cv2.COLOR_BGR2RGB), (160, 120), interpolation=cv2.INTER_AREA)
+    decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    assert decoded is not None
+    full = cv2.resize(cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB), (160, 120), interpolation=cv2.INTER_AREA)
     assert got.shape == (120, 160, 3)
     assert np.abs(got.astype(int) - full.astype(int)).mean() < 3.0  # DCT scaling vs area averaging
     # a size that no power of two reaches exactly: reduced to at least the target, then resized

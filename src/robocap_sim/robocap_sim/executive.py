@@ -17,9 +17,9 @@ from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
-import numpy.typing as npt
 
 from robocap_data.domain import ActionKind
+from robocap_msgs_py.arrays import FloatArray
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_sim.catalog import OBJECT_BY_NAME, PLACE_BY_NAME
 from robocap_sim.config import SimConfig
@@ -55,8 +55,6 @@ from robocap_sim.world import (
     footprint_radius,
     upright_half_height,
 )
-
-FloatArray = npt.NDArray[np.float64]
 
 MIN_JERK_PEAK: Final[float] = 1.875
 """Peak speed of a minimum-jerk profile relative to the average speed."""

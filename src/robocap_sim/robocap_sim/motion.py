@@ -7,8 +7,8 @@ from dataclasses import dataclass
 from typing import Final, Protocol
 
 import numpy as np
-import numpy.typing as npt
 
+from robocap_msgs_py.arrays import FloatArray
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_sim.catalog import PLACES, GraspableObject
 from robocap_sim.robot import GEOMETRY
@@ -20,8 +20,6 @@ from robocap_sim.world import (
     USER_TRAY_SIZE,
     WALL_HALF_SPAN,
 )
-
-FloatArray = npt.NDArray[np.float64]
 
 HEAD_HEIGHT: Final[float] = 0.99
 """Head camera height above the floor at torso lift 0 (m)."""

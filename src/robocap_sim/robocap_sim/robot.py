@@ -14,10 +14,9 @@ import numpy as np
 import numpy.typing as npt
 from pybullet_utils import bullet_client
 
+from robocap_msgs_py.arrays import FloatArray
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_sim.catalog import GraspableObject
-
-FloatArray = npt.NDArray[np.float64]
 
 URDF_PATH: Final[Path] = Path(__file__).resolve().parent / "urdf" / "hsr_like.urdf"
 BASE_JOINT_NAMES: Final[tuple[str, ...]] = ("odom_x", "odom_y", "odom_t")

@@ -10,12 +10,10 @@ from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
-import numpy.typing as npt
 from pybullet_utils import bullet_client
 
+from robocap_msgs_py.arrays import FloatArray
 from robocap_sim.catalog import OBJECT_BY_NAME, OBJECTS, PLACES, USER_XY, GraspableObject, Place
-
-FloatArray = npt.NDArray[np.float64]
 
 BAND_DEPTH: Final[float] = 0.22
 """Deepest an object's centre may lie inside a place's approach edge (m)."""

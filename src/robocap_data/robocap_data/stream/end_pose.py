@@ -26,6 +26,8 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
+from robocap_msgs_py.arrays import FloatArray
+
 SECTION: Final[str] = "end_pose_model"
 """The model's section in a bundle manifest (optional: a bundle without it closes actions by stillness only)."""
 FORMAT: Final[str] = "robocap-end-pose-model"
@@ -40,7 +42,6 @@ REST_MARGIN: Final[float] = 10.0
 REST_FLOOR: Final[float] = 1e-6
 """Smallest accepted motion at rest (rad or m per frame, m/s or rad/s): datasets store float32 positions."""
 
-FloatArray = npt.NDArray[np.float64]
 
 
 def moving_flags(joints: npt.ArrayLike, twist: npt.ArrayLike, joint_tolerance: float,
