@@ -226,6 +226,31 @@ def test_a_far_future_stamp_on_any_source_costs_no_walk_through_empty_ticks() ->
         assert sum(resampler.dropped.values()) < 10, (source, resampler.dropped)
 
 
+def test_an_image_the_decoder_fails_on_holds_back_one_frame_not_the_stream() -> None:
+    """Whatever the decoder raises (MessageRejected, or an error of the library under it), that tick is dropped as
+    image_rejected with the reason kept, and the next frames form as usual."""
+    def decode(image: np.ndarray) -> np.ndarray:
+        if image[0, 0, 0] == 1:
+            raise RuntimeError("the codec library failed")
+        if image[0, 0, 0] == 2:
+            raise MessageRejected("image_decode", "not an image")
+        return image
+
+    resampler: Resampler[np.ndarray] = Resampler(JOINT_NAMES, decode, 0.3)
+    joints = dict(zip(JOINT_NAMES, np.zeros(9), strict=True))
+    frames: list[Frame] = []
+    for k in range(6):
+        image = np.full((2, 2, 3), 1 if k == 2 else 2 if k == 3 else 0, dtype=np.uint8)
+        frames += resampler.add_joints(T0 + k * P, joints)
+        frames += resampler.add_twist(np.zeros(3))
+        frames += resampler.add_image(T0 + k * P, image)
+    frames += resampler.flush()
+    assert [f.stamp_ns for f in frames] == [T0 + k * P for k in (0, 1, 4, 5)]
+    assert resampler.dropped["image_rejected"] == 2
+    assert [e.reason for e in resampler.image_errors] == ["image_decode", "image_decode"]
+    assert "RuntimeError: the codec library failed" in str(resampler.image_errors[0])
+
+
 def test_memory_stays_bounded_under_a_flood_of_joint_states() -> None:
     resampler = _resampler()
     for i in range(20_000):  # 20 kHz of joint states, no camera

@@ -191,7 +191,11 @@ def compressed_image_to_rgb(msg: CompressedImage, height: int = IMAGE_HEIGHT,
         raise MessageRejected("image_size", f"JPEG image is {size[1]}x{size[0]}; each side must be at most "
                                             f"{MAX_IMAGE_SIDE}")
     data = np.frombuffer(raw, dtype=np.uint8)
-    decoded = cv2.imdecode(data, _jpeg_reduction(raw, height, width))
+    try:
+        decoded = cv2.imdecode(data, _jpeg_reduction(raw, height, width))
+    except cv2.error as exc:  # e.g. a frame header claiming more pixels than OpenCV's limit
+        raise MessageRejected("image_decode", f"OpenCV refused the {len(msg.data)} bytes: "
+                                              f"{cap_text(str(exc).strip().splitlines()[-1], 200)}") from None
     if decoded is None or decoded.ndim != 3 or decoded.shape[2] != 3:
         raise MessageRejected("image_decode", f"OpenCV could not decode the {len(msg.data)} bytes as "
                                               f"'{cap_text(msg.format)}'")

@@ -7,18 +7,22 @@ import json
 import math
 import os
 
+import cv2
 import numpy as np
 import pytest
 from geometry_msgs.msg import Twist
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from sensor_msgs.msg import Image, JointState
+from sensor_msgs.msg import CompressedImage, Image, JointState
 from std_msgs.msg import String
 
 from robocap_msgs_py.conversions import (
     MessageRejected,
+    compressed_image_to_rgb,
     image_to_array,
+    image_to_rgb,
     joint_state_to_array,
+    jpeg_size,
     twist_to_array,
 )
 from robocap_msgs_py.frame_layout import JOINT_NAMES
@@ -56,6 +60,54 @@ def test_image_conversion_never_fails_otherwise(msg: Image) -> None:
         return
     assert pixels.shape == (120, 160, 3) and pixels.dtype == np.uint8
     assert msg.encoding in ("rgb8", "bgr8")
+
+
+@given(images())
+@FUZZ
+def test_any_image_becomes_the_bundles_size_or_is_rejected(msg: Image) -> None:
+    """The node's converter (any supported encoding and size, resized): a [120, 160, 3] array or MessageRejected."""
+    try:
+        rgb = image_to_rgb(msg)
+    except MessageRejected as exc:
+        assert exc.reason.startswith(("image_", "zero_stamp"))
+        return
+    assert rgb.shape == (120, 160, 3) and rgb.dtype == np.uint8
+    assert msg.encoding in ("rgb8", "bgr8", "mono8", "rgba8")
+
+
+_yy, _xx = np.mgrid[0:64, 0:96]
+JPEG = cv2.imencode(".jpg", np.stack([_xx * 2, _yy * 3, _xx + _yy], axis=2).astype(np.uint8))[1].tobytes()
+
+
+@given(st.data())
+@FUZZ
+def test_mutated_jpegs_decode_or_are_rejected(data: st.DataObject) -> None:
+    """A JPEG with bytes flipped, cut or inserted (its frame header too): a frame of the bundle's size or
+    MessageRejected, never another exception; jpeg_size returns a size or None."""
+    raw = bytearray(JPEG)
+    for _ in range(data.draw(st.integers(1, 6))):
+        kind = data.draw(st.sampled_from(["flip", "cut", "insert", "header"]))
+        i = data.draw(st.integers(0, max(len(raw) - 1, 0)))
+        if kind == "flip" and raw:
+            raw[i] = data.draw(st.integers(0, 255))
+        elif kind == "cut":
+            del raw[i:i + data.draw(st.integers(1, 64))]
+        elif kind == "insert":
+            raw[i:i] = bytes(data.draw(st.lists(st.integers(0, 255), max_size=16)))
+        else:  # the frame header's size fields
+            j = JPEG.find(b"\xff\xc0")
+            if 0 <= j < len(raw) - 9:
+                raw[j + 5:j + 9] = data.draw(st.binary(min_size=4, max_size=4))
+    size = jpeg_size(bytes(raw))
+    assert size is None or (len(size) == 2 and all(0 <= v < 65536 for v in size))
+    msg = CompressedImage(format="jpeg", data=bytes(raw))
+    msg.header.stamp.sec = 1
+    try:
+        rgb = compressed_image_to_rgb(msg)
+    except MessageRejected as exc:
+        assert exc.reason.startswith("image_")
+        return
+    assert rgb.shape == (120, 160, 3) and rgb.dtype == np.uint8
 
 
 names = st.one_of(st.sampled_from(JOINT_NAMES), st.text(max_size=12))

@@ -378,9 +378,12 @@ class Resampler(Generic[ImageT]):
             return None
         try:
             image = self.decode_image(self._images.values[i])  # type: ignore[arg-type]
-        except MessageRejected as exc:
+        except Exception as exc:  # whatever the decoder raised, the tick must not stay undecided
+            # (an exception out of here would leave the grid on this tick, and every later message would fail too)
+            rejected = exc if isinstance(exc, MessageRejected) else MessageRejected(
+                "image_decode", f"{type(exc).__name__}: {exc}")
             self.dropped["image_rejected"] += 1
-            self.image_errors = [*self.image_errors[-9:], exc]
+            self.image_errors = [*self.image_errors[-9:], rejected]
             return None
         self._last_twist = twist
         return Frame(tick, np.array(joints, dtype=np.float64), twist, image)
