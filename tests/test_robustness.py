@@ -161,8 +161,11 @@ def test_a_robot_that_never_names_a_model_joint_gets_one_error_line_naming_it(ro
     missing_joint_after_s of joint states the segmenter says which joint, once, with the fix (joint_map); the
     /diagnostics report turns ERROR. Once a joint state names it, the error clears."""
     missing = JOINT_NAMES[-1]
+    # (and its base velocity comes from Odometry, while the shipped bundle was trained on commanded Twists: a
+    # warning at start says so)
     graph = LiveGraph(GraphConfig(actions=1, model=MODEL, domain_id=ros_domain, log_dir=tmp_path,
-                                  parameters={"segmenter": {"diagnostics_period_s": 0.2}}))
+                                  parameters={"segmenter": {"diagnostics_period_s": 0.2,
+                                                            "twist_source": "odometry"}}))
     try:
         graph.start_node("segmenter")
         joints = graph.node.create_publisher(JointState, topics.JOINT_STATES, SENSOR_PUBLISHER_QOS)
@@ -186,3 +189,4 @@ def test_a_robot_that_never_names_a_model_joint_gets_one_error_line_naming_it(ro
     errors = [line for line in log.splitlines() if "never name the model joint" in line]
     assert len(errors) == 1 and f"['{missing}']" in errors[0] and f'ITS_NAME:={missing}' in errors[0], log
     assert "my_wrist_roll" in errors[0] and "now name every model joint" in log, log
+    assert "twist_source is odometry but the bundle was trained on base velocity from twist" in log, log

@@ -21,6 +21,7 @@ stderr and exits 2.
 """
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -247,9 +248,15 @@ def save_slot_bundle(
                  layout if layout is not None else _default_layout(frame_encoder))
 
 
-def _default_layout(frame_encoder: Any) -> FrameLayout:
+def bundle_layout(data_layout: FrameLayout, frame_encoder: Any) -> FrameLayout:
+    """The layout a bundle records: the training data's (joints, twist fields and source, image size, period) with
+    the frame encoder's embedding size."""
     embedding = getattr(getattr(getattr(frame_encoder, "cae", None), "config", None), "embedding_dim", None)
-    return FrameLayout() if embedding is None else FrameLayout(embedding_dim=int(embedding))
+    return data_layout if embedding is None else dataclasses.replace(data_layout, embedding_dim=int(embedding))
+
+
+def _default_layout(frame_encoder: Any) -> FrameLayout:
+    return bundle_layout(FrameLayout(), frame_encoder)
 
 
 def _check_provenance(bundle: BundleReader) -> None:

@@ -128,7 +128,7 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
     """Fit, train, score and save one bundle per variant of `config`; returns (bundle path, summary) per variant.
     Before each save, the path and the manifest bytes there (None if none) are appended to `saving`, so an
     interrupted run can tell what it wrote."""
-    from robocap_captioner.model_bundle import save_bundle
+    from robocap_captioner.model_bundle import bundle_layout, save_bundle
 
     progress = not args.quiet
     if len(dataset.episodes) < 10:
@@ -175,7 +175,7 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
             manifest = path / "manifest.json"
             saving.append((path, manifest.read_bytes() if manifest.is_file() else None))
         save_bundle(path, trained.model, trained.vocab, fitted.encoder, provenance, metrics,
-                    end_pose_model=end_pose)
+                    layout=bundle_layout(dataset.manifest.layout, fitted.encoder), end_pose_model=end_pose)
         out.append((path, "\n".join(lines)))
     return out
 
@@ -215,7 +215,7 @@ def _train_slot_bundle(args: argparse.Namespace, config: ExperimentConfig, datas
     """Fit the slot classifier `args.variant` on the training episodes through the fitted frame encoder, score it
     on the validation (and fresh) episodes, and save it as a slot-classifier bundle."""
     from robocap_captioner.experiment import fit_slot_variant
-    from robocap_captioner.model_bundle import save_slot_bundle, template_vocabulary
+    from robocap_captioner.model_bundle import bundle_layout, save_slot_bundle, template_vocabulary
 
     start = time.perf_counter()
     slot_config = SlotConfig(seed=config.seed)
@@ -242,7 +242,8 @@ def _train_slot_bundle(args: argparse.Namespace, config: ExperimentConfig, datas
     if saving is not None:
         manifest = path / "manifest.json"
         saving.append((path, manifest.read_bytes() if manifest.is_file() else None))
-    save_slot_bundle(path, model, fitted.encoder, provenance, metrics)
+    save_slot_bundle(path, model, fitted.encoder, provenance, metrics,
+                     layout=bundle_layout(dataset.manifest.layout, fitted.encoder))
     return path, "\n".join(lines)
 
 

@@ -127,7 +127,13 @@ def test_the_same_seed_trains_bit_identical_weights_on_a_tiny_recipe(tmp_path: P
                            *TINY_OPTIONS, "--seed", seed]) == 0
     assert _digest(bundles["a"]) == _digest(bundles["b"])
     # The synthetic actions never pause inside: no end-pose model can be fitted, the bundle closes by stillness only.
-    assert "end_pose_model" not in json.loads((bundles["a"] / "manifest.json").read_text())
+    manifest = json.loads((bundles["a"] / "manifest.json").read_text())
+    assert "end_pose_model" not in manifest
+    # the manifest records the input schema of the training data (joints, twist source, image size, period)
+    data_layout = json.loads((dataset / "manifest.json").read_text())
+    assert manifest["frame_layout"]["joint_names"] == data_layout["joint_names"]
+    assert manifest["frame_layout"]["twist_source"] == data_layout["twist_source"] == "twist"
+    assert manifest["frame_layout"]["period_s"] == data_layout["observation_period_s"]
     assert _digest(bundles["a"])["seq2seq.safetensors"] != _digest(bundles["c"])["seq2seq.safetensors"]
 
 

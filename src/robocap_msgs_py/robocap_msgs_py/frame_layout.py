@@ -25,6 +25,9 @@ JOINT_NAMES: Final[tuple[str, ...]] = (
 TWIST_FIELDS: Final[tuple[str, ...]] = ("linear.x", "linear.y", "angular.z")
 """The base-velocity components (m/s, m/s, rad/s, robot base frame) of a planar base, in frame order."""
 
+TWIST_SOURCES: Final[tuple[str, ...]] = ("twist", "odometry")
+"""Where base velocity comes from: the commanded geometry_msgs/Twist, or the twist a nav_msgs/Odometry observed."""
+
 IMAGE_HEIGHT: Final[int] = 120
 IMAGE_WIDTH: Final[int] = 160
 IMAGE_CHANNELS: Final[int] = 3
@@ -39,8 +42,9 @@ EMBEDDING_DIM: Final[int] = 10
 
 @dataclass(frozen=True)
 class FrameLayout:
-    """The shape of a frame: which joints (by name, in order), which twist components, the image size the
-    autoencoder reads, the embedding size and the observation period. Frame vector = joints | twist | embedding."""
+    """The shape of a frame: which joints (by name, in order), which twist components and from which source, the
+    image size the autoencoder reads, the embedding size and the observation period: the input schema a bundle was
+    trained on. Frame vector = joints | twist | embedding."""
 
     joint_names: tuple[str, ...] = JOINT_NAMES
     twist_fields: tuple[str, ...] = TWIST_FIELDS
@@ -48,6 +52,8 @@ class FrameLayout:
     image_width: int = IMAGE_WIDTH
     embedding_dim: int = EMBEDDING_DIM
     period_s: float = OBSERVATION_PERIOD_S
+    twist_source: str = "twist"
+    """Which base velocity the training data had (TWIST_SOURCES): commanded (the simulator's Twist) or observed."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joint_names", tuple(self.joint_names))
@@ -66,6 +72,8 @@ class FrameLayout:
                 raise ValueError(f"{name}: an integer in [1, 4096], got {value!r}")
         if not 0.01 <= float(self.period_s) <= 10.0:
             raise ValueError(f"period_s: in [0.01, 10] s, got {self.period_s!r}")
+        if self.twist_source not in TWIST_SOURCES:
+            raise ValueError(f"twist_source: one of {list(TWIST_SOURCES)}, got {self.twist_source!r}")
 
     @property
     def num_joints(self) -> int:
@@ -87,7 +95,7 @@ class FrameLayout:
     def to_dict(self) -> dict[str, Any]:
         return {"joint_names": list(self.joint_names), "twist_fields": list(self.twist_fields),
                 "image_height": self.image_height, "image_width": self.image_width,
-                "embedding_dim": self.embedding_dim, "period_s": self.period_s}
+                "embedding_dim": self.embedding_dim, "period_s": self.period_s, "twist_source": self.twist_source}
 
     @classmethod
     def from_dict(cls, data: Any) -> "FrameLayout":

@@ -145,6 +145,11 @@ class SegmenterNode(Node):
         resample = self.config.resample
         self.create_subscription(JointState, topics.JOINT_STATES,
                                  self._guard(topic(topics.JOINT_STATES), self._on_joints), SENSOR_QOS)
+        if resample.twist_source != self.layout.twist_source:
+            self.get_logger().warning(
+                f"twist_source is {resample.twist_source} but the bundle was trained on base velocity from "
+                f"{self.layout.twist_source} (its manifest's frame_layout): commanded and observed velocities "
+                "differ (lag, noise), so captions may be less right; train on this robot's own topics to match")
         if resample.twist_source == "odometry":
             self.create_subscription(Odometry, topics.ODOMETRY,
                                      self._guard(topic(topics.ODOMETRY), self._on_odometry), SENSOR_QOS)

@@ -141,8 +141,8 @@ def load_manifest(path: str | os.PathLike[str]) -> DatasetManifest:
 
 
 def _layout(data: dict[str, Any], file: str) -> FrameLayout:
-    """The frame layout a manifest records (joint_names, twist_fields, image_shape, observation_period_s; each
-    defaults to the HSR layout when absent)."""
+    """The frame layout a manifest records (joint_names, twist_fields, image_shape, observation_period_s,
+    twist_source; each defaults to the HSR layout when absent)."""
     shape = data.get("image_shape", list(DEFAULT_LAYOUT.image_shape))
     if not (isinstance(shape, list) and len(shape) == 3 and shape[2] == IMAGE_CHANNELS
             and all(isinstance(v, int) and not isinstance(v, bool) for v in shape)):
@@ -151,7 +151,8 @@ def _layout(data: dict[str, Any], file: str) -> FrameLayout:
         return FrameLayout(joint_names=tuple(data.get("joint_names", DEFAULT_LAYOUT.joint_names)),
                            twist_fields=tuple(data.get("twist_fields", DEFAULT_LAYOUT.twist_fields)),
                            image_height=shape[0], image_width=shape[1],
-                           period_s=float(data.get("observation_period_s", DEFAULT_LAYOUT.period_s)))
+                           period_s=float(data.get("observation_period_s", DEFAULT_LAYOUT.period_s)),
+                           twist_source=data.get("twist_source", DEFAULT_LAYOUT.twist_source))
     except (TypeError, ValueError) as exc:
         raise DatasetError(file, "frame layout", str(exc), REGENERATE) from None
 

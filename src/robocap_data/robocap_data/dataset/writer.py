@@ -236,6 +236,7 @@ class DatasetWriter:
             "twist_fields": list(self.layout.twist_fields),
             "observation_period_s": float(self.layout.period_s),
             "image_shape": list(self.layout.image_shape),
+            "twist_source": self.layout.twist_source,
             "episodes": [e.to_dict() for e in self._entries],
         }
         try:

@@ -32,12 +32,11 @@ import numpy.typing as npt
 from robocap_data.stream.frames import AssemblyConfig, Frame
 from robocap_msgs_py.config import ConfigError, fmt, parse_mapping, setting, validate
 from robocap_msgs_py.conversions import MessageRejected
-from robocap_msgs_py.frame_layout import OBSERVATION_PERIOD_S
+from robocap_msgs_py.frame_layout import OBSERVATION_PERIOD_S, TWIST_SOURCES
 
 ImageT = TypeVar("ImageT")
 
 JOINT_SAMPLING = ("interpolate", "hold")
-TWIST_SOURCES = ("twist", "odometry")
 IMAGE_TRANSPORTS = ("raw", "compressed")
 
 
