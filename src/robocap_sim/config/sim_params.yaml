@@ -27,6 +27,28 @@
     # Publish the executive's boundary hint (/robot/executive/action_done) at the end of each action
     # (false: segmenters find ends from the stream alone, as with a robot without one); start-up only
     publish_boundaries: true
+    # lockstep: joint state, twist and image with one stamp every period; robot_like: a real robot's streams at
+    # their own rates (robot_like.*); one of 'lockstep', 'robot_like'; start-up only
+    publish_mode: "lockstep"
+    # Robot-like publishing (publish_mode robot_like)
+    robot_like:
+      # Joint states (and odometry) per second of simulated time; a multiple of the observation rate [Hz]; in
+      # [1, 1000]; start-up only
+      joint_rate_hz: 50.0
+      # Camera frames per second of simulated time, on the camera's own clock [Hz]; in [0.5, 120]; start-up only
+      camera_rate_hz: 15.0
+      # Uniform jitter of each camera stamp around its nominal time [s]; in [0, 0.02]; start-up only
+      camera_jitter_s: 0.004
+      # Camera image width (the render scaled up by an integer factor); in [160, 3840]; start-up only
+      image_width: 640
+      # Camera image height; in [120, 2160]; start-up only
+      image_height: 480
+      # Camera image encoding; one of 'bgr8', 'rgb8'; start-up only
+      encoding: "bgr8"
+      # Chance that any one sample is not published; in [0, 0.5]; start-up only
+      drop_probability: 0.0
+      # Seed of the joint order, camera clock, jitter and drops; in [0, 2147483647]; start-up only
+      seed: 0
     # Observation period in simulated seconds (paper: 0.3) [s]; in (0, 10]; start-up only
     period_s: 0.3
     # Relative weights of bring, put, pick_up, drop, go_to_see (one at least > 0); >= 0; start-up only

@@ -1,8 +1,12 @@
-"""ROS 2 node: runs the home simulator and publishes what the robot's sensors see every observation period.
+"""ROS 2 node: runs the home simulator and publishes what the robot's sensors see.
 
-Publishes sensor_msgs/JointState, geometry_msgs/Twist and sensor_msgs/Image with one shared stamp per tick
-(stamp = node start time + simulated time, so faster-than-real-time runs keep a 0.3 s spacing of stamps), the
-ground truth of each finished action (JSON in std_msgs/String) and an executive boundary hint (std_msgs/Header).
+`publish_mode:=lockstep` (default): sensor_msgs/JointState, geometry_msgs/Twist and sensor_msgs/Image with one
+shared stamp every observation period (stamp = node start time + simulated time, so faster-than-real-time runs keep
+a 0.3 s spacing of stamps). `publish_mode:=robot_like`: the streams a real robot publishes instead
+(robocap_sim.robot_like): JointState at 50 Hz with extra joints in shuffled order, nav_msgs/Odometry at 50 Hz, a
+15 Hz 640x480 bgr8 camera on its own clock with jitter, optional drops; for a segmenter with
+`twist_source:=odometry`. Both publish the ground truth of each finished action (JSON in std_msgs/String) and an
+executive boundary hint (std_msgs/Header).
 """
 
 import sys
@@ -12,6 +16,7 @@ from dataclasses import dataclass
 
 import rclpy
 from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Header, String
@@ -32,7 +37,10 @@ from robocap_msgs_py.qos import EVENT_QOS, SENSOR_PUBLISHER_QOS
 from robocap_msgs_py.wire import ActionRecord
 from robocap_sim.config import SimConfig
 from robocap_sim.episode import Observation
+from robocap_sim.robot_like import CameraSample, JointSample, RobotLikeConfig, RobotLikeStreams
 from robocap_sim.simulator import HomeSimulator
+
+PUBLISH_MODES = ("lockstep", "robot_like")
 
 
 @dataclass(frozen=True)
@@ -62,6 +70,10 @@ class SimNodeConfig:
     publish_boundaries: bool = setting(True, "Publish the executive's boundary hint (/robot/executive/action_done) "
                                              "at the end of each action (false: segmenters find ends from the "
                                              "stream alone, as with a robot without one)")
+    publish_mode: str = setting("lockstep", "lockstep: joint state, twist and image with one stamp every period; "
+                                            "robot_like: a real robot's streams at their own rates (robot_like.*)",
+                                choices=PUBLISH_MODES)
+    robot_like: RobotLikeConfig = group(RobotLikeConfig, "Robot-like publishing (publish_mode robot_like)")
     sim: SimConfig = group(SimConfig, "The simulated home and robot", flatten=True)
 
     def __post_init__(self) -> None:
@@ -78,6 +90,13 @@ class SimNode(Node):
         self._joints_pub = self.create_publisher(JointState, topics.JOINT_STATES, SENSOR_PUBLISHER_QOS)
         self._twist_pub = self.create_publisher(Twist, topics.BASE_VELOCITY, SENSOR_PUBLISHER_QOS)
         self._image_pub = self.create_publisher(Image, topics.HAND_CAMERA_IMAGE, SENSOR_PUBLISHER_QOS)
+        self._robot_like: RobotLikeStreams | None = None
+        if self.config.publish_mode == "robot_like":
+            self._robot_like = RobotLikeStreams(seconds_to_ns(self.sim_config.period_s), self.config.robot_like)
+            self._odom_pub = self.create_publisher(Odometry, topics.ODOMETRY, SENSOR_PUBLISHER_QOS)
+        # robot-like samples not yet published, in stamp order, with the ground truth to publish after them
+        self._due: list[tuple[int, JointSample | CameraSample | GroundTruth]] = []
+        self._cursor_ns = 0
         self._truth_pub = self.create_publisher(String, topics.GROUND_TRUTH, EVENT_QOS)
         self._boundary_pub = self.create_publisher(Header, topics.ACTION_BOUNDARY, EVENT_QOS)
         self._stream = self._ticks()
@@ -96,7 +115,9 @@ class SimNode(Node):
         return self.config.sim
 
     def _tick_period_s(self) -> float:
-        """Wall seconds between two published observations."""
+        """Wall seconds between two timer ticks: one observation (lockstep), or one joint-state period."""
+        if self.config.publish_mode == "robot_like":
+            return 1.0 / self.config.robot_like.joint_rate_hz / self.config.speed_factor
         return self.config.sim.period_s / self.config.speed_factor
 
     def _reconfigure(self, config: SimNodeConfig) -> None:
@@ -165,12 +186,13 @@ class SimNode(Node):
             self._started = True
             # Stamps count from the first published tick.
             self._t0_ns = self.get_clock().now().nanoseconds - seconds_to_ns(self._sim.sim_time)
+        if self._robot_like is not None:
+            self._robot_like_tick()
+            return
         try:
             obs, truth = next(self._stream)
         except StopIteration:
-            self._timer.cancel()
-            self.get_logger().info(f"done: {self._actions_done} actions performed")
-            self.done = True
+            self._finish()
             return
         stamp = ns_to_stamp(self._stamp_ns(obs.t))
         self._joints_pub.publish(array_to_joint_state(obs.joints, stamp))
@@ -178,6 +200,53 @@ class SimNode(Node):
         self._image_pub.publish(array_to_image(obs.image, stamp, self.config.frame_id))
         if truth is not None:
             self._publish_truth(truth)
+
+    def _finish(self) -> None:
+        self._timer.cancel()
+        self.get_logger().info(f"done: {self._actions_done} actions performed")
+        self.done = True
+
+    def _robot_like_tick(self) -> None:
+        """One joint-state period of simulated time: publish the samples stamped up to it, simulating the next
+        observation when the samples run out."""
+        assert self._robot_like is not None
+        if not self._due or self._due[-1][0] < self._cursor_ns:
+            try:
+                obs, truth = next(self._stream)
+            except StopIteration:
+                self._flush_due(None)
+                self._finish()
+                return
+            stamp_ns = self._stamp_ns(obs.t)
+            joints, cameras = self._robot_like.add(stamp_ns, obs.joints, obs.twist, obs.image)
+            samples: list[tuple[int, JointSample | CameraSample | GroundTruth]] = [
+                (s.stamp_ns, s) for s in [*joints, *cameras]]
+            self._due = sorted([*self._due, *samples], key=lambda item: item[0])
+            if truth is not None:
+                self._due.append((stamp_ns, truth))
+            if not self._cursor_ns:
+                self._cursor_ns = stamp_ns
+        self._flush_due(self._cursor_ns)
+        self._cursor_ns += round(1e9 / self.config.robot_like.joint_rate_hz)
+
+    def _flush_due(self, upto_ns: int | None) -> None:
+        """Publish the robot-like samples stamped up to `upto_ns` (all of them if None)."""
+        while self._due and (upto_ns is None or self._due[0][0] <= upto_ns):
+            stamp_ns, item = self._due.pop(0)
+            if isinstance(item, JointSample):
+                stamp = ns_to_stamp(stamp_ns)
+                self._joints_pub.publish(array_to_joint_state(item.positions, stamp, item.names))
+                odom = Odometry()
+                odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "base_footprint"
+                odom.twist.twist.linear.x, odom.twist.twist.linear.y, odom.twist.twist.angular.z = (
+                    float(v) for v in item.twist)
+                self._odom_pub.publish(odom)
+            elif isinstance(item, CameraSample):
+                msg = array_to_image(item.pixels, ns_to_stamp(stamp_ns), self.config.frame_id)
+                msg.encoding = item.encoding
+                self._image_pub.publish(msg)
+            else:
+                self._publish_truth(item)
 
     def _publish_truth(self, truth: GroundTruth) -> None:
         record = ActionRecord(index=self._actions_done, kind=truth.kind.value, object_name=truth.object_name,

@@ -1,0 +1,84 @@
+"""Robot-like publishing: the simulator's observations as a real robot's streams, read back by the segmenter's
+resampler (the same code as the live node)."""
+
+import cv2
+import numpy as np
+import pytest
+
+from robocap_data.stream.resample import Resampler
+from robocap_msgs_py.config import ConfigError
+from robocap_msgs_py.frame_layout import JOINT_NAMES
+from robocap_sim.robot_like import EXTRA_JOINTS, RobotLikeConfig, RobotLikeStreams
+
+T0 = 1_700_000_000_000_000_000
+P = 300_000_000
+
+
+def _observations(n: int, seed: int = 0) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    return [(T0 + k * P + int(rng.integers(-1, 2)), rng.normal(size=9), rng.normal(size=3),
+             rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)) for k in range(n)]
+
+
+def _bgr_to_model(image: np.ndarray) -> np.ndarray:
+    return cv2.resize(np.ascontiguousarray(image[:, :, ::-1]), (160, 120), interpolation=cv2.INTER_AREA)
+
+
+def test_the_resampler_reads_the_observations_back_with_the_camera_at_most_one_period_behind() -> None:
+    observations = _observations(40)
+    streams = RobotLikeStreams(P, RobotLikeConfig(seed=3))
+    resampler: Resampler[np.ndarray] = Resampler(JOINT_NAMES, _bgr_to_model)
+    frames = []
+    joint_count = camera_count = 0
+    for stamp, joints, twist, image in observations:
+        joint_samples, cameras = streams.add(stamp, joints, twist, image)
+        events = sorted([(s.stamp_ns, 0, s) for s in joint_samples] + [(c.stamp_ns, 1, c) for c in cameras],
+                        key=lambda e: (e[0], e[1]))
+        for when, kind, sample in events:
+            if kind == 0:
+                assert sorted(sample.names) == sorted([*JOINT_NAMES, *EXTRA_JOINTS])
+                positions = dict(zip(sample.names, sample.positions, strict=True))
+                frames += resampler.add_joints(when, {n: positions[n] for n in JOINT_NAMES})
+                frames += resampler.add_twist(sample.twist, when)
+                joint_count += 1
+            else:
+                assert sample.pixels.shape == (480, 640, 3) and sample.encoding == "bgr8"
+                frames += resampler.add_image(when, sample.pixels)
+                camera_count += 1
+    frames += resampler.flush()
+    assert joint_count == 1 + 39 * 15  # 50 Hz
+    assert abs(camera_count - 39 * 0.3 * 15) <= 2  # 15 Hz
+    by_stamp = {stamp: (joints, twist, image) for stamp, joints, twist, image in observations}
+    renders = [image for *_, image in observations]
+    assert len(frames) >= 38
+    for frame in frames:
+        joints, twist, image = by_stamp[frame.stamp_ns]  # every frame falls on an observation
+        np.testing.assert_array_equal(frame.joints, joints)
+        np.testing.assert_allclose(frame.twist, twist)
+        k = next(i for i, (s, *_) in enumerate(observations) if s == frame.stamp_ns)
+        assert any(np.array_equal(frame.image, renders[j]) for j in (k, k - 1) if j >= 0)
+
+
+def test_same_seed_same_streams_and_drops_follow_the_seed() -> None:
+    def run(config: RobotLikeConfig) -> tuple[list[int], list[int], list[tuple[str, ...]]]:
+        streams = RobotLikeStreams(P, config)
+        joints_at, cameras_at, orders = [], [], []
+        for stamp, joints, twist, image in _observations(20):
+            j, c = streams.add(stamp, joints, twist, image)
+            joints_at += [s.stamp_ns for s in j]
+            cameras_at += [s.stamp_ns for s in c]
+            orders += [s.names for s in j]
+        return joints_at, cameras_at, orders
+
+    assert run(RobotLikeConfig(seed=1)) == run(RobotLikeConfig(seed=1))
+    assert run(RobotLikeConfig(seed=1))[2] != run(RobotLikeConfig(seed=2))[2]
+    full, dropped = run(RobotLikeConfig(seed=1)), run(RobotLikeConfig(seed=1, drop_probability=0.2))
+    assert 0.6 * len(full[0]) < len(dropped[0]) < 0.95 * len(full[0])
+    assert set(dropped[0]) <= set(full[0])
+
+
+def test_bad_robot_like_configs_are_refused() -> None:
+    with pytest.raises(ConfigError, match="image_width"):
+        RobotLikeConfig(image_width=600, image_height=480)
+    with pytest.raises(ConfigError, match="joint_rate_hz"):
+        RobotLikeStreams(P, RobotLikeConfig(joint_rate_hz=47.0))
