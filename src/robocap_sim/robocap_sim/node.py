@@ -220,7 +220,7 @@ class SimNode(Node):
             stamp_ns = self._stamp_ns(obs.t)
             joints, cameras = self._robot_like.add(stamp_ns, obs.joints, obs.twist, obs.image)
             samples: list[tuple[int, JointSample | CameraSample | GroundTruth]] = [
-                (s.stamp_ns, s) for s in [*joints, *cameras]]
+                *((s.stamp_ns, s) for s in joints), *((c.stamp_ns, c) for c in cameras)]
             self._due = sorted([*self._due, *samples], key=lambda item: item[0])
             if truth is not None:
                 self._due.append((stamp_ns, truth))

@@ -8,7 +8,7 @@ import pytest
 from robocap_data.stream.resample import Resampler
 from robocap_msgs_py.config import ConfigError
 from robocap_msgs_py.frame_layout import JOINT_NAMES
-from robocap_sim.robot_like import EXTRA_JOINTS, RobotLikeConfig, RobotLikeStreams
+from robocap_sim.robot_like import EXTRA_JOINTS, CameraSample, JointSample, RobotLikeConfig, RobotLikeStreams
 
 T0 = 1_700_000_000_000_000_000
 P = 300_000_000
@@ -32,10 +32,11 @@ def test_the_resampler_reads_the_observations_back_with_the_camera_at_most_one_p
     joint_count = camera_count = 0
     for stamp, joints, twist, image in observations:
         joint_samples, cameras = streams.add(stamp, joints, twist, image)
-        events = sorted([(s.stamp_ns, 0, s) for s in joint_samples] + [(c.stamp_ns, 1, c) for c in cameras],
-                        key=lambda e: (e[0], e[1]))
-        for when, kind, sample in events:
-            if kind == 0:
+        events: list[tuple[int, int, JointSample | CameraSample]] = sorted(
+            [(s.stamp_ns, 0, s) for s in joint_samples] + [(c.stamp_ns, 1, c) for c in cameras],
+            key=lambda e: (e[0], e[1]))
+        for when, _, sample in events:
+            if isinstance(sample, JointSample):
                 assert sorted(sample.names) == sorted([*JOINT_NAMES, *EXTRA_JOINTS])
                 positions = dict(zip(sample.names, sample.positions, strict=True))
                 frames += resampler.add_joints(when, {n: positions[n] for n in JOINT_NAMES})
