@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end bench-end-live params clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end bench-end-live bench-robot-like params clean
 
 setup: $(VENV)/.installed
 
@@ -111,6 +111,12 @@ bench-end-live: build
 	$(ENV)
 	scripts/ros2run robocap_captioner bench_end_live --out docs/results/bench/end_live \
 	    $(if $(DATASET),--end-pose-dataset $(DATASET))
+
+# Live accuracy and latency on robot-like streams (50 Hz joints and odometry, 15 Hz 640x480 camera) vs lockstep
+# topics, same seeds. SEEDS= and ACTIONS= narrow it (default 2 seeds x 40 actions per mode: about 1 h on 2 cores).
+bench-robot-like: build
+	$(ENV)
+	python -m robocap_captioner.bench_robot_like $(if $(SEEDS),--seeds $(SEEDS)) $(if $(ACTIONS),--actions $(ACTIONS))
 
 bench: bench-generator bench-live
 

@@ -1,0 +1,151 @@
+"""`make bench-robot-like`: live accuracy and caption latency on a robot's own streams vs the simulator's lockstep
+topics (a benchmark, not a test).
+
+    python -m robocap_captioner.bench_robot_like [--seeds 7101,7102] [--actions 40] [--out PATH.json]
+
+For each simulator seed (none used in training or model choice), the three-node graph runs twice on the same
+actions: the simulator in lockstep mode (JointState, Twist and Image with one stamp every 0.3 s) and in robot-like
+mode (robocap_sim.robot_like: JointState at 50 Hz with extra joints, Odometry at 50 Hz, a 15 Hz 640x480 bgr8
+camera on its own clock; the segmenter resamples them, `twist_source:=odometry`). Executive hints on in both.
+Reports per mode: actions, captions, fully right (action, object and place against the simulator's ground truth;
+a missing caption counts wrong), and the caption's wall latency after the simulator published the action's ground
+truth (right after its last observation), p50/p95. Robot-like runs at a lower speed factor than lockstep (its
+camera is 14 MB/s per simulated second through Python): latencies are wall seconds at each mode's own speed.
+Writes JSON and a markdown table (beside --out).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from robocap_captioner.live_graph import GraphConfig, LiveGraph
+from robocap_msgs_py.files import atomic_write_json, atomic_write_text
+
+MODES: dict[str, dict[str, Any]] = {
+    "lockstep": {"speed_factor": 5.0, "parameters": {}},
+    "robot_like": {"speed_factor": 2.0, "parameters": {"sim": {"publish_mode": "robot_like", "robot_like.seed": 5},
+                                                       "segmenter": {"twist_source": "odometry"}}},
+}
+SEEDS = (7101, 7102)
+
+
+def _percentile(values: Sequence[float], q: float) -> float | None:
+    if not values:
+        return None
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, max(0, round(q / 100 * (len(ordered) - 1))))]
+
+
+def run_mode(mode: str, seed: int, actions: int, domain_id: int, log_dir: Path) -> dict[str, Any]:
+    """One graph run; its outcomes as plain data."""
+    spec = MODES[mode]
+    graph = LiveGraph(GraphConfig(actions=actions, speed_factor=spec["speed_factor"], seed=seed,
+                                  domain_id=domain_id, log_dir=log_dir, parameters=spec["parameters"]))
+    started = time.monotonic()
+    try:
+        graph.start_nodes()
+        graph.start_sim()
+        record = graph.wait()
+    finally:
+        codes = graph.stop()
+    latencies = [o.caption_received_s - o.truth_received_s for o in record.outcomes
+                 if o.caption_received_s is not None]
+    return {
+        "mode": mode, "seed": seed, "speed_factor": spec["speed_factor"], "exit_codes": codes,
+        "wall_s": time.monotonic() - started,
+        "actions": len(record.outcomes),
+        "captioned": sum(o.caption is not None for o in record.outcomes),
+        "fully_right": sum(o.correct for o in record.outcomes),
+        "latency_wall_s": latencies,
+        "outcomes": [{"truth": list(o.truth.slots), "caption": o.caption.caption if o.caption else None,
+                      "correct": o.correct} for o in record.outcomes],
+    }
+
+
+def summarize(runs: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per mode: totals over seeds, accuracy and latency percentiles."""
+    out: dict[str, dict[str, Any]] = {}
+    for mode in MODES:
+        mine = [r for r in runs if r["mode"] == mode]
+        actions = sum(r["actions"] for r in mine)
+        latencies = [v for r in mine for v in r["latency_wall_s"]]
+        out[mode] = {"actions": actions, "captioned": sum(r["captioned"] for r in mine),
+                     "fully_right": sum(r["fully_right"] for r in mine),
+                     "accuracy_pct": 100.0 * sum(r["fully_right"] for r in mine) / actions if actions else None,
+                     "latency_p50_s": _percentile(latencies, 50), "latency_p95_s": _percentile(latencies, 95),
+                     "speed_factor": MODES[mode]["speed_factor"]}
+    return out
+
+
+def markdown(summary: dict[str, dict[str, Any]], seeds: Sequence[int], runs: Sequence[dict[str, Any]]) -> str:
+    lines = [f"# Robot-like streams vs lockstep topics (seeds {', '.join(map(str, seeds))})", "",
+             "| mode | speed | actions | captioned | fully right | accuracy | latency p50 | latency p95 |",
+             "|---|---|---|---|---|---|---|---|"]
+    for mode, s in summary.items():
+        acc = "-" if s["accuracy_pct"] is None else f"{s['accuracy_pct']:.1f} %"
+        p50 = "-" if s["latency_p50_s"] is None else f"{1000 * s['latency_p50_s']:.0f} ms"
+        p95 = "-" if s["latency_p95_s"] is None else f"{1000 * s['latency_p95_s']:.0f} ms"
+        lines.append(f"| {mode} | x{s['speed_factor']:g} | {s['actions']} | {s['captioned']} | {s['fully_right']} "
+                     f"| {acc} | {p50} | {p95} |")
+    lines += ["", "Latency: wall time from the simulator publishing an action's ground truth (right after its last "
+              "observation) to its caption, at the mode's own speed factor.", "",
+              "Actions where the two modes' captions differ:", ""]
+    lockstep = {(r["seed"], i): o for r in runs if r["mode"] == "lockstep" for i, o in enumerate(r["outcomes"])}
+    differ = 0
+    for r in runs:
+        if r["mode"] != "robot_like":
+            continue
+        for i, o in enumerate(r["outcomes"]):
+            other = lockstep.get((r["seed"], i))
+            if other is not None and other["caption"] != o["caption"]:
+                differ += 1
+                lines.append(f"- seed {r['seed']} action {i} {tuple(o['truth'])}: lockstep {other['caption']!r} "
+                             f"({'right' if other['correct'] else 'wrong'}), robot-like {o['caption']!r} "
+                             f"({'right' if o['correct'] else 'wrong'})")
+    if not differ:
+        lines.append("- none")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="bench_robot_like", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", default=",".join(map(str, SEEDS)), help="simulator seeds, comma-separated")
+    parser.add_argument("--actions", type=int, default=40, help="actions per seed and mode (default 40)")
+    parser.add_argument("--out", type=Path, default=Path("docs/results/bench/robot_like.json"))
+    args = parser.parse_args(argv)
+    try:
+        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+    except ValueError:
+        parser.error(f"--seeds: comma-separated integers, got {args.seeds!r}")
+    if not seeds or args.actions < 1:
+        parser.error("--seeds and --actions: at least one seed and one action")
+    domain = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    runs = []
+    with tempfile.TemporaryDirectory() as logs:
+        for seed in seeds:
+            for mode in MODES:
+                log_dir = Path(logs) / f"{mode}_{seed}"
+                log_dir.mkdir()
+                run = run_mode(mode, seed, args.actions, domain, log_dir)
+                print(f"{mode} seed {seed}: {run['fully_right']}/{run['actions']} fully right, "
+                      f"{run['captioned']} captioned, {run['wall_s']:.0f} s", flush=True)
+                runs.append(run)
+    summary = summarize(runs)
+    text = markdown(summary, seeds, runs)
+    print(text)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(args.out, {"benchmark": "bench_robot_like", "seeds": seeds, "actions_per_seed": args.actions,
+                                 "summary": summary, "runs": runs})
+    atomic_write_text(args.out.with_suffix(".md"), text)
+    print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
