@@ -12,7 +12,7 @@ from ament_index_python.packages import get_package_share_directory
 
 from robocap_captioner.node import CaptionerNodeConfig
 from robocap_msgs_py.config import get_path
-from robocap_msgs_py.parameters import ros_parameters
+from robocap_msgs_py.parameters import flatten_parameters, ros_parameters
 from robocap_segmenter.node import SegmenterNodeConfig
 from robocap_sim.node import SimNodeConfig
 
@@ -46,7 +46,7 @@ def test_the_installed_params_files_are_the_generated_ones_and_hold_every_parame
         data = yaml.safe_load(installed.read_text())
         assert set(data) == {f"/**/{node}" for node in nodes}  # any namespace (launch, -r __ns:=/robot2)
         for node, config in nodes.items():
-            values = data[f"/**/{node}"]["ros__parameters"]
+            values = flatten_parameters(data[f"/**/{node}"]["ros__parameters"])
             declared = ros_parameters(type(config))
             # an empty list has no ROS type: the file shows it commented out
             empty = {n for n, info in declared.items() if get_path(config, info.path) == ()}

@@ -21,7 +21,7 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 from robocap_captioner.node import CaptionerNodeConfig
 from robocap_msgs_py import topics
 from robocap_msgs_py.config import ConfigError, check_value, get_path
-from robocap_msgs_py.parameters import ros_parameters
+from robocap_msgs_py.parameters import flatten_parameters, ros_parameters
 from robocap_segmenter.node import SegmenterNodeConfig
 from robocap_sim.node import SimNodeConfig
 
@@ -132,7 +132,8 @@ def test_the_executables_and_params_files_it_names_are_installed(description: li
             # a bare node name would apply only in the root namespace, never in the launch file's /robot
             key = f"/**/{node.kwargs['name']}"
             assert key in data, f"{path} has no {key} section (keys: {sorted(data)})"
-            assert set(data[key]["ros__parameters"]) <= set(ros_parameters(CONFIGS[node.kwargs["name"]]))
+            assert set(flatten_parameters(data[key]["ros__parameters"])) <= set(
+                ros_parameters(CONFIGS[node.kwargs["name"]]))
 
 
 def test_the_simulator_waits_for_the_graph(description: list[Recorded]) -> None:
@@ -148,7 +149,7 @@ def _effective(node: Recorded, name: str, config: type) -> Any:
     for entry in node.kwargs["parameters"]:
         if isinstance(entry, str):
             section = yaml.safe_load(Path(entry).read_text(encoding="utf-8")).get(f"/**/{node.kwargs['name']}", {})
-            value = section.get("ros__parameters", {}).get(name, value)
+            value = flatten_parameters(section.get("ros__parameters", {})).get(name, value)
         elif name in entry and _configuration(entry[name]) is None:
             value = entry[name]
     return value

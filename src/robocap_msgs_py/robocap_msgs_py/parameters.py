@@ -341,6 +341,19 @@ def _comment(info: FieldInfo) -> str:
     return info.spec.describe() + ("; live" if info.spec.live else "; start-up only")
 
 
+def flatten_parameters(section: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A params file's `ros__parameters` mapping with nested groups as dotted names (`robot_like: {seed: 5}` ->
+    `robot_like.seed`), as rcl's YAML parser reads it."""
+    out: dict[str, Any] = {}
+    for key, value in section.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten_parameters(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
+
+
 def parameters_yaml(nodes: Mapping[str, object], *, header: str = "", width: int = 116) -> str:
     """A ROS params file (`/**/node: ros__parameters: ...`) of each node's config (or list of configs), every
     parameter under a comment with its help, unit, range and whether it is live; empty lists are commented
