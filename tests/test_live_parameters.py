@@ -259,7 +259,9 @@ def test_simulator_speed_and_idle_time_change_live(ros: Node, ros_domain: int, t
 
     ros.create_subscription(JointState, topics.JOINT_STATES, on_joints, SENSOR_QOS)
     ros.create_subscription(String, topics.GROUND_TRUTH, lambda m: truths.append(ActionRecord.from_msg(m)), EVENT_QOS)
-    ros.create_subscription(Image, topics.HAND_CAMERA_IMAGE, lambda m: None, SENSOR_QOS)  # the sim waits for both
+    # the sim waits for a subscriber on each of its three sensor streams
+    ros.create_subscription(Image, topics.HAND_CAMERA_IMAGE, lambda m: None, SENSOR_QOS)
+    ros.create_subscription(Twist, topics.BASE_VELOCITY, lambda m: None, SENSOR_QOS)
     # speed_factor:=1 is an INTEGER override of a float parameter.
     sim = _start("robocap_sim", tmp_path / "sim.log", ros_domain, _params_file("robocap_sim", "sim_params.yaml"),
                  {"seed": 3, "speed_factor": 1, "wait_for_subscribers": 1, "settle_s": 1.0})

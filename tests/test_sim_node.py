@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Header, String
@@ -31,6 +32,7 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
     images: list[Image] = []
     truths: list[ActionRecord] = []
     boundaries: list[Header] = []
+    twists: list[Twist] = []
 
     def on_joints(msg: JointState) -> None:
         joints.append((time.monotonic(), stamp_to_ns(msg.header.stamp), msg))
@@ -40,6 +42,7 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
 
     listener.create_subscription(JointState, topics.JOINT_STATES, on_joints, SENSOR_QOS)
     listener.create_subscription(Image, topics.HAND_CAMERA_IMAGE, images.append, SENSOR_QOS)
+    listener.create_subscription(Twist, topics.BASE_VELOCITY, twists.append, SENSOR_QOS)  # the sim waits for all 3
     listener.create_subscription(String, topics.GROUND_TRUTH, on_truth, EVENT_QOS)
     listener.create_subscription(Header, topics.ACTION_BOUNDARY, boundaries.append, EVENT_QOS)
     log = tmp_path / "sim.log"
@@ -82,6 +85,7 @@ def test_sim_node_publishes_valid_messages_at_the_configured_period(ros_domain: 
     assert {stamp_to_ns(m.header.stamp) for m in images} <= set(stamps.tolist())
     assert len(images) >= len(joints) - 2
     assert image_to_array(images[-1]).shape == (120, 160, 3)
+    assert len(twists) >= len(joints) - 2  # one Twist per observation
     # Every action starts and ends on a published tick.
     for truth in truths:
         assert truth.start_stamp_ns in stamps and truth.end_stamp_ns in stamps

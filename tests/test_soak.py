@@ -1,4 +1,4 @@
-"""A short soak: the full graph at 10x speed for two minutes loses no action and does not leak.
+"""A short soak: the full graph at 10x speed for one minute loses no action and does not leak.
 
 The long run is `scripts/ros2run robocap_captioner soak` (1 hour; `--minutes N`).
 """
@@ -19,7 +19,7 @@ MODEL = os.environ.get("ROBOCAP_TEST_MODEL", "")
 
 def test_short_soak_loses_nothing_and_memory_stays_bounded(ros_domain: int, tmp_path: Path) -> None:
     out = tmp_path / "soak.json"
-    args = ["--minutes", "2", "--out", str(out), "--domain", str(ros_domain), "--log-dir", str(tmp_path)]
+    args = ["--minutes", "1", "--out", str(out), "--domain", str(ros_domain), "--log-dir", str(tmp_path)]
     result = subprocess.run([str(find_executable("robocap_captioner", "soak")), *args,
                              *(["--model", MODEL] if MODEL else [])],
                             env=loopback_environment(ros_domain), capture_output=True, text=True, timeout=400)

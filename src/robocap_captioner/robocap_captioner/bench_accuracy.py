@@ -38,6 +38,7 @@ from std_msgs.msg import String
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
 from robocap_captioner.model_bundle import ModelBundle, load_bundle
+from robocap_captioner.percentiles import percentiles
 from robocap_captioner.seq2seq import DecodeConfig
 from robocap_data.bundle import default_bundle_path
 from robocap_data.language.grading import grade_caption
@@ -237,14 +238,6 @@ def _pct(n: int, d: int) -> float | None:
     return round(100.0 * n / d, 2) if d else None
 
 
-def _percentiles(values: Sequence[float]) -> dict[str, float | int | None]:
-    if not values:
-        return {"p50": None, "p95": None, "max": None, "n": 0}
-    arr = np.array(values, dtype=np.float64)
-    return {"p50": round(float(np.percentile(arr, 50)), 2), "p95": round(float(np.percentile(arr, 95)), 2),
-            "max": round(float(arr.max()), 2), "n": len(values)}
-
-
 def summarise_pass(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The figures of one pass (hints or no_hints) over all its seeds."""
     rows = [r for run in runs for r in run["rows"]]
@@ -276,9 +269,9 @@ def summarise_pass(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "split_or_merged_pct": _pct(sum(len(run["split"]) + len(run["merged"]) for run in runs), n),
         "frames_lost": sum(run["frames_published"] - run["frames_segmenter"] for run in runs),
         "segmenter_lost": [{"seed": run["seed"], **run["segmenter_lost"]} for run in runs if run["segmenter_lost"]],
-        "latency_wall_ms": _percentiles([r["latency_wall_ms"] for r in rows if r["latency_wall_ms"] is not None]),
-        "latency_realtime_ms": _percentiles([r["latency_realtime_ms"] for r in rows
-                                             if r["latency_realtime_ms"] is not None]),
+        "latency_wall_ms": percentiles([r["latency_wall_ms"] for r in rows if r["latency_wall_ms"] is not None], 2),
+        "latency_realtime_ms": percentiles([r["latency_realtime_ms"] for r in rows
+                                            if r["latency_realtime_ms"] is not None], 2),
         "wrong_live": [{k: r[k] for k in ("seed", "index", "truth", "live", "live_grade", "offline", "truth_cut")}
                        for r in rows if r["live_grade"] != "a"],
     }

@@ -31,6 +31,7 @@ import numpy as np
 from std_msgs.msg import String
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
+from robocap_captioner.percentiles import fmt, percentiles
 from robocap_data.bundle import BundleError, copy_with_section, default_bundle_path, open_bundle
 from robocap_data.language.grading import grade_caption
 from robocap_data.stream.boundaries import BoundaryConfig, fit_end_pose
@@ -44,14 +45,6 @@ from robocap_msgs_py.wire import CaptionDetail, ClosedAction
 
 MODES = {"no hints": False, "hints": True}
 """Run name -> whether the executive's boundary hints are published and used."""
-
-
-def _percentiles(values: list[float]) -> dict[str, float]:
-    if not values:
-        return {"p50": float("nan"), "p95": float("nan"), "max": float("nan"), "n": 0}
-    arr = np.array(values)
-    return {"p50": float(np.percentile(arr, 50)), "p95": float(np.percentile(arr, 95)), "max": float(arr.max()),
-            "n": len(values)}
 
 
 def _run(config: GraphConfig) -> tuple[GraphRecord, list[ClosedAction], list[tuple[CaptionDetail, float]]]:
@@ -135,9 +128,9 @@ def summarize(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "actions": len(actions),
         "captioned": sum("after_last_frame_s" in a for a in actions),
         "fully_right": sum(a["grade"] == "a" for a in actions),
-        "after_motion_end_ms": _percentiles([1000 * a["after_motion_end_s"] for a in actions
+        "after_motion_end_ms": percentiles([1000 * a["after_motion_end_s"] for a in actions
                                              if "after_motion_end_s" in a]),
-        "after_last_frame_ms": _percentiles([1000 * a["after_last_frame_s"] for a in actions
+        "after_last_frame_ms": percentiles([1000 * a["after_last_frame_s"] for a in actions
                                              if "after_last_frame_s" in a]),
         **{k: sum(r[k] for r in runs) for k in ("split", "merged", "lost", "spurious", "closed",
                                                 "uncaptioned_actions")},
@@ -152,8 +145,9 @@ def markdown(figures: dict[str, Any]) -> str:
             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for mode, s in figures["summary"].items():
         m, f = s["after_motion_end_ms"], s["after_last_frame_ms"]
-        rows.append(f"| {mode} | {s['actions']} | {s['captioned']} | {s['fully_right']} | {m['p50']:.0f} / "
-                    f"{m['p95']:.0f} / {m['max']:.0f} | {f['p50']:.0f} / {f['p95']:.0f} | {s['split']} | "
+        rows.append(f"| {mode} | {s['actions']} | {s['captioned']} | {s['fully_right']} | {fmt(m['p50'], '.0f')} / "
+                    f"{fmt(m['p95'], '.0f')} / {fmt(m['max'], '.0f')} | {fmt(f['p50'], '.0f')} / "
+                    f"{fmt(f['p95'], '.0f')} | {s['split']} | "
                     f"{s['merged']} | {s['lost'] + s['segmenter_lost_actions']} | {s['spurious']} | "
                     f"{', '.join(f'{k} {v}' for k, v in sorted(s['closed_by'].items()))} |")
     head = (f"Live graph at speed x{figures['speed_factor']}, simulator seeds {figures['seeds']}, bundle "

@@ -14,24 +14,16 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import psutil
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
+from robocap_captioner.percentiles import fmt, percentiles
 from robocap_msgs_py.cli import OneLineParser, fail, int_option
 from robocap_msgs_py.config import ConfigError, add_options
 from robocap_msgs_py.files import atomic_write_json
 
 BENCH = GraphConfig(actions=5, seed=5, record_frames=True)
 """The benchmark's real-time runs unless options change them (the speed sweep runs --sweep-actions actions)."""
-
-
-def _percentiles(values: list[float]) -> dict[str, float]:
-    if not values:
-        return {"p50": float("nan"), "p95": float("nan"), "max": float("nan"), "n": 0}
-    arr = np.array(values)
-    return {"p50": float(np.percentile(arr, 50)), "p95": float(np.percentile(arr, 95)), "max": float(arr.max()),
-            "n": len(values)}
 
 
 def _run(config: GraphConfig) -> tuple[GraphRecord, dict[str, dict[str, float]]]:
@@ -116,12 +108,12 @@ def main(argv: list[str] | None = None) -> int:
     ok = [s["speed"] for s in sweep if s["frames_lost"] == 0 and s["captions_unchanged"]]
     seg_diag = realtime.diagnostics.get("robocap_segmenter", {})
     figures = {
-        "latency_after_closing_frame_ms": _percentiles(
+        "latency_after_closing_frame_ms": percentiles(
             [1000 * o.latency_s for o in realtime.outcomes if o.latency_s is not None]),
-        "latency_after_motion_end_no_hints_ms": _percentiles(
+        "latency_after_motion_end_no_hints_ms": percentiles(
             [1000 * o.latency_s for o in no_hints.outcomes if o.latency_s is not None]),
         "segmenter_cpu_ms_per_frame": float(seg_diag.get("mean_cpu_ms_per_frame", "nan")),
-        "captioner_ms_per_caption": _percentiles(
+        "captioner_ms_per_caption": percentiles(
             [float(o.caption.caption_ms) for o in realtime.outcomes if o.caption]),  # type: ignore[arg-type]
         "nodes_at_real_time": usage,
         "speed_sweep": sweep,
@@ -130,16 +122,16 @@ def main(argv: list[str] | None = None) -> int:
         "actions_realtime": len(realtime.outcomes),
         "targets": {"latency_p95_ms": 50, "segmenter_ms_per_frame": 2, "captioner_ms_per_caption": 20},
     }
-    lat: dict[str, float] = figures["latency_after_closing_frame_ms"]  # type: ignore[assignment]
-    cap: dict[str, float] = figures["captioner_ms_per_caption"]  # type: ignore[assignment]
-    hold: dict[str, float] = figures["latency_after_motion_end_no_hints_ms"]  # type: ignore[assignment]
+    lat: dict[str, float | None] = figures["latency_after_closing_frame_ms"]  # type: ignore[assignment]
+    cap: dict[str, float | None] = figures["captioner_ms_per_caption"]  # type: ignore[assignment]
+    hold: dict[str, float | None] = figures["latency_after_motion_end_no_hints_ms"]  # type: ignore[assignment]
     rows = [
         ("caption latency after closing frame p50/p95/max (ms)",
-         f"{lat['p50']:.1f} / {lat['p95']:.1f} / {lat['max']:.1f}", "p95 <= 50"),
-        ("caption latency after motion end, no hints p50/p95 (ms)", f"{hold['p50']:.0f} / {hold['p95']:.0f}",
-         "hold time + processing"),
+         f"{fmt(lat['p50'])} / {fmt(lat['p95'])} / {fmt(lat['max'])}", "p95 <= 50"),
+        ("caption latency after motion end, no hints p50/p95 (ms)",
+         f"{fmt(hold['p50'], '.0f')} / {fmt(hold['p95'], '.0f')}", "hold time + processing"),
         ("segmenter CPU per frame (ms)", f"{figures['segmenter_cpu_ms_per_frame']:.2f}", "<= 2"),
-        ("captioner per caption p50/p95 (ms)", f"{cap['p50']:.1f} / {cap['p95']:.1f}", "<= 20"),
+        ("captioner per caption p50/p95 (ms)", f"{fmt(cap['p50'])} / {fmt(cap['p95'])}", "<= 20"),
     ]
     rows += [(f"{name} CPU % / RSS start->end (MB)",
               f"{u['cpu_percent_mean']:.0f} % / {u['rss_mb_start']:.0f} -> {u['rss_mb_end']:.0f}", "")

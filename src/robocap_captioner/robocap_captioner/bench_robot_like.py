@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from robocap_captioner.live_graph import GraphConfig, LiveGraph
+from robocap_captioner.percentiles import percentiles
 from robocap_msgs_py.files import atomic_write_json, atomic_write_text
 
 MODES: dict[str, dict[str, Any]] = {
@@ -33,13 +34,6 @@ MODES: dict[str, dict[str, Any]] = {
                                                        "segmenter": {"twist_source": "odometry"}}},
 }
 SEEDS = (7101, 7102)
-
-
-def _percentile(values: Sequence[float], q: float) -> float | None:
-    if not values:
-        return None
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, max(0, round(q / 100 * (len(ordered) - 1))))]
 
 
 def run_mode(mode: str, seed: int, actions: int, domain_id: int, log_dir: Path) -> dict[str, Any]:
@@ -74,11 +68,11 @@ def summarize(runs: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     for mode in MODES:
         mine = [r for r in runs if r["mode"] == mode]
         actions = sum(r["actions"] for r in mine)
-        latencies = [v for r in mine for v in r["latency_wall_s"]]
+        latency = percentiles([v for r in mine for v in r["latency_wall_s"]], digits=4)
         out[mode] = {"actions": actions, "captioned": sum(r["captioned"] for r in mine),
                      "fully_right": sum(r["fully_right"] for r in mine),
                      "accuracy_pct": 100.0 * sum(r["fully_right"] for r in mine) / actions if actions else None,
-                     "latency_p50_s": _percentile(latencies, 50), "latency_p95_s": _percentile(latencies, 95),
+                     "latency_p50_s": latency["p50"], "latency_p95_s": latency["p95"],
                      "speed_factor": MODES[mode]["speed_factor"]}
     return out
 

@@ -1,7 +1,7 @@
 """Soak run: the whole graph at 10x simulated speed for a long time, checking that nothing is lost or leaks.
 
     ros2 run robocap_captioner soak                 # 1 hour
-    ros2 run robocap_captioner soak --minutes 2     # CI size
+    ros2 run robocap_captioner soak --minutes 1     # CI size (tests/test_soak.py)
 
 Prints captions produced against actions performed (target: none lost), caption accuracy per window of 10
 actions, the resident memory of every node after its first action, after a warm-up and at the end (target: growth
@@ -16,7 +16,6 @@ without oneDNN), so growth after the warm-up is what shows a leak. Both figures 
 import argparse
 import json
 import os
-import statistics
 import sys
 import time
 from dataclasses import replace
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from robocap_captioner.live_graph import GraphConfig, GraphRecord, LiveGraph
+from robocap_captioner.percentiles import percentiles
 from robocap_msgs_py.cli import OneLineParser, fail
 from robocap_msgs_py.config import ConfigError, add_options
 from robocap_msgs_py.files import atomic_save_figure, atomic_write_json, atomic_write_text
@@ -95,8 +95,7 @@ def summarise(record: GraphRecord, rss_start: dict[str, int | None], rss_warm: d
         "unmatched_captions": len(record.unmatched_captions),
         "fully_correct_pct": round(100.0 * sum(o.correct for o in record.outcomes) / max(performed, 1), 1),
         "windows": windows(record, window),
-        "latency_s": {"p50": round(statistics.median(latencies), 3) if latencies else None,
-                      "p95": round(latencies[int(0.95 * (len(latencies) - 1))], 3) if latencies else None},
+        "latency_s": percentiles(latencies, digits=3),
         "rss_kib_start": rss_start,
         "rss_kib_warm": rss_warm,
         "rss_kib_end": rss_end,

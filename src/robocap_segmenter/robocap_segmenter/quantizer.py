@@ -13,7 +13,6 @@ from itertools import pairwise
 
 import numpy as np
 import numpy.typing as npt
-from sklearn.cluster import KMeans
 from tqdm import tqdm
 
 from robocap_msgs_py.config import ConfigError, setting, validate
@@ -53,6 +52,8 @@ def _check_x(x: npt.ArrayLike, dim: int | None = None) -> npt.NDArray[np.float64
 
 def fit_kmeans(x: npt.ArrayLike, k: int, seed: int, n_init: int = 4, max_iter: int = 300) -> npt.NDArray[np.float64]:
     """K-means++ / Lloyd (scikit-learn) on frames [N, D] (as float64); returns centroids float64 [k, D]."""
+    from sklearn.cluster import KMeans  # here, not at the top: the nodes only assign (1.5 s less start-up)
+
     a = _check_x(x)
     if not 1 <= k <= a.shape[0]:
         raise SegmenterInputError(f"k = {k} must be between 1 and the number of frames ({a.shape[0]})")
@@ -63,6 +64,8 @@ def fit_kmeans(x: npt.ArrayLike, k: int, seed: int, n_init: int = 4, max_iter: i
 def elbow_curve(x: npt.ArrayLike, ks: Sequence[int], seed: int, n_init: int = 4, max_iter: int = 300,
                 progress: bool = True) -> list[float]:
     """K-means inertia (sum of squared distances to the nearest centroid) for each k in ``ks``."""
+    from sklearn.cluster import KMeans
+
     a = _check_x(x)
     out: list[float] = []
     for k in tqdm(list(ks), desc="elbow k-means", disable=not progress):

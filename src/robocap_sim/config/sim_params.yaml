@@ -12,7 +12,8 @@
     frame_id: "hand_camera_frame"
     # Exit the process once num_actions are done; start-up only
     exit_when_done: true
-    # Start simulating only once this many nodes subscribe to the joint states and images; >= 0; start-up only
+    # Start simulating only once this many nodes subscribe to the joint states, the images and the base motion
+    # (twist or odometry); >= 0; start-up only
     wait_for_subscribers: 0
     # Also hold the simulation until a captioner subscribes to the segmenter's closed actions
     # (so the first action is captioned too); start-up only

@@ -55,8 +55,8 @@ class SimNodeConfig:
                                   range=(0.01, 1000.0), live=True)
     frame_id: str = setting("hand_camera_frame", "frame_id of the camera image and joint state headers")
     exit_when_done: bool = setting(True, "Exit the process once num_actions are done")
-    wait_for_subscribers: int = setting(0, "Start simulating only once this many nodes subscribe to the joint states "
-                                           "and images", range=(0, None))
+    wait_for_subscribers: int = setting(0, "Start simulating only once this many nodes subscribe to the joint states, "
+                                           "the images and the base motion (twist or odometry)", range=(0, None))
     wait_for_captioner: bool = setting(False, "Also hold the simulation until a captioner subscribes to the "
                                               "segmenter's closed actions (so the first action is captioned too)")
     settle_s: float = setting(1.0, "With wait_for_subscribers: wall seconds to wait after they appear, before the "
@@ -166,12 +166,22 @@ class SimNode(Node):
         return self._t0_ns + seconds_to_ns(sim_time)
 
     def _subscribers_ready(self) -> bool:
+        """Each of the three sources (joints, camera, base motion) has `wait_for_subscribers` subscribers. Base
+        motion counts both its topics: a segmenter reads the Twist or, in robot-like mode, the Odometry."""
         wanted = self.config.wait_for_subscribers
-        sensors = wanted == 0 or (
-            self._joints_pub.get_subscription_count() >= wanted and self._image_pub.get_subscription_count() >= wanted
-        )
-        return sensors and (not self.config.wait_for_captioner
-                            or self.count_subscribers(self.resolve_topic_name(topics.CLOSED_ACTION)) >= 1)
+        motion = self._twist_pub.get_subscription_count() + (
+            self._odom_pub.get_subscription_count() if self._robot_like is not None else 0)
+        counts = {"joint states": self._joints_pub.get_subscription_count(),
+                  "images": self._image_pub.get_subscription_count(), "base motion": motion}
+        captioner = not self.config.wait_for_captioner or \
+            self.count_subscribers(self.resolve_topic_name(topics.CLOSED_ACTION)) >= 1
+        if all(n >= wanted for n in counts.values()) and captioner:
+            return True
+        self.get_logger().info(
+            f"waiting for {wanted} subscriber(s) on each sensor stream ("
+            + ", ".join(f"{name} {n}" for name, n in counts.items())
+            + (")" if captioner else ") and for a captioner"), throttle_duration_sec=10.0)
+        return False
 
     def _on_timer(self) -> None:
         if not self._started:
