@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end bench-end-live bench-robot-like params clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end bench-end-live bench-robot-like bench-bag-round-trip params clean
 
 setup: $(VENV)/.installed
 
@@ -117,6 +117,13 @@ bench-end-live: build
 bench-robot-like: build
 	$(ENV)
 	python -m robocap_captioner.bench_robot_like $(if $(SEEDS),--seeds $(SEEDS)) $(if $(ACTIONS),--actions $(ACTIONS))
+
+# Record a robot-like bag, write its captions CSV, train a bundle from it (`train --bag`) and caption robot-like
+# streams live with it (about 45 min on 2 cores; TRAIN_ACTIONS=20 EVAL_ACTIONS=3 for a quick look).
+bench-bag-round-trip: build
+	$(ENV)
+	python -m robocap_captioner.bench_bag_round_trip $(if $(TRAIN_ACTIONS),--train-actions $(TRAIN_ACTIONS)) \
+	    $(if $(EVAL_ACTIONS),--eval-actions $(EVAL_ACTIONS)) $(if $(WORK),--work $(WORK)) $(if $(OUT),--out $(OUT))
 
 bench: bench-generator bench-live
 

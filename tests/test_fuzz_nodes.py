@@ -28,6 +28,7 @@ from std_msgs.msg import Header, String
 from robocap_captioner.live_graph import GraphConfig, LiveGraph
 from robocap_captioner.model_bundle import load_bundle
 from robocap_data.bundle import default_bundle_path
+from robocap_data.stream.intake import MAX_ABS_VALUE
 from robocap_msgs_py import topics
 from robocap_msgs_py.conversions import (
     MessageRejected,
@@ -39,7 +40,6 @@ from robocap_msgs_py.diagnostics import MAX_TEXT
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS, SENSOR_PUBLISHER_QOS
 from robocap_msgs_py.wire import MAX_ACTION_FRAMES, CaptionDetail, ClosedAction
-from robocap_segmenter.node import MAX_ABS_VALUE
 from robocap_testing.plugin import node_logs
 
 pytestmark = pytest.mark.ros

@@ -3,7 +3,7 @@
 <package format="3">
   <name>robocap_data</name>
   <version>0.1.0</version>
-  <description>robocap's data without the simulator: action ground truth, the caption language (vocabulary, parser, grading), the dataset format, rosbag2 bags (record, replay, bags to datasets), the frame stream (assembly, action boundaries) and the model bundle container.</description>
+  <description>robocap's data without the simulator: action ground truth, the caption language (vocabulary, parser, grading), the dataset format, rosbag2 bags (record, replay, bags to datasets), the frame stream (intake and resampling of sensor messages, action boundaries) and the model bundle container.</description>
   <maintainer email="robocap@example.com">robocap developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -25,6 +25,7 @@ setup(
             "generate_dataset = robocap_sim.console_entries:generate_dataset",
             "bench_generator = robocap_sim.console_entries:bench_generator",
             "bench_end = robocap_sim.console_entries:bench_end",
+            "captions_csv = robocap_sim.console_entries:captions_csv",
             # The bag tools belong to robocap_data (no simulator needed); kept here too under their old names.
             "record = robocap_data.console_entries:record",
             "replay = robocap_data.console_entries:replay",

@@ -12,8 +12,10 @@ from pathlib import Path
 from typing import Any, Final
 
 from robocap_captioner.experiment import ExperimentConfig
+from robocap_data.stream.resample import IMAGE_TRANSPORTS
 from robocap_msgs_py.cli import int_option
 from robocap_msgs_py.config import OptionTable, add_options
+from robocap_msgs_py.frame_layout import TWIST_SOURCES
 
 DEFAULT_FRESH_SEED: Final[int] = 1000
 """Seed of the fresh test episodes (the paper-sized dataset uses seed 0)."""
@@ -60,6 +62,10 @@ def add_dataset_options(p: argparse.ArgumentParser, bags: bool = False) -> None:
         g.add_argument("--captions", metavar="CSV", default=None, help="with --bag: the captions CSV")
         g.add_argument("--topic-map", metavar="FROM:=TO", nargs="*", default=[], help="with --bag: topic renames")
         g.add_argument("--joint-map", metavar="FROM:=TO", nargs="*", default=[], help="with --bag: joint renames")
+        g.add_argument("--twist-source", choices=TWIST_SOURCES, default=None,
+                       help="with --bag: base velocity from the Twist or Odometry topic (default: Twist if present)")
+        g.add_argument("--image-transport", choices=IMAGE_TRANSPORTS, default=None,
+                       help="with --bag: raw Image or CompressedImage topic (default: raw if present)")
 
 
 def dataset_from_bags(args: argparse.Namespace, out: Path) -> Any:
@@ -71,7 +77,8 @@ def dataset_from_bags(args: argparse.Namespace, out: Path) -> Any:
         raise CliError("--captions",
                        "required with --bag: a CSV of bag,start,end,caption rows (src/robocap_data/BAGS.md)")
     try:
-        bags_to_dataset(args.bag, args.captions, out, topic_map=args.topic_map, joint_map=args.joint_map)
+        bags_to_dataset(args.bag, args.captions, out, topic_map=args.topic_map, joint_map=args.joint_map,
+                        twist_source=args.twist_source, image_transport=args.image_transport)
     except (BagError, ValueError) as e:
         first, *rest = str(e).splitlines() or [""]
         raise CliError("--bag" if isinstance(e, BagError) else "--captions",

@@ -111,7 +111,7 @@ def test_every_bad_row_is_reported_with_row_and_topic_and_nothing_is_written(tmp
     assert "auto:3" in problems[1] and "found 1 actions" in problems[1]
     assert "caption is empty" in problems[2]
     assert "/robot/hand_camera/image_raw: missing in bag" in problems[3] and "--topic-map" in problems[3]
-    assert "/robot/joint_states:" in problems[4] and "unknown joint names" in problems[4]
+    assert "/robot/joint_states:" in problems[4] and "none of the model's joints" in problems[4]
     assert "--joint-map" in problems[4]
     assert "holds 0 frame(s)" in problems[5]
     assert "expected seconds" in problems[6]
@@ -148,7 +148,7 @@ def test_auto_rows_on_a_bag_with_unmapped_joints_name_the_joints_and_the_fix(tmp
     with pytest.raises(BagDatasetError) as info:
         bags_to_dataset([str(bag)], csv, tmp_path / "out")
     text = str(info.value)
-    assert "unknown joint names" in text and "--joint-map" in text and "found 0 actions" not in text, text
+    assert "none of the model's joints" in text and "--joint-map" in text and "found 0 actions" not in text, text
 
 
 @pytest.mark.parametrize("truth", ['{"start_stamp_ns": null}', '{"end_stamp_ns": [1]}', "[" * 100000,

@@ -148,7 +148,11 @@ def test_topic_map_renames_and_validates(tmp_path: Path) -> None:
     assert info.topics[bag_topics.JOINT_STATES].name == "/hsr/joint_states"
     assert [m.topic for m in read_messages(bag, [bag_topics.JOINT_STATES], mapping)] == [bag_topics.JOINT_STATES]
     with pytest.raises(BagError, match="missing topic /robot/hand_camera/image_raw"):
-        info.require(bag_io.SENSOR_TOPICS)
+        info.require([bag_topics.JOINT_STATES, bag_topics.HAND_CAMERA_IMAGE])
+    # the camera is one source on either topic; base motion has its Twist here
+    assert info.missing_sources() == [f"camera ({bag_topics.HAND_CAMERA_IMAGE} or {bag_topics.HAND_CAMERA_COMPRESSED})"]
+    with pytest.raises(BagError, match="no topic for camera"):
+        info.require_sources()
     with pytest.raises(BagError, match="both map to"):
         open_bag(bag, {"/hsr/joint_states": bag_topics.JOINT_STATES, "/hsr/odom_twist": bag_topics.JOINT_STATES})
     for bad, match in [(["/a=/b"], r"topic_map\[0\]: '/a=/b' is not FROM:=TO"),

@@ -205,6 +205,22 @@ def compressed_image_to_rgb(msg: CompressedImage, height: int = IMAGE_HEIGHT,
     return _to_size(cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB), height, width)
 
 
+def rgb_to_compressed_image(pixels: npt.NDArray[np.uint8], stamp: Time, frame_id: str,
+                            quality: int = 90) -> CompressedImage:
+    """A JPEG CompressedImage of a [H, W, 3] uint8 RGB array, with the format string image_transport's compressed
+    plugin writes ("rgb8; jpeg compressed bgr8")."""
+    if pixels.dtype != np.uint8 or pixels.ndim != 3 or pixels.shape[2] != IMAGE_CHANNELS:
+        raise ValueError(f"expected uint8 [H, W, 3] pixels, got {pixels.dtype} {pixels.shape}")
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(pixels, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise ValueError(f"OpenCV could not encode a {pixels.shape[1]}x{pixels.shape[0]} image as JPEG")
+    msg = CompressedImage()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.format = "rgb8; jpeg compressed bgr8"
+    msg.data = data.tobytes()
+    return msg
+
+
 def cap_text(text: str, limit: int = 80) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 

@@ -1,10 +1,12 @@
-"""ROS 2 node: turns the robot's JointState, Twist and Image streams into tokens and closed actions.
+"""ROS 2 node: turns the robot's JointState, Twist or Odometry, and Image or CompressedImage streams into tokens and
+closed actions.
 
-Frames are paired by stamp (robocap_data.stream.frames), embedded and quantised by the bundle's frame
-encoder, chunked by BPE, and closed into actions by stillness or an executive's boundary hint
-(robocap_data.stream.boundaries). Every rejected message is counted and reported on /diagnostics, and so is
-every action lost to a fault: joined mid-action (restarted segmenter), a gap or clock reset in the stream (restarted
-simulator), or closed but never captioned (no captioner listening); a stalled sensor stream is reported too.
+Frames are formed every period of message time (robocap_data.stream.intake, the same path bag_to_dataset reads a bag
+through), embedded and quantised by the bundle's frame encoder, chunked by BPE, and closed into actions by stillness
+or an executive's boundary hint (robocap_data.stream.boundaries). Every rejected message is counted and reported on
+/diagnostics, and so is every action lost to a fault: joined mid-action (restarted segmenter), a gap or clock reset
+in the stream (restarted simulator), or closed but never captioned (no captioner listening); a stalled sensor stream
+is reported too.
 """
 
 import dataclasses
@@ -31,20 +33,11 @@ from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, Bound
 from robocap_data.stream.end_pose import SECTION as END_POSE_SECTION
 from robocap_data.stream.end_pose import EndPoseModel
 from robocap_data.stream.frames import AssemblyConfig, Frame
-from robocap_data.stream.resample import ResampleConfig, Resampler, parse_joint_map
+from robocap_data.stream.intake import SensorIntake
+from robocap_data.stream.resample import ResampleConfig
 from robocap_msgs_py import topics
 from robocap_msgs_py.config import group, setting, to_dict, validate
-from robocap_msgs_py.conversions import (
-    MessageRejected,
-    check_compressed_image,
-    check_image,
-    compressed_image_to_rgb,
-    image_to_rgb,
-    joint_state_positions,
-    odometry_to_array,
-    stamp_to_ns,
-    twist_to_array,
-)
+from robocap_msgs_py.conversions import MessageRejected, stamp_to_ns
 from robocap_msgs_py.diagnostics import RejectionCounter, cap, diagnostic_array
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import LiveParameters
@@ -87,17 +80,6 @@ class SegmenterNodeConfig:
 
 _NO_IMAGE = np.zeros((0, 0, 3), dtype=np.uint8)
 
-MAX_ABS_VALUE = 1e6
-"""Joint positions (rad, m) and base velocities (m/s, rad/s) beyond this are not physical. (Finite float64 values
-beyond float32's range became inf in the frame features and crashed the node: found by fuzzing.)"""
-
-
-def _in_range(values: npt.NDArray[np.float64], reason: str, what: str) -> npt.NDArray[np.float64]:
-    if values.size and float(np.max(np.abs(values))) > MAX_ABS_VALUE:
-        raise MessageRejected(reason, f"{what} {float(np.max(np.abs(values))):.3g} is beyond +-{MAX_ABS_VALUE:g}")
-    return values
-
-
 def _source_timestamp(info: Any) -> int | None:
     """The DDS source timestamp (ns) of a message info from rclpy, or None if it has none."""
     try:
@@ -117,10 +99,11 @@ class SegmenterNode(Node):
         bundle = open_bundle(bundle_path, {"variant": str})
         self.encoder: FrameEncoder = FrameEncoder.from_bundle(bundle)
         self.layout = bundle.layout
-        self._rename = parse_joint_map(self.config.resample.joint_map, model_joints=self.layout.joint_names)
+        self._intake = SensorIntake(self.layout, self.config.resample, assembly)
+        self._rename = self._intake.rename
         self._missing_joints: tuple[str, ...] = ()
         self._encoder_sha256 = bundle.sha256(FRAME_ENCODER_FILE)
-        self._assembler = self._resampler(self.config.resample, assembly)
+        self._assembler = self._intake.resampler
         self.end_model = _end_model(bundle_path, bundle.manifest.get(END_POSE_SECTION), len(self.layout.joint_names))
         self._segmenter = ActionSegmenter(boundary, self.end_model)
         self._session = time.time_ns()
@@ -176,19 +159,6 @@ class SegmenterNode(Node):
                else "no end-pose model (stillness only)")
         )
 
-    def _resampler(self, config: ResampleConfig, assembly: AssemblyConfig) -> "Resampler[Image | CompressedImage]":
-        height, width = self.layout.image_height, self.layout.image_width
-
-        def decode(msg: Image | CompressedImage) -> npt.NDArray[np.uint8]:
-            if isinstance(msg, CompressedImage):
-                return compressed_image_to_rgb(msg, height, width)
-            return image_to_rgb(msg, height, width)
-
-        try:
-            return Resampler(self.layout.joint_names, decode, self.layout.period_s, config, assembly)
-        except ValueError as exc:
-            raise ValueError(f"snap_s: {exc}") from None
-
     def _reconfigure(self, config: SegmenterNodeConfig) -> None:
         """A live parameter change was accepted (LiveParameters validated it): the next frame uses it."""
         self.config = config
@@ -243,9 +213,7 @@ class SegmenterNode(Node):
                 throttle_duration_sec=self.config.warn_throttle_s)
 
     def _on_joints(self, msg: JointState) -> list[Frame]:
-        positions = joint_state_positions(msg, self.layout.joint_names, self._rename)
-        _in_range(np.fromiter(positions.values(), dtype=np.float64), "joint_out_of_range", "joint position")
-        frames = self._assembler.add_joints(stamp_to_ns(msg.header.stamp), positions, source_ns=self._source_ns)
+        frames = self._intake.joint_state(msg, self._source_ns)
         self._check_joint_coverage(msg)
         return frames
 
@@ -267,22 +235,17 @@ class SegmenterNode(Node):
             + (f" (its other joints: {cap(str(others[:12]), 300)})" if others else ""))
 
     def _on_twist(self, msg: Twist) -> list[Frame]:
-        # No stamp: the twist goes with the joint state published last before it (DDS source timestamps), since the
-        # executor may hand it over after the next joint state.
-        return self._assembler.add_twist(_in_range(twist_to_array(msg), "twist_out_of_range", "base velocity"),
-                                         source_ns=self._source_ns)
+        # placed by its DDS source timestamp: the executor may hand it over after the next joint state
+        return self._intake.twist(msg, self._source_ns)
 
     def _on_odometry(self, msg: Odometry) -> list[Frame]:
-        twist = _in_range(odometry_to_array(msg), "twist_out_of_range", "base velocity")
-        return self._assembler.add_twist(twist, stamp_to_ns(msg.header.stamp))
+        return self._intake.odometry(msg)
 
     def _on_image(self, msg: Image) -> list[Frame]:
-        check_image(msg)  # converted (and resized) only when a frame uses it
-        return self._assembler.add_image(stamp_to_ns(msg.header.stamp), msg)
+        return self._intake.image(msg)
 
     def _on_compressed(self, msg: CompressedImage) -> list[Frame]:
-        check_compressed_image(msg)  # decoded only when a frame uses it
-        return self._assembler.add_image(stamp_to_ns(msg.header.stamp), msg)
+        return self._intake.compressed_image(msg)
 
     def _on_boundary(self, msg: Header) -> list[Frame]:
         for segment in self._segmenter.boundary(stamp_to_ns(msg.stamp), msg.frame_id):

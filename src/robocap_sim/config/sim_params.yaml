@@ -44,8 +44,11 @@
       image_width: 640
       # Camera image height; in [120, 2160]; start-up only
       image_height: 480
-      # Camera image encoding; one of 'bgr8', 'rgb8'; start-up only
+      # Camera image encoding (raw images); one of 'bgr8', 'rgb8'; start-up only
       encoding: "bgr8"
+      # Camera as sensor_msgs/Image (hand_camera/image_raw) or JPEG CompressedImage
+      # (hand_camera/image_raw/compressed); one of 'raw', 'compressed'; start-up only
+      image_transport: "raw"
       # Chance that any one sample is not published; in [0, 0.5]; start-up only
       drop_probability: 0.0
       # Seed of the joint order, camera clock, jitter and drops; in [0, 2147483647]; start-up only

@@ -23,3 +23,8 @@ def bench_generator() -> NoReturn:
 def bench_end() -> NoReturn:
     """`ros2 run robocap_sim bench_end`."""
     run_plain_main("robocap_sim.bench_end", "bench_end")
+
+
+def captions_csv() -> NoReturn:
+    """`ros2 run robocap_sim captions_csv`."""
+    run_console_main("robocap_sim.captions_csv", "captions_csv")

@@ -14,11 +14,13 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+import numpy as np
 import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from sensor_msgs.msg import Image, JointState
+from rclpy.publisher import Publisher
+from sensor_msgs.msg import CompressedImage, Image, JointState
 from std_msgs.msg import Header, String
 
 from robocap_data.domain import GroundTruth
@@ -29,6 +31,7 @@ from robocap_msgs_py.conversions import (
     array_to_joint_state,
     array_to_twist,
     ns_to_stamp,
+    rgb_to_compressed_image,
     seconds_to_ns,
 )
 from robocap_msgs_py.node_main import run_node
@@ -41,6 +44,27 @@ from robocap_sim.robot_like import CameraSample, JointSample, RobotLikeConfig, R
 from robocap_sim.simulator import HomeSimulator
 
 PUBLISH_MODES = ("lockstep", "robot_like")
+
+
+def robot_like_messages(item: JointSample | CameraSample, frame_id: str,
+                        image_transport: str = "raw") -> list[tuple[str, JointState | Odometry | Image |
+                                                                     CompressedImage]]:
+    """The (relative topic, message) pairs a robot publishes for one robot-like sample: a JointState and an Odometry
+    with its stamp, or one camera frame (raw in the sample's encoding, or JPEG)."""
+    stamp = ns_to_stamp(item.stamp_ns)
+    if isinstance(item, JointSample):
+        odom = Odometry()
+        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "base_footprint"
+        odom.twist.twist.linear.x, odom.twist.twist.linear.y, odom.twist.twist.angular.z = (
+            float(v) for v in item.twist)
+        return [(topics.JOINT_STATES, array_to_joint_state(item.positions, stamp, item.names)),
+                (topics.ODOMETRY, odom)]
+    if image_transport == "compressed":
+        rgb = item.pixels if item.encoding == "rgb8" else np.ascontiguousarray(item.pixels[:, :, ::-1])
+        return [(topics.HAND_CAMERA_COMPRESSED, rgb_to_compressed_image(rgb, stamp, frame_id))]
+    msg = array_to_image(item.pixels, stamp, frame_id)
+    msg.encoding = item.encoding
+    return [(topics.HAND_CAMERA_IMAGE, msg)]
 
 
 @dataclass(frozen=True)
@@ -89,11 +113,19 @@ class SimNode(Node):
         self._t0_ns = self.get_clock().now().nanoseconds
         self._joints_pub = self.create_publisher(JointState, topics.JOINT_STATES, SENSOR_PUBLISHER_QOS)
         self._twist_pub = self.create_publisher(Twist, topics.BASE_VELOCITY, SENSOR_PUBLISHER_QOS)
-        self._image_pub = self.create_publisher(Image, topics.HAND_CAMERA_IMAGE, SENSOR_PUBLISHER_QOS)
         self._robot_like: RobotLikeStreams | None = None
-        if self.config.publish_mode == "robot_like":
+        self._odom_pub: Publisher | None = None
+        robot_like = self.config.publish_mode == "robot_like"
+        if robot_like and self.config.robot_like.image_transport == "compressed":
+            self._image_pub = self.create_publisher(CompressedImage, topics.HAND_CAMERA_COMPRESSED,
+                                                    SENSOR_PUBLISHER_QOS)
+        else:
+            self._image_pub = self.create_publisher(Image, topics.HAND_CAMERA_IMAGE, SENSOR_PUBLISHER_QOS)
+        if robot_like:
             self._robot_like = RobotLikeStreams(seconds_to_ns(self.sim_config.period_s), self.config.robot_like)
             self._odom_pub = self.create_publisher(Odometry, topics.ODOMETRY, SENSOR_PUBLISHER_QOS)
+        self._sample_publishers = {topics.JOINT_STATES: self._joints_pub, topics.ODOMETRY: self._odom_pub,
+                            topics.HAND_CAMERA_IMAGE: self._image_pub, topics.HAND_CAMERA_COMPRESSED: self._image_pub}
         # robot-like samples not yet published, in stamp order, with the ground truth to publish after them
         self._due: list[tuple[int, JointSample | CameraSample | GroundTruth]] = []
         self._cursor_ns = 0
@@ -170,7 +202,7 @@ class SimNode(Node):
         motion counts both its topics: a segmenter reads the Twist or, in robot-like mode, the Odometry."""
         wanted = self.config.wait_for_subscribers
         motion = self._twist_pub.get_subscription_count() + (
-            self._odom_pub.get_subscription_count() if self._robot_like is not None else 0)
+            self._odom_pub.get_subscription_count() if self._odom_pub is not None else 0)
         counts = {"joint states": self._joints_pub.get_subscription_count(),
                   "images": self._image_pub.get_subscription_count(), "base motion": motion}
         captioner = not self.config.wait_for_captioner or \
@@ -242,19 +274,11 @@ class SimNode(Node):
     def _flush_due(self, upto_ns: int | None) -> None:
         """Publish the robot-like samples stamped up to `upto_ns` (all of them if None)."""
         while self._due and (upto_ns is None or self._due[0][0] <= upto_ns):
-            stamp_ns, item = self._due.pop(0)
-            if isinstance(item, JointSample):
-                stamp = ns_to_stamp(stamp_ns)
-                self._joints_pub.publish(array_to_joint_state(item.positions, stamp, item.names))
-                odom = Odometry()
-                odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "base_footprint"
-                odom.twist.twist.linear.x, odom.twist.twist.linear.y, odom.twist.twist.angular.z = (
-                    float(v) for v in item.twist)
-                self._odom_pub.publish(odom)
-            elif isinstance(item, CameraSample):
-                msg = array_to_image(item.pixels, ns_to_stamp(stamp_ns), self.config.frame_id)
-                msg.encoding = item.encoding
-                self._image_pub.publish(msg)
+            _, item = self._due.pop(0)
+            if isinstance(item, JointSample | CameraSample):
+                for topic, msg in robot_like_messages(item, self.config.frame_id,
+                                                      self.config.robot_like.image_transport):
+                    self._sample_publishers[topic].publish(msg)  # type: ignore[union-attr]
             else:
                 self._publish_truth(item)
 

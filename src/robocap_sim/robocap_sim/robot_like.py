@@ -11,7 +11,7 @@ such a robot would publish:
 - camera frames at `camera_rate_hz` (15 Hz) on the camera's own clock (an offset and jitter, drawn from the seed):
   each shows the latest render at or before its stamp (the simulator renders once per observation), scaled up to
   `image_width` x `image_height` by pixel replication (so an area-averaging resize back to 160x120 gives the render
-  itself) and in `encoding` (bgr8 or rgb8);
+  itself) and in `encoding` (bgr8 or rgb8), or JPEG-compressed (`image_transport` compressed);
 - with `drop_probability`, any sample is left out (on the seed).
 
 Joint-state stamps fall on the observation times too (15 samples per 0.3 s), so a resampler ticking every 0.3 s
@@ -46,7 +46,10 @@ class RobotLikeConfig:
     image_width: int = setting(640, "Camera image width (the render scaled up by an integer factor)",
                                range=(160, 3840))
     image_height: int = setting(480, "Camera image height", range=(120, 2160))
-    encoding: str = setting("bgr8", "Camera image encoding", choices=("bgr8", "rgb8"))
+    encoding: str = setting("bgr8", "Camera image encoding (raw images)", choices=("bgr8", "rgb8"))
+    image_transport: str = setting("raw", "Camera as sensor_msgs/Image (hand_camera/image_raw) or JPEG "
+                                          "CompressedImage (hand_camera/image_raw/compressed)",
+                                   choices=("raw", "compressed"))
     drop_probability: float = setting(0.0, "Chance that any one sample is not published", range=(0.0, 0.5))
     seed: int = setting(0, "Seed of the joint order, camera clock, jitter and drops", range=(0, 2**31 - 1))
 

@@ -1,13 +1,22 @@
 """Robot-like publishing: the simulator's observations as a real robot's streams, read back by the segmenter's
 resampler (the same code as the live node)."""
 
+import dataclasses
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
 
-from robocap_data.stream.resample import Resampler
+from robocap_data.bags import io as bag_topics
+from robocap_data.bags.ingest import load_bag_frames
+from robocap_data.bags.io import write_bag
+from robocap_data.stream.intake import SensorIntake
+from robocap_data.stream.resample import ResampleConfig, Resampler
+from robocap_msgs_py import topics
 from robocap_msgs_py.config import ConfigError
-from robocap_msgs_py.frame_layout import JOINT_NAMES
+from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, JOINT_NAMES
+from robocap_sim.node import robot_like_messages
 from robocap_sim.robot_like import EXTRA_JOINTS, CameraSample, JointSample, RobotLikeConfig, RobotLikeStreams
 
 T0 = 1_700_000_000_000_000_000
@@ -83,3 +92,39 @@ def test_bad_robot_like_configs_are_refused() -> None:
         RobotLikeConfig(image_width=600, image_height=480)
     with pytest.raises(ConfigError, match="joint_rate_hz"):
         RobotLikeStreams(P, RobotLikeConfig(joint_rate_hz=47.0))
+
+
+@pytest.mark.parametrize("transport", ["raw", "compressed"])
+def test_a_bag_of_robot_like_streams_gives_the_frames_the_live_intake_forms(tmp_path: Path, transport: str) -> None:
+    """bag_to_dataset's reading (load_bag_frames) and the live segmenter's intake form the same frames from the same
+    messages, and those frames are the observations (joints and twist exactly, the camera at most one period
+    behind; a JPEG camera close to the render)."""
+    observations = _observations(30, seed=5)
+    streams = RobotLikeStreams(P, RobotLikeConfig(seed=4, image_transport=transport))
+    messages: list[tuple[str, int, object]] = []
+    for stamp, joints, twist, image in observations:
+        joint_samples, cameras = streams.add(stamp, joints, twist, image)
+        samples: list[JointSample | CameraSample] = [*joint_samples, *cameras]
+        for sample in sorted(samples, key=lambda s: s.stamp_ns):
+            for topic, msg in robot_like_messages(sample, "hand_camera_frame", transport):
+                messages.append((topics.resolve(topic), sample.stamp_ns + 1_000_000, msg))  # received 1 ms later
+    bag = load_bag_frames(write_bag(tmp_path / "robot", messages))
+
+    intake = SensorIntake(dataclasses.replace(DEFAULT_LAYOUT, twist_source="odometry"),
+                          ResampleConfig(twist_source="odometry", image_transport=transport))
+    handlers = {bag_topics.JOINT_STATES: intake.joint_state, bag_topics.ODOMETRY: intake.odometry,
+                bag_topics.HAND_CAMERA_IMAGE: intake.image, bag_topics.HAND_CAMERA_COMPRESSED: intake.compressed_image}
+    live = [frame for topic, _, msg in messages for frame in handlers[topic](msg)] + intake.flush()
+
+    assert (bag.twist_source, bag.image_transport, bag.missing_topics) == ("odometry", transport, [])
+    assert len(bag.frames) >= 28 and [f.stamp_ns for f in bag.frames] == [f.stamp_ns for f in live]
+    stamps = [s for s, *_ in observations]
+    for frame, other in zip(bag.frames, live, strict=True):
+        np.testing.assert_array_equal(frame.image, other.image)
+        np.testing.assert_array_equal(frame.joints, other.joints)
+        k = stamps.index(frame.stamp_ns)
+        np.testing.assert_array_equal(frame.joints, observations[k][1])
+        np.testing.assert_allclose(frame.twist, observations[k][2])
+        errors = [float(np.mean(np.abs(frame.image.astype(int) - observations[j][3].astype(int))))
+                  for j in (k, k - 1) if j >= 0]
+        assert min(errors) == 0 if transport == "raw" else min(errors) < 30, errors  # unrelated noise: ~85

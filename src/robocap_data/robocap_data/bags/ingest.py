@@ -1,12 +1,14 @@
 """Training data from rosbag2 bags: bags + a captions CSV -> the standard robocap dataset (DATASET.md).
 
     ros2 run robocap_data bag_to_dataset --bag BAG [BAG ...] --captions CSV --out DIR
-        [--topic-map FROM:=TO ...] [--joint-map FROM:=TO ...] [--overwrite]
+        [--topic-map FROM:=TO ...] [--joint-map FROM:=TO ...] [--twist-source twist|odometry]
+        [--image-transport raw|compressed] [--overwrite]
     ros2 run robocap_data bag_to_dataset --bag BAG [BAG ...] --list     # what is in the bags, actions found
 
-The bags' JointState/Twist/Image messages are paired into frames exactly as the live segmenter pairs them
-(`robocap_data.stream.frames.FrameAssembler`, in recorded order); each CSV row's time span (or an action
-found by `robocap_data.stream.boundaries.ActionSegmenter`) becomes one episode joint[T,9], twist[T,3],
+The bags' messages become frames exactly as the live segmenter forms them (`robocap_data.stream.intake`: a frame
+every 0.3 s of message time from JointState at any rate with any joints, Twist or Odometry, Image of any size and
+encoding or CompressedImage; in recorded order, the log time placing unstamped Twists); each CSV row's time span (or
+an action found by `robocap_data.stream.boundaries.ActionSegmenter`) becomes one episode joint[T,9], twist[T,3],
 image[T,120,160,3]; several rows for the same span are its reference captions. The CSV format is documented in
 BAGS.md. Every bad row is reported with its row number (and the topic where a message was at fault); nothing is
 dropped silently, and nothing is written unless every row is good.
@@ -35,33 +37,27 @@ from robocap_data.bags.io import (
     BASE_VELOCITY,
     EVENT_TOPICS,
     GROUND_TRUTH,
+    HAND_CAMERA_COMPRESSED,
     HAND_CAMERA_IMAGE,
     JOINT_STATES,
-    SENSOR_TOPICS,
+    ODOMETRY,
     BagError,
-    UnknownJoints,
     open_bag,
     parse_topic_map,
     read_messages,
-    remap_joint_state,
 )
 from robocap_data.dataset import DatasetError, DatasetWriter
 from robocap_data.domain import ActionKind, EpisodeRecording, GroundTruth, has_object
 from robocap_data.language.vocabulary import DEFAULT_VOCABULARY
 from robocap_data.stream.boundaries import ActionSegment, ActionSegmenter, BoundaryConfig
-from robocap_data.stream.frames import Frame, FrameAssembler
-from robocap_data.stream.resample import parse_joint_map
+from robocap_data.stream.frames import Frame
+from robocap_data.stream.intake import SensorIntake
+from robocap_data.stream.resample import IMAGE_TRANSPORTS, ResampleConfig, parse_joint_map
 from robocap_msgs_py.cli import OneLineParser, fail
-from robocap_msgs_py.conversions import (
-    MessageRejected,
-    image_to_array,
-    joint_state_to_array,
-    stamp_to_ns,
-    twist_to_array,
-)
+from robocap_msgs_py.conversions import MessageRejected, stamp_to_ns
 from robocap_msgs_py.diagnostics import cap
 from robocap_msgs_py.files import sha256_file
-from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, JOINT_NAMES, OBSERVATION_PERIOD_S
+from robocap_msgs_py.frame_layout import DEFAULT_LAYOUT, JOINT_NAMES, OBSERVATION_PERIOD_S, TWIST_SOURCES
 from robocap_msgs_py.wire import ActionRecord
 
 CSV_COLUMNS: Final[tuple[str, ...]] = ("bag", "start", "end", "caption")
@@ -200,7 +196,8 @@ class FrameProblem:
     """A message that did not become part of a frame."""
 
     stamp_ns: int
-    """Its header stamp (for a Twist: the stamp of the joint state before it)."""
+    """Its header stamp (for a Twist: the stamp of the joint state before it; for a tick without a frame: the
+    tick)."""
     topic: str
     """The topic as named in the bag."""
     problem: str
@@ -208,7 +205,7 @@ class FrameProblem:
 
 @dataclass
 class BagFrames:
-    """The frames of one bag, paired as the live segmenter pairs them, and what else it holds."""
+    """The frames of one bag, formed as the live segmenter forms them, and what else it holds."""
 
     path: Path
     frames: list[Frame] = field(default_factory=list)
@@ -221,6 +218,11 @@ class BagFrames:
     """Actions the segmenter saw only in part and did not list, by reason (e.g. the bag starts mid-action)."""
     problems: list[FrameProblem] = field(default_factory=list)
     missing_topics: list[str] = field(default_factory=list)
+    missing_joints: tuple[str, ...] = ()
+    """Model joints that the bag's joint states never name (after the joint map)."""
+    twist_source: str = "twist"
+    """Where the frames' base velocity came from: the Twist topic (twist) or Odometry's twist (odometry)."""
+    image_transport: str = "raw"
     bag_topics: dict[str, str] = field(default_factory=dict)
     """robocap topic -> name in the bag."""
     message_count: int = 0
@@ -229,27 +231,59 @@ class BagFrames:
         return (stamp_ns - self.t0_ns) / 1e9
 
 
+_DROP_TEXT: Final[dict[str, str]] = {
+    "joints_missing": "no joint position within max_joint_age_s of the tick",
+    "image_missing": "no image within max_image_age_s before the tick",
+    "image_rejected": "the image for the tick could not be decoded",
+    "twist_missing": "no base velocity within max_twist_age_s of the tick",
+}
+
+
 def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] | None = None,
                     joint_map: Mapping[str, str] | None = None,
-                    boundary: BoundaryConfig | None = None) -> BagFrames:
-    """Read a bag into frames and auto-detected actions. Raises BagError if it cannot be read at all; missing
-    topics and bad messages are recorded in the result (the rows that need them report them)."""
+                    boundary: BoundaryConfig | None = None, *, twist_source: str | None = None,
+                    image_transport: str | None = None) -> BagFrames:
+    """Read a bag into frames and auto-detected actions, through the live segmenter's intake and resampler
+    (robocap_data.stream.intake): a frame every period of message time, whatever rates the bag's topics have.
+    `twist_source` (twist/odometry) and `image_transport` (raw/compressed) pick the topics; None = the bag's
+    (Twist and raw images where the bag has them). Raises BagError if the bag cannot be read at all; missing topics
+    and bad messages are recorded in the result (the rows that need them report them)."""
     tmap, jmap = dict(topic_map or {}), dict(joint_map or {})
     info = open_bag(path, tmap)
     out = BagFrames(Path(path), message_count=info.message_count,
                     bag_topics={t: i.name for t, i in info.topics.items()})
-    out.missing_topics = [t for t in SENSOR_TOPICS if t not in info.topics]
+    if twist_source is None:
+        twist_source = "odometry" if ODOMETRY in info.topics and BASE_VELOCITY not in info.topics else "twist"
+    if image_transport is None:
+        image_transport = "compressed" if HAND_CAMERA_COMPRESSED in info.topics and \
+            HAND_CAMERA_IMAGE not in info.topics else "raw"
+    motion = BASE_VELOCITY if twist_source == "twist" else ODOMETRY
+    camera = HAND_CAMERA_IMAGE if image_transport == "raw" else HAND_CAMERA_COMPRESSED
+    used = (JOINT_STATES, motion, camera)
+    out.twist_source, out.image_transport = twist_source, image_transport
+    out.missing_topics = [t for t in used if t not in info.topics]
     if out.missing_topics:
         return out
     try:
-        info.require(SENSOR_TOPICS)
+        info.require(used)
     except BagError as exc:
         raise BagError(exc.path, exc.problem, "map a topic of the right type onto it with --topic-map") from None
     name = out.bag_topics.get
-    assembler = FrameAssembler()
+    layout = dataclasses.replace(DEFAULT_LAYOUT, twist_source=twist_source)
+    intake = SensorIntake(layout, ResampleConfig(joint_map=tuple(f"{a}:={b}" for a, b in jmap.items()),
+                                                 twist_source=twist_source, image_transport=image_transport))
+    drop_topic = {"joints_missing": JOINT_STATES, "image_missing": camera, "image_rejected": camera,
+                  "twist_missing": motion}
+
+    def dropped(tick_ns: int, reason: str) -> None:
+        problem = f"no frame at this tick ({_DROP_TEXT.get(reason, reason)})"
+        if reason == "image_rejected" and intake.resampler.image_errors:
+            problem += f": {cap(str(intake.resampler.image_errors[-1]))}"
+            intake.resampler.image_errors.clear()
+        out.problems.append(FrameProblem(tick_ns, name(drop_topic[reason], drop_topic[reason]), problem))
+
+    intake.resampler.on_dropped = dropped
     segmenter = ActionSegmenter(boundary or BoundaryConfig())
-    joint_stamps: set[int] = set()
-    image_stamps: set[int] = set()
     last_joint_ns = 0
     first_joint: int | None = None
 
@@ -258,31 +292,30 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
             out.frames.append(frame)
             out.actions.extend(segmenter.push(frame))
 
-    rejected: dict[str, set[int]] = {JOINT_STATES: set(), HAND_CAMERA_IMAGE: set()}
-
     def reject(stamp_ns: int, topic: str, problem: str) -> None:
         out.problems.append(FrameProblem(stamp_ns, name(topic, topic), problem))
-        rejected.setdefault(topic, set()).add(stamp_ns)
 
-    for message in read_messages(path, (*SENSOR_TOPICS, *EVENT_TOPICS), tmap):
+    for message in read_messages(path, (*used, *EVENT_TOPICS), tmap):
         msg = message.msg
         stamp = last_joint_ns
+        resets = intake.resampler.clock_resets
         try:
             if message.topic == JOINT_STATES:
                 stamp = stamp_to_ns(msg.header.stamp)
                 last_joint_ns = stamp
                 first_joint = stamp if first_joint is None else first_joint
-                joints = joint_state_to_array(remap_joint_state(msg, jmap))
-                joint_stamps.add(stamp)
-                take(assembler.add_joints(stamp, joints))
+                take(intake.joint_state(msg, source_ns=message.log_ns))  # log time = when it was received
             elif message.topic == BASE_VELOCITY:
-                stamp = last_joint_ns
-                take(assembler.add_twist(twist_to_array(msg)))
+                take(intake.twist(msg, source_ns=message.log_ns))
+            elif message.topic == ODOMETRY:
+                stamp = stamp_to_ns(msg.header.stamp)
+                take(intake.odometry(msg))
             elif message.topic == HAND_CAMERA_IMAGE:
                 stamp = stamp_to_ns(msg.header.stamp)
-                pixels = image_to_array(msg)
-                image_stamps.add(stamp)
-                take(assembler.add_image(stamp, pixels))
+                take(intake.image(msg))
+            elif message.topic == HAND_CAMERA_COMPRESSED:
+                stamp = stamp_to_ns(msg.header.stamp)
+                take(intake.compressed_image(msg))
             elif message.topic == ACTION_BOUNDARY:
                 out.actions.extend(segmenter.boundary(stamp_to_ns(msg.stamp), msg.frame_id))
             elif message.topic == GROUND_TRUTH:
@@ -290,20 +323,16 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
                     out.truths.append(ActionRecord.from_msg(msg))
                 except MessageRejected as exc:  # ground truth is optional; a bad one is reported, not used
                     reject(stamp, message.topic, f"ground truth not used ({cap(str(exc))})")
-        except UnknownJoints as exc:
-            reject(stamp, message.topic, f"unknown joint names: {exc}; pass --joint-map YOURS:=MODEL_JOINT")
         except MessageRejected as exc:
-            reject(stamp, message.topic, f"message rejected ({cap(str(exc))})")
-    take(assembler.flush())
+            fix = "; pass --joint-map YOURS:=MODEL_JOINT" if exc.reason == "joint_missing" else ""
+            reject(stamp, message.topic, f"message rejected ({cap(str(exc))}){fix}")
+        if intake.resampler.clock_resets != resets:  # as live: the open action cannot be completed
+            segmenter.abandon("clock_reset")
+    take(intake.flush())
     out.actions.extend(segmenter.flush())
     out.partial_actions = dict(segmenter.lost)
+    out.missing_joints = intake.resampler.missing_joints()
     out.t0_ns = first_joint if first_joint is not None else 0
-    used = {f.stamp_ns for f in out.frames}
-    # Halves whose other half was rejected are already reported through that one.
-    for stamp in sorted(joint_stamps - used - rejected[HAND_CAMERA_IMAGE]):
-        reject(stamp, JOINT_STATES, "joint state without an image of the same stamp (frame dropped)")
-    for stamp in sorted(image_stamps - used - rejected[JOINT_STATES]):
-        reject(stamp, HAND_CAMERA_IMAGE, "image without a joint state of the same stamp (frame dropped)")
     return out
 
 
@@ -349,12 +378,18 @@ def _span_ns(row: CaptionRow, bag: BagFrames) -> tuple[int, int]:
     return (action.start_stamp_ns, action.end_stamp_ns)
 
 
-def _truth_slots(bag: BagFrames, start_ns: int, end_ns: int) -> tuple[str, str | None, str] | None:
+def truth_of(bag: BagFrames, start_ns: int, end_ns: int) -> ActionRecord | None:
+    """The bag's ground truth record that overlaps the span most, if any overlaps it."""
     best, best_overlap = None, 0
     for truth in bag.truths:
         overlap = truth.overlap_ns(start_ns, end_ns)
         if overlap > best_overlap:
             best, best_overlap = truth, overlap
+    return best
+
+
+def _truth_slots(bag: BagFrames, start_ns: int, end_ns: int) -> tuple[str, str | None, str] | None:
+    best = truth_of(bag, start_ns, end_ns)
     return None if best is None else best.slots
 
 
@@ -376,6 +411,11 @@ def build_episodes(rows: Sequence[CaptionRow], bags: Mapping[str, BagFrames],
             for topic in bag.missing_topics:
                 problems.append(f"row {row.row}: {topic}: missing in bag {key} (it has: {have}); record it or "
                                 "map your topic onto it with --topic-map YOURS:=" + topic)
+            continue
+        if bag.missing_joints:
+            problems.append(f"row {row.row}: {bag.bag_topics.get(JOINT_STATES, JOINT_STATES)}: the joint states of "
+                            f"bag {key} never name the model joint(s) {list(bag.missing_joints)}; if the robot calls "
+                            f"it otherwise, pass --joint-map ITS_NAME:={bag.missing_joints[0]}")
             continue
         try:
             start_ns, end_ns = _span_ns(row, bag)
@@ -465,14 +505,16 @@ def _bag_sha256(path: Path) -> str:
 
 
 def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], out: str | os.PathLike[str], *,
-                    topic_map: Sequence[str] = (), joint_map: Sequence[str] = (),
-                    overwrite: bool = False) -> BagDatasetReport:
-    """Write the standard robocap dataset made of the CSV's rows over `bags`, atomically.
-    Raises BagDatasetError (rows), BagError (a bag), DatasetError (the output) or ValueError (a map)."""
+                    topic_map: Sequence[str] = (), joint_map: Sequence[str] = (), twist_source: str | None = None,
+                    image_transport: str | None = None, overwrite: bool = False) -> BagDatasetReport:
+    """Write the standard robocap dataset made of the CSV's rows over `bags`, atomically (`twist_source`,
+    `image_transport`: as load_bag_frames). Raises BagDatasetError (rows), BagError (a bag), DatasetError (the
+    output) or ValueError (a map, or bags whose base velocities come from different sources)."""
     tmap = parse_topic_map(topic_map, "--topic-map")
     jmap = parse_joint_map(joint_map, "--joint-map", JOINT_NAMES)
     rows, row_problems = _read_rows(Path(captions_csv))
-    loaded = {b: load_bag_frames(b, tmap, jmap) for b in bags}
+    loaded = {b: load_bag_frames(b, tmap, jmap, twist_source=twist_source, image_transport=image_transport)
+              for b in bags}
     try:
         episodes = build_episodes(rows, loaded)
     except BagDatasetError as exc:
@@ -480,6 +522,11 @@ def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], o
     if row_problems:
         raise BagDatasetError(row_problems)
     used = {e.bag for e in episodes}
+    sources = {loaded[b].twist_source: b for b in sorted(used)}
+    if len(sources) > 1:
+        raise ValueError(f"--twist-source: the bags' base velocities come from {sorted(sources)} (e.g. "
+                         f"{', '.join(f'{b}: {s}' for s, b in sources.items())}); a dataset has one source: pass "
+                         "--twist-source twist or odometry, or train on bags of one kind")
     period = _period([loaded[b] for b in used])
     generator = {
         "name": GENERATOR_NAME,
@@ -487,9 +534,11 @@ def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], o
         "captions_csv": str(Path(captions_csv).absolute()),
         "captions_csv_sha256": sha256_file(captions_csv),
         "topic_map": list(topic_map), "joint_map": list(joint_map),
+        "twist_source": next(iter(sources), "twist"),
+        "image_transport": sorted({loaded[b].image_transport for b in used}),
         "episodes": [{"bag": e.bag, "rows": list(e.rows)} for e in episodes],
     }
-    layout = dataclasses.replace(DEFAULT_LAYOUT, period_s=period)
+    layout = dataclasses.replace(DEFAULT_LAYOUT, period_s=period, twist_source=next(iter(sources), "twist"))
     with DatasetWriter(out, overwrite=overwrite, layout=layout) as writer:
         for e in episodes:
             writer.add(e.recording, e.captions, caption_source="human")
@@ -508,7 +557,10 @@ def describe_bag(bag: BagFrames) -> list[str]:
         lines.append(f"  MISSING {topic}")
     if bag.frames:
         lines.append(f"  {len(bag.frames)} frames, {bag.seconds(bag.frames[0].stamp_ns):.2f}-"
-                     f"{bag.seconds(bag.frames[-1].stamp_ns):.2f} s (time 0 = first joint state stamp)")
+                     f"{bag.seconds(bag.frames[-1].stamp_ns):.2f} s (time 0 = first joint state stamp), base velocity "
+                     f"from {bag.twist_source}, {bag.image_transport} images")
+    if bag.missing_joints:
+        lines.append(f"  the joint states never name the model joint(s) {list(bag.missing_joints)} (--joint-map)")
     for i, a in enumerate(bag.actions):
         lines.append(f"  auto:{i}  {bag.seconds(a.start_stamp_ns):8.2f} {bag.seconds(a.end_stamp_ns):8.2f} s  "
                      f"{len(a.frames)} frames, closed by {a.closed_by}")
@@ -537,6 +589,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rename a bag topic onto a robocap topic")
     p.add_argument("--joint-map", nargs="+", action="extend", default=[], metavar="FROM:=TO",
                    help="rename a bag joint onto a model joint")
+    p.add_argument("--twist-source", choices=TWIST_SOURCES, default=None,
+                   help="base velocity from the Twist topic or Odometry's twist (default: Twist where a bag has it)")
+    p.add_argument("--image-transport", choices=IMAGE_TRANSPORTS, default=None,
+                   help="raw Image or CompressedImage topic (default: the raw one where a bag has one)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
     p.add_argument("--list", action="store_true", help="only print what the bags hold and the actions found")
     return p
@@ -550,14 +606,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             tmap = parse_topic_map(args.topic_map, "--topic-map")
             jmap = parse_joint_map(args.joint_map, "--joint-map", JOINT_NAMES)
             for b in args.bag:
-                print("\n".join(describe_bag(load_bag_frames(b, tmap, jmap))))
+                print("\n".join(describe_bag(load_bag_frames(b, tmap, jmap, twist_source=args.twist_source,
+                                                              image_transport=args.image_transport))))
             return 0
         if not args.captions:
             fail("--captions: required (or pass --list); run with --help for usage")
         if not args.out:
             fail("--out: required; run with --help for usage")
         report = bags_to_dataset(args.bag, args.captions, args.out, topic_map=args.topic_map,
-                                 joint_map=args.joint_map, overwrite=args.overwrite)
+                                 joint_map=args.joint_map, twist_source=args.twist_source,
+                                 image_transport=args.image_transport, overwrite=args.overwrite)
     except BagDatasetError as exc:
         for problem in exc.problems:
             print(f"error: --captions: {problem}", file=sys.stderr)

@@ -1,9 +1,9 @@
 """robocap's topics in rosbag2 bags (MCAP or sqlite3), through the `rosbags` library: pure functions, no node.
 
-* :func:`serialize` / :func:`deserialize` convert the five message types robocap records (JointState, Twist,
-  Image, String, Header) between rclpy messages and the CDR bytes a bag stores (the rmw's own encoding, so raw
-  subscription bytes go into a bag unchanged, as `ros2 bag record` does); rosbags provides the container, the
-  message definitions (schemas, type hashes) and metadata.yaml.
+* :func:`serialize` / :func:`deserialize` convert the message types robocap records (JointState, Twist, Odometry,
+  Image, CompressedImage, String, Header) between rclpy messages and the CDR bytes a bag stores (the rmw's own
+  encoding, so raw subscription bytes go into a bag unchanged, as `ros2 bag record` does); rosbags provides the
+  container, the message definitions (schemas, type hashes) and metadata.yaml.
 * :class:`AtomicBagWriter` writes a bag into a temporary sibling and moves it into place with ``os.replace`` only
   when it is finalised, with the publishers' offered QoS in metadata.yaml so a stock ``ros2 bag play`` re-offers it.
 * :func:`open_bag` / :func:`read_messages` read a bag in log-time order, renaming topics through a topic map.
@@ -23,13 +23,14 @@ from pathlib import Path
 from typing import Any, Final
 
 from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader, StoragePlugin
 from rosbags.typesys import Stores, get_typestore
-from sensor_msgs.msg import Image, JointState
+from sensor_msgs.msg import CompressedImage, Image, JointState
 from std_msgs.msg import Header, String
 
 from robocap_data.bags.rosbag2_format import JazzyWriter
@@ -41,13 +42,17 @@ from robocap_msgs_py.qos import EVENT_QOS, SENSOR_PUBLISHER_QOS
 
 JOINT_STATE_TYPE: Final[str] = "sensor_msgs/msg/JointState"
 TWIST_TYPE: Final[str] = "geometry_msgs/msg/Twist"
+ODOMETRY_TYPE: Final[str] = "nav_msgs/msg/Odometry"
 IMAGE_TYPE: Final[str] = "sensor_msgs/msg/Image"
+COMPRESSED_IMAGE_TYPE: Final[str] = "sensor_msgs/msg/CompressedImage"
 STRING_TYPE: Final[str] = "std_msgs/msg/String"
 HEADER_TYPE: Final[str] = "std_msgs/msg/Header"
 
 JOINT_STATES: Final[str] = topics.resolve(topics.JOINT_STATES)
 BASE_VELOCITY: Final[str] = topics.resolve(topics.BASE_VELOCITY)
+ODOMETRY: Final[str] = topics.resolve(topics.ODOMETRY)
 HAND_CAMERA_IMAGE: Final[str] = topics.resolve(topics.HAND_CAMERA_IMAGE)
+HAND_CAMERA_COMPRESSED: Final[str] = topics.resolve(topics.HAND_CAMERA_COMPRESSED)
 GROUND_TRUTH: Final[str] = topics.resolve(topics.GROUND_TRUTH)
 ACTION_BOUNDARY: Final[str] = topics.resolve(topics.ACTION_BOUNDARY)
 """Bags hold resolved names: robocap's topics as a graph in the default namespace (/robot) names them. A bag of
@@ -56,13 +61,21 @@ another namespace (or robot) is read through a topic map (`namespace_map`, `--to
 TOPIC_TYPES: Final[dict[str, str]] = {
     JOINT_STATES: JOINT_STATE_TYPE,
     BASE_VELOCITY: TWIST_TYPE,
+    ODOMETRY: ODOMETRY_TYPE,
     HAND_CAMERA_IMAGE: IMAGE_TYPE,
+    HAND_CAMERA_COMPRESSED: COMPRESSED_IMAGE_TYPE,
     GROUND_TRUTH: STRING_TYPE,
     ACTION_BOUNDARY: HEADER_TYPE,
 }
 """Every topic robocap records or replays (by its name in the default namespace), with its standard message type."""
-SENSOR_TOPICS: Final[tuple[str, ...]] = (JOINT_STATES, BASE_VELOCITY, HAND_CAMERA_IMAGE)
-"""Topics a bag must have for replay and training."""
+SENSOR_SOURCES: Final[dict[str, tuple[str, ...]]] = {
+    "joint states": (JOINT_STATES,),
+    "base motion": (BASE_VELOCITY, ODOMETRY),
+    "camera": (HAND_CAMERA_IMAGE, HAND_CAMERA_COMPRESSED),
+}
+"""The three sources a bag must have for replay and training, each on at least one of its topics (a robot's own
+streams: Odometry rather than a Twist, a CompressedImage rather than an Image)."""
+SENSOR_TOPICS: Final[tuple[str, ...]] = tuple(t for source in SENSOR_SOURCES.values() for t in source)
 EVENT_TOPICS: Final[tuple[str, ...]] = (GROUND_TRUTH, ACTION_BOUNDARY)
 """Optional topics (the simulator's ground truth and an executive's action boundaries)."""
 DEFAULT_QOS: Final[dict[str, QoSProfile]] = {
@@ -71,7 +84,8 @@ DEFAULT_QOS: Final[dict[str, QoSProfile]] = {
 """What robocap's simulator offers on each topic (used when the real publisher's QoS is unknown)."""
 
 MESSAGE_CLASSES: Final[dict[str, type]] = {
-    JOINT_STATE_TYPE: JointState, TWIST_TYPE: Twist, IMAGE_TYPE: Image, STRING_TYPE: String, HEADER_TYPE: Header,
+    JOINT_STATE_TYPE: JointState, TWIST_TYPE: Twist, ODOMETRY_TYPE: Odometry, IMAGE_TYPE: Image,
+    COMPRESSED_IMAGE_TYPE: CompressedImage, STRING_TYPE: String, HEADER_TYPE: Header,
 }
 STORAGES: Final[dict[str, StoragePlugin]] = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 BAG_VERSION: Final = 9
@@ -298,6 +312,20 @@ class BagInfo:
     message_count: int
     topics: dict[str, BagTopic]
     """By robocap topic name (after the topic map)."""
+
+    def missing_sources(self) -> list[str]:
+        """The sensor sources (SENSOR_SOURCES) none of whose topics the bag has, as 'camera (/robot/..., ...)'."""
+        return [f"{source} ({' or '.join(names)})" for source, names in SENSOR_SOURCES.items()
+                if not any(t in self.topics for t in names)]
+
+    def require_sources(self) -> None:
+        """Raise BagError unless every sensor source has a topic in the bag, each of its standard type."""
+        missing = self.missing_sources()
+        if missing:
+            have = ", ".join(sorted(t.name for t in self.topics.values())) or "none"
+            raise BagError(self.path, f"no topic for {'; '.join(missing)} (the bag has: {have})",
+                           "record it, or map your robot's topic onto it with topic_map FROM:=TO")
+        self.require([t for t in SENSOR_TOPICS if t in self.topics])
 
     def require(self, wanted: Sequence[str]) -> None:
         """Raise BagError if a wanted robocap topic is missing or has another type."""

@@ -2,9 +2,10 @@
 
     ros2 run robocap_data record --out BAG [--duration S | --actions N] [--storage mcap|sqlite3] [--best-effort]
 
-Subscribes to the joint states, base velocity, hand camera, ground truth and action boundary topics and writes
-each message as it arrived (the rmw's CDR bytes, standard types, the publisher's offered QoS in metadata.yaml, the
-DDS reception time as log time), so a stock `ros2 bag info` / `ros2 bag play` accepts the bag.
+Subscribes to the joint states, base velocity (Twist) and odometry, hand camera (raw and compressed), ground truth
+and action boundary topics, and writes each message as it arrived, at the publisher's own rate (the rmw's CDR bytes,
+standard types, the publisher's offered QoS in metadata.yaml, the DDS reception time as log time), so a stock
+`ros2 bag info` / `ros2 bag play` accepts the bag.
 
 The bag is written into a hidden temporary sibling (``.BAG.partial-*``) and moved to BAG only once finalised.
 Stopping: ``--duration S`` (wall seconds after the first message), ``--actions N`` (after the N-th action boundary
@@ -31,9 +32,11 @@ from rclpy.utilities import remove_ros_args
 from robocap_data.bags.io import (
     ACTION_BOUNDARY,
     GROUND_TRUTH,
+    HAND_CAMERA_COMPRESSED,
     HAND_CAMERA_IMAGE,
     JOINT_STATES,
     MESSAGE_CLASSES,
+    ODOMETRY,
     STORAGES,
     TOPIC_TYPES,
     AtomicBagWriter,
@@ -74,6 +77,9 @@ class RecordConfig:
             raise ConfigError("duration_s", "give a duration or a number of actions, not both")
 
 
+_CAMERA = (HAND_CAMERA_IMAGE, HAND_CAMERA_COMPRESSED)
+
+
 @dataclass
 class StopRule:
     """Decides when a recording is complete (pure: fed stamps and wall times)."""
@@ -95,11 +101,11 @@ class StopRule:
         if topic == ACTION_BOUNDARY and stamp_ns is not None and self.first_joint_stamp_ns is not None \
                 and stamp_ns >= self.first_joint_stamp_ns:
             self.boundaries.append(stamp_ns)
-        if topic in (JOINT_STATES, HAND_CAMERA_IMAGE):
+        if topic == JOINT_STATES or topic in _CAMERA:
             self.last_sensor_wall_s = wall_s
             if self._actions_reached() and stamp_ns is not None and \
                     stamp_ns >= self.boundaries[self.config.actions - 1] + self.config.tail_s * 1e9:
-                self._tail_seen.add(topic)
+                self._tail_seen.add("camera" if topic in _CAMERA else topic)
 
     def _actions_reached(self) -> bool:
         return self.config.actions > 0 and len(self.boundaries) >= self.config.actions
@@ -108,14 +114,14 @@ class StopRule:
         if self.config.duration_s and self.first_wall_s is not None:
             return wall_s - self.first_wall_s >= self.config.duration_s
         if self._actions_reached():
-            if self._tail_seen >= {JOINT_STATES, HAND_CAMERA_IMAGE}:
+            if self._tail_seen >= {JOINT_STATES, "camera"}:
                 return True
             last = self.last_sensor_wall_s
             return last is not None and wall_s - last >= self.config.tail_timeout_s
         return False
 
 
-_STAMPED = {JOINT_STATES, HAND_CAMERA_IMAGE, ACTION_BOUNDARY}
+_STAMPED = {JOINT_STATES, ODOMETRY, HAND_CAMERA_IMAGE, HAND_CAMERA_COMPRESSED, ACTION_BOUNDARY}
 
 
 class RecordNode(Node):

@@ -94,7 +94,7 @@ def plan_replay(config: ReplayConfig) -> ReplayPlan:
     topic_map = parse_topic_map(config.topic_map)
     joint_map = parse_joint_map(config.joint_map, model_joints=JOINT_NAMES)
     info = open_bag(config.bag, topic_map)
-    info.require(SENSOR_TOPICS)
+    info.require_sources()
     present = tuple(t for t in (*SENSOR_TOPICS, *EVENT_TOPICS) if t in info.topics
                     and info.topics[t].msgtype == TOPIC_TYPES[t])
     for message in read_messages(config.bag, [JOINT_STATES], topic_map):

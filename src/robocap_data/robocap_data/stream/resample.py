@@ -151,6 +151,8 @@ class Resampler(Generic[ImageT]):
     clock_resets: int = 0
     image_errors: list[MessageRejected] = field(default_factory=list)
     """Why the images held back as image_rejected were refused (the caller reports and clears them)."""
+    on_dropped: Callable[[int, str], None] | None = None
+    """Called with (tick stamp, reason) for each tick held back (e.g. to say which span of a bag lacks frames)."""
 
     def __post_init__(self) -> None:
         if not self.joint_names or len(set(self.joint_names)) != len(self.joint_names):
@@ -365,15 +367,15 @@ class Resampler(Generic[ImageT]):
     def _frame(self, tick: int) -> Frame | None:
         joints = [self._joint_value(self._joints[name], tick) for name in self.joint_names]
         if any(v is None for v in joints):
-            self.dropped["joints_missing"] += 1
+            self._drop(tick, "joints_missing")
             return None
         i = self._images.at_or_before(tick + self._snap_ns)
         if i is None or tick - self._images.stamps[i] > self._image_age_ns:
-            self.dropped["image_missing"] += 1
+            self._drop(tick, "image_missing")
             return None
         twist = self._twist(tick)
         if twist is None:
-            self.dropped["twist_missing"] += 1
+            self._drop(tick, "twist_missing")
             return None
         try:
             image = self.decode_image(self._images.values[i])  # type: ignore[arg-type]
@@ -381,11 +383,16 @@ class Resampler(Generic[ImageT]):
             # (an exception out of here would leave the grid on this tick, and every later message would fail too)
             rejected = exc if isinstance(exc, MessageRejected) else MessageRejected(
                 "image_decode", f"{type(exc).__name__}: {exc}")
-            self.dropped["image_rejected"] += 1
             self.image_errors = [*self.image_errors[-9:], rejected]
+            self._drop(tick, "image_rejected")
             return None
         self._last_twist = twist
         return Frame(tick, np.array(joints, dtype=np.float64), twist, image)
+
+    def _drop(self, tick: int, reason: str) -> None:
+        self.dropped[reason] += 1
+        if self.on_dropped is not None:
+            self.on_dropped(tick, reason)
 
     def _twist(self, tick: int) -> npt.NDArray[np.float64] | None:
         stamps = self._twists.stamps
