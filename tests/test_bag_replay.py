@@ -134,8 +134,8 @@ def test_replay_rejects_bad_bags_with_one_line_and_exit_2(ros_domain: int, tmp_p
         (bag_topics.HAND_CAMERA_IMAGE, t0 + 2, array_to_image(pixels, stamp, "cam"))])
     cases = [
         ([f"bag:={tmp_path / 'nothing'}"], "does not exist"),
-        ([f"bag:={no_image}"], "missing topic /robot/hand_camera/image_raw"),
-        ([f"bag:={foreign}"], "missing topic /robot/joint_states"),
+        ([f"bag:={no_image}"], "no topic for camera (/robot/hand_camera/image_raw or"),
+        ([f"bag:={foreign}"], "no topic for joint states (/robot/joint_states)"),
         ([f"bag:={foreign}", "-p", 'topic_map:=["/hsr/joint_states:=/robot/joint_states"]'], "model joints"),
         ([f"bag:={foreign}", "-p", "rate:=0.0"], "rate"),
     ]
