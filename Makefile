@@ -118,8 +118,9 @@ bench-robot-like: build
 	$(ENV)
 	python -m robocap_captioner.bench_robot_like $(if $(SEEDS),--seeds $(SEEDS)) $(if $(ACTIONS),--actions $(ACTIONS))
 
-# Record a robot-like bag, write its captions CSV, train a bundle from it (`train --bag`) and caption robot-like
-# streams live with it (about 45 min on 2 cores; TRAIN_ACTIONS=20 EVAL_ACTIONS=3 for a quick look).
+# Record a robot-like bag (200 actions, JPEG camera), write its captions CSV, train a bundle from it (`train --bag`)
+# and caption robot-like streams of 5 other seeds live with it and with the shipped bundle (about 40 min on 2 cores;
+# TRAIN_ACTIONS=12 EVAL_ACTIONS=2 for a quick look at the path).
 bench-bag-round-trip: build
 	$(ENV)
 	python -m robocap_captioner.bench_bag_round_trip $(if $(TRAIN_ACTIONS),--train-actions $(TRAIN_ACTIONS)) \

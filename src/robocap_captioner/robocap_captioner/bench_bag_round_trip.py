@@ -1,13 +1,14 @@
 """`make bench-bag-round-trip`: a bag of a robot's own streams trains a bundle that captions those streams live (a
 benchmark, not a test).
 
-    python -m robocap_captioner.bench_bag_round_trip [--train-seed 2100] [--train-actions 250]
-        [--eval-seeds 7101,7102,7103,7104,7105] [--eval-actions 20] [--work DIR] [--out PATH.json]
+    python -m robocap_captioner.bench_bag_round_trip [--train-seed 2100] [--train-actions 200]
+        [--eval-seeds 7101,7102,7103,7104,7105] [--eval-actions 12] [--work DIR] [--out PATH.json]
 
 The steps are the ones docs/OWN_ROBOT.md gives a robot's owner, with the simulator as the robot:
 
 1. record: the simulator in robot-like mode (JointState at 50 Hz with extra joints in shuffled order, Odometry at
-   50 Hz, a 15 Hz 640x480 camera as JPEG CompressedImage on its own clock; seed --train-seed) and
+   50 Hz, a 15 Hz camera as JPEG CompressedImage on its own clock, --camera WxH: 320x240 by default, since JPEG
+   encoding 640x480 frames holds the simulator to about x3 on 2 cores; seed --train-seed) and
    `ros2 run robocap_data record --actions N`, over Fast DDS;
 2. `ros2 run robocap_sim captions_csv`: --captions-per-action crowd-like references per action found in the bag
    (from its ground truth; a robot's owner writes these by hand);
@@ -38,20 +39,21 @@ from robocap_data.bundle import default_bundle_path
 from robocap_msgs_py.files import atomic_write_json, atomic_write_text
 from robocap_msgs_py.ros2_run import RunningNode, find_executable, loopback_environment, ros_args
 
-ROBOT_LIKE = {"publish_mode": "robot_like", "robot_like.image_transport": "compressed", "robot_like.seed": 5}
+ROBOT_LIKE: dict[str, object] = {"publish_mode": "robot_like", "robot_like.image_transport": "compressed",
+                                 "robot_like.seed": 5}
 SEGMENTER = {"twist_source": "odometry", "image_transport": "compressed"}
 RECORD_SPEED = 8.0
-EVAL_SPEED = 4.0
+EVAL_SPEED = 5.0
 
 
-def record(bag: Path, seed: int, actions: int, domain_id: int, log_dir: Path) -> float:
+def record(bag: Path, seed: int, actions: int, domain_id: int, log_dir: Path, camera: dict[str, object]) -> float:
     """Step 1; returns its wall seconds."""
     env = loopback_environment(domain_id)
     started = time.monotonic()
     recorder = RunningNode("robocap_data", "record", ["--out", str(bag), "--actions", str(actions)], env,
                            log_dir / "record.log")
     sim = RunningNode("robocap_sim", "node", ros_args({
-        **ROBOT_LIKE, "seed": seed, "num_actions": actions, "speed_factor": RECORD_SPEED,
+        **ROBOT_LIKE, **camera, "seed": seed, "num_actions": actions, "speed_factor": RECORD_SPEED,
         "wait_for_subscribers": 1, "settle_s": 2.0}), env, log_dir / "sim.log")
     try:
         code = recorder.process.wait(timeout=actions * 60 + 600)
@@ -72,7 +74,8 @@ def _run(command: list[str], log: Path) -> float:
     return time.monotonic() - started
 
 
-def live_eval(model: str, seeds: Sequence[int], actions: int, domain_id: int, log_dir: Path) -> dict[str, Any]:
+def live_eval(model: str, seeds: Sequence[int], actions: int, domain_id: int, log_dir: Path,
+              camera: dict[str, object]) -> dict[str, Any]:
     """Step 4 for one bundle ("" = the shipped one)."""
     runs: list[dict[str, Any]] = []
     for seed in seeds:
@@ -80,7 +83,7 @@ def live_eval(model: str, seeds: Sequence[int], actions: int, domain_id: int, lo
         logs.mkdir(parents=True)
         graph = LiveGraph(GraphConfig(actions=actions, speed_factor=EVAL_SPEED, seed=seed, model=model,
                                       domain_id=domain_id, log_dir=logs,
-                                      parameters={"sim": ROBOT_LIKE, "segmenter": SEGMENTER}))
+                                      parameters={"sim": {**ROBOT_LIKE, **camera}, "segmenter": SEGMENTER}))
         try:
             graph.start_nodes()
             graph.start_sim()
@@ -123,10 +126,11 @@ def markdown(result: dict[str, Any]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bench_bag_round_trip", description=__doc__.split("\n\n")[0])
     parser.add_argument("--train-seed", type=int, default=2100, help="simulator seed of the recorded bag")
-    parser.add_argument("--train-actions", type=int, default=250, help="actions to record (default 250)")
+    parser.add_argument("--train-actions", type=int, default=200, help="actions to record (default 200)")
     parser.add_argument("--captions-per-action", type=int, default=20)
     parser.add_argument("--eval-seeds", default="7101,7102,7103,7104,7105", help="live simulator seeds")
-    parser.add_argument("--eval-actions", type=int, default=20, help="live actions per seed and bundle")
+    parser.add_argument("--eval-actions", type=int, default=12, help="live actions per seed and bundle (default 12)")
+    parser.add_argument("--camera", default="320x240", help="camera WIDTHxHEIGHT (the 160x120 render scaled up)")
     parser.add_argument("--no-shipped", action="store_true", help="do not run the shipped bundle for comparison")
     parser.add_argument("--work", type=Path, default=None, help="keep the bag, CSV and bundle here (default: temp)")
     parser.add_argument("--out", type=Path, default=Path("docs/results/bench/bag_round_trip.json"))
@@ -137,6 +141,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--eval-seeds: comma-separated integers, got {args.eval_seeds!r}")
     if not seeds or args.train_actions < 10 or args.eval_actions < 1:
         parser.error("--eval-seeds, --train-actions (>= 10: train needs 10 episodes) and --eval-actions")
+    try:
+        width, height = (int(v) for v in args.camera.lower().split("x"))
+    except ValueError:
+        parser.error(f"--camera: WIDTHxHEIGHT, e.g. 640x480; got {args.camera!r}")
+    camera: dict[str, object] = {"robot_like.image_width": width, "robot_like.image_height": height}
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0"))
     with tempfile.TemporaryDirectory() as tmp:
         work = args.work or Path(tmp)
@@ -144,7 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         bag, csv, model = work / "robot_like_bag", work / "captions.csv", work / "bundle_from_bag"
         seconds: dict[str, float] = {}
         print(f"recording {args.train_actions} robot-like actions (seed {args.train_seed}) ...", flush=True)
-        seconds["record"] = record(bag, args.train_seed, args.train_actions, domain, work)
+        seconds["record"] = record(bag, args.train_seed, args.train_actions, domain, work, camera)
         seconds["captions_csv"] = _run([str(find_executable("robocap_sim", "captions_csv")), "--bag", str(bag),
                                         "--out", str(csv), "--captions-per-action", str(args.captions_per_action)],
                                        work / "captions_csv.log")
@@ -156,19 +165,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         manifest = json.loads((model / "manifest.json").read_text())
         live: dict[str, Any] = {}
         started = time.monotonic()
-        live["from the bag"] = live_eval(str(model), seeds, args.eval_actions, domain, work / "live_bag")
+        live["from the bag"] = live_eval(str(model), seeds, args.eval_actions, domain, work / "live_bag", camera)
         seconds["live_bag"] = time.monotonic() - started
         if not args.no_shipped:
             started = time.monotonic()
-            live["shipped"] = live_eval("", seeds, args.eval_actions, domain, work / "live_shipped")
+            live["shipped"] = live_eval("", seeds, args.eval_actions, domain, work / "live_shipped", camera)
             seconds["live_shipped"] = time.monotonic() - started
         rows = (csv.read_text().count("\n") - 1)
         shipped = json.loads((default_bundle_path() / "manifest.json").read_text())["provenance"]
         result = {
             "benchmark": "bench_bag_round_trip", "train_seed": args.train_seed, "eval_seeds": seeds,
             "eval_actions_per_seed": args.eval_actions, "captions_per_action": args.captions_per_action,
-            "record_speed_factor": RECORD_SPEED, "eval_speed_factor": EVAL_SPEED, "sim_parameters": ROBOT_LIKE,
-            "segmenter_parameters": SEGMENTER,
+            "record_speed_factor": RECORD_SPEED, "eval_speed_factor": EVAL_SPEED,
+            "sim_parameters": {**ROBOT_LIKE, **camera}, "segmenter_parameters": SEGMENTER,
             "bag": {"actions_recorded": args.train_actions, "actions_found": rows // args.captions_per_action,
                     "size_mb": round(sum(f.stat().st_size for f in bag.rglob("*") if f.is_file()) / 2**20, 1)},
             "bundle": {"dataset_episodes": manifest["provenance"].get("dataset_episodes"),
