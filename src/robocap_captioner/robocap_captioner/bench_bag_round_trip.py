@@ -34,7 +34,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from robocap_captioner.live_graph import GraphConfig, LiveGraph
+from robocap_captioner.bench_robot_like import run_graph
+from robocap_captioner.live_graph import GraphConfig
 from robocap_data.bundle import default_bundle_path
 from robocap_msgs_py.files import atomic_write_json, atomic_write_text
 from robocap_msgs_py.ros2_run import RunningNode, find_executable, loopback_environment, ros_args
@@ -81,21 +82,9 @@ def live_eval(model: str, seeds: Sequence[int], actions: int, domain_id: int, lo
     for seed in seeds:
         logs = log_dir / f"seed_{seed}"
         logs.mkdir(parents=True)
-        graph = LiveGraph(GraphConfig(actions=actions, speed_factor=EVAL_SPEED, seed=seed, model=model,
-                                      domain_id=domain_id, log_dir=logs,
-                                      parameters={"sim": {**ROBOT_LIKE, **camera}, "segmenter": SEGMENTER}))
-        try:
-            graph.start_nodes()
-            graph.start_sim()
-            rec = graph.wait()
-        finally:
-            codes = graph.stop()
-        outcomes: list[dict[str, Any]] = [
-            {"truth": list(o.truth.slots), "caption": o.caption.caption if o.caption else None, "correct": o.correct}
-            for o in rec.outcomes]
-        runs.append({"seed": seed, "exit_codes": codes, "actions": len(outcomes),
-                     "captioned": sum(o["caption"] is not None for o in outcomes),
-                     "fully_right": sum(bool(o["correct"]) for o in outcomes), "outcomes": outcomes})
+        runs.append(run_graph(GraphConfig(actions=actions, speed_factor=EVAL_SPEED, seed=seed, model=model,
+                                          domain_id=domain_id, log_dir=logs,
+                                          parameters={"sim": {**ROBOT_LIKE, **camera}, "segmenter": SEGMENTER})))
         print(f"  {Path(model).name or 'shipped'} seed {seed}: {runs[-1]['fully_right']}/{runs[-1]['actions']} "
               "fully right", flush=True)
     total = sum(r["actions"] for r in runs)

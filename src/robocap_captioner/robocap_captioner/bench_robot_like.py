@@ -36,11 +36,9 @@ MODES: dict[str, dict[str, Any]] = {
 SEEDS = (7101, 7102)
 
 
-def run_mode(mode: str, seed: int, actions: int, domain_id: int, log_dir: Path) -> dict[str, Any]:
-    """One graph run; its outcomes as plain data."""
-    spec = MODES[mode]
-    graph = LiveGraph(GraphConfig(actions=actions, speed_factor=spec["speed_factor"], seed=seed,
-                                  domain_id=domain_id, log_dir=log_dir, parameters=spec["parameters"]))
+def run_graph(config: GraphConfig) -> dict[str, Any]:
+    """One run of the three-node graph; its outcomes against the simulator's ground truth, as plain data."""
+    graph = LiveGraph(config)
     started = time.monotonic()
     try:
         graph.start_nodes()
@@ -51,7 +49,7 @@ def run_mode(mode: str, seed: int, actions: int, domain_id: int, log_dir: Path) 
     latencies = [o.caption_received_s - o.truth_received_s for o in record.outcomes
                  if o.caption_received_s is not None]
     return {
-        "mode": mode, "seed": seed, "speed_factor": spec["speed_factor"], "exit_codes": codes,
+        "seed": config.seed, "speed_factor": config.speed_factor, "exit_codes": codes,
         "wall_s": time.monotonic() - started,
         "actions": len(record.outcomes),
         "captioned": sum(o.caption is not None for o in record.outcomes),
@@ -60,6 +58,14 @@ def run_mode(mode: str, seed: int, actions: int, domain_id: int, log_dir: Path) 
         "outcomes": [{"truth": list(o.truth.slots), "caption": o.caption.caption if o.caption else None,
                       "correct": o.correct} for o in record.outcomes],
     }
+
+
+def run_mode(mode: str, seed: int, actions: int, domain_id: int, log_dir: Path) -> dict[str, Any]:
+    """One graph run in `mode` (MODES)."""
+    spec = MODES[mode]
+    return {"mode": mode, **run_graph(GraphConfig(actions=actions, speed_factor=spec["speed_factor"], seed=seed,
+                                                  domain_id=domain_id, log_dir=log_dir,
+                                                  parameters=spec["parameters"]))}
 
 
 def summarize(runs: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:

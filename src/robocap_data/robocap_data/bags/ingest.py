@@ -523,6 +523,7 @@ def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], o
         raise BagDatasetError(row_problems)
     used = {e.bag for e in episodes}
     sources = {loaded[b].twist_source: b for b in sorted(used)}
+    twist_source = next(iter(sources), "twist")
     if len(sources) > 1:
         raise ValueError(f"--twist-source: the bags' base velocities come from {sorted(sources)} (e.g. "
                          f"{', '.join(f'{b}: {s}' for s, b in sources.items())}); a dataset has one source: pass "
@@ -534,11 +535,11 @@ def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], o
         "captions_csv": str(Path(captions_csv).absolute()),
         "captions_csv_sha256": sha256_file(captions_csv),
         "topic_map": list(topic_map), "joint_map": list(joint_map),
-        "twist_source": next(iter(sources), "twist"),
+        "twist_source": twist_source,
         "image_transport": sorted({loaded[b].image_transport for b in used}),
         "episodes": [{"bag": e.bag, "rows": list(e.rows)} for e in episodes],
     }
-    layout = dataclasses.replace(DEFAULT_LAYOUT, period_s=period, twist_source=next(iter(sources), "twist"))
+    layout = dataclasses.replace(DEFAULT_LAYOUT, period_s=period, twist_source=twist_source)
     with DatasetWriter(out, overwrite=overwrite, layout=layout) as writer:
         for e in episodes:
             writer.add(e.recording, e.captions, caption_source="human")
