@@ -58,12 +58,14 @@ dataset: build
 	scripts/ros2run robocap_sim generate_dataset --episodes 50 --captions-per-episode 20 --seed 0 \
 	    --out data/dataset --overwrite
 
+# The shipped bundle's recipe (src/robocap_captioner/models/README.md): 250 segments closed in continuous runs of 10
+# actions (stream mode), as the live graph sees actions.
 train: build
 	$(ENV)
-	test -f data/dataset_250/manifest.json || scripts/ros2run robocap_sim generate_dataset --episodes 250 \
-	    --captions-per-episode 20 --seed 2000 --out data/dataset_250
-	scripts/ros2run robocap_captioner train --dataset data/dataset_250 --out out/models/default --variant implicit \
-	    --seed 0 --fresh 25 --fresh-seed 1000
+	test -f data/dataset_250_stream/manifest.json || scripts/ros2run robocap_sim generate_dataset --mode stream \
+	    --stream-group 10 --episodes 250 --captions-per-episode 20 --seed 2000 --out data/dataset_250_stream
+	scripts/ros2run robocap_captioner train --dataset data/dataset_250_stream --out out/models/default \
+	    --variant implicit --seed 0 --fresh 25 --fresh-seed 1000
 
 eval: build
 	$(ENV)
@@ -86,7 +88,8 @@ learning-curve: build
 	    $(if $(REPEATS),--repeats $(REPEATS))
 
 # Before changing the shipped bundle or the training code: retrain the shipped recipe, compare its recorded metrics.
-# It regenerates the bundle's dataset; `make verify-bundle DATASET=data/dataset_250` reuses one with the same episodes.
+# It regenerates the bundle's dataset; `make verify-bundle DATASET=data/dataset_250_stream` reuses one with the same
+# episodes.
 verify-bundle: build
 	$(ENV)
 	scripts/ros2run robocap_captioner verify_bundle --json out/verify_bundle.json $(if $(DATASET),--dataset $(DATASET))

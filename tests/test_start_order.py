@@ -4,13 +4,14 @@ The simulator starts at once (wait_for_subscribers 0, wait_for_captioner false) 
 nodes join while it still rests. The segmenter must then sync at once (with the bundle's end-pose model a robot
 found at rest in an end pose is known to be between actions), so action 0 is captioned and nothing is reported lost.
 Without the model a joining segmenter waits a hold time of stillness: the test sets hold_time_s to 60 s so that only
-the at-rest sync can catch action 0 (the shipped bundle has no model yet, so the test fits one on a small generated
-dataset and adds it to a copy of the bundle, as `check_bundle add-end-pose` does for the lead).
+the at-rest sync can catch action 0. The shipped bundle has the model; a test bundle without one (ROBOCAP_TEST_MODEL)
+gets one fitted on a small generated dataset, as `check_bundle add-end-pose` does.
 
 Stillness alone cannot stand in for the model: inside an action the simulated robot also pauses with joint changes
 as small as at rest (about 1e-14), so only the pose tells an inner pause from the end of an action.
 """
 
+import json
 import subprocess
 from pathlib import Path
 
@@ -37,14 +38,18 @@ WAITING_SPEED = 0.2
 
 @pytest.fixture(scope="module")
 def end_pose_bundle(tmp_path_factory: pytest.TempPathFactory, test_model: str) -> Path:
-    """The test bundle with an end-pose model fitted on 5 freshly generated episodes (one per action kind)."""
+    """The test bundle if it has an end-pose model; else a copy with one fitted on 5 freshly generated episodes (one
+    per action kind)."""
+    given = Path(test_model) if test_model else default_bundle_path()
+    if "end_pose_model" in json.loads((given / "manifest.json").read_text()):
+        return given
     folder = tmp_path_factory.mktemp("end_pose_bundle")
     dataset, bundle = folder / "dataset", folder / "bundle"
     subprocess.run([str(find_executable("robocap_sim", "generate_dataset")), "--episodes", "5", "--seed", "13",
                     "--workers", "1", "--captions-per-episode", "1", "--quiet", "--out", str(dataset)],
                    check=True, capture_output=True, timeout=EVENT_TIMEOUT_S)
     result = subprocess.run([str(find_executable("robocap_captioner", "check_bundle")), "add-end-pose",
-                             test_model or str(default_bundle_path()), "--dataset", str(dataset), "--out",
+                             str(given), "--dataset", str(dataset), "--out",
                              str(bundle)], capture_output=True, text=True, timeout=EVENT_TIMEOUT_S)
     assert result.returncode == 0, result.stderr
     return bundle

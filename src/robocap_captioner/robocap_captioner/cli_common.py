@@ -48,6 +48,10 @@ def add_experiment_options(p: argparse.ArgumentParser, *, folds: bool) -> Option
                        title="model and training (defaults: the paper's values and our speed settings)")
 
 
+GENERATE_MODES: Final[tuple[str, ...]] = ("isolated", "stream")
+"""The simulator's dataset modes (robocap_sim.generate_dataset.MODES; repeated here so --help needs no simulator)."""
+
+
 def add_dataset_options(p: argparse.ArgumentParser, bags: bool = False) -> None:
     g = p.add_argument_group("data")
     src = g.add_mutually_exclusive_group()
@@ -55,6 +59,8 @@ def add_dataset_options(p: argparse.ArgumentParser, bags: bool = False) -> None:
     src.add_argument("--generate", metavar="N", type=int_option(5), default=None,
                      help="simulate N episodes (a multiple of 5) with --dataset-seed instead")
     g.add_argument("--dataset-seed", type=int_option(0), default=0, help="generator seed for --generate")
+    g.add_argument("--generate-mode", choices=GENERATE_MODES, default="isolated",
+                   help="with --generate: isolated episodes (the paper) or segments closed in continuous runs (stream)")
     if bags:
         src.add_argument("--bag", metavar="BAG", nargs="+", default=None,
                          help="rosbag2 bags of a robot; actions and references come from --captions "
@@ -66,11 +72,14 @@ def add_dataset_options(p: argparse.ArgumentParser, bags: bool = False) -> None:
                        help="with --bag: base velocity from the Twist or Odometry topic (default: Twist if present)")
         g.add_argument("--image-transport", choices=IMAGE_TRANSPORTS, default=None,
                        help="with --bag: raw Image or CompressedImage topic (default: raw if present)")
+        from robocap_data.bags.ingest import add_resample_options
+
+        add_resample_options(p)
 
 
 def dataset_from_bags(args: argparse.Namespace, out: Path) -> Any:
     """The standard dataset made from `--bag` and `--captions` (robocap_data.bags.ingest), loaded."""
-    from robocap_data.bags.ingest import bags_to_dataset
+    from robocap_data.bags.ingest import bags_to_dataset, resample_config
     from robocap_data.bags.io import BagError
 
     if not args.captions:
@@ -78,7 +87,8 @@ def dataset_from_bags(args: argparse.Namespace, out: Path) -> Any:
                        "required with --bag: a CSV of bag,start,end,caption rows (src/robocap_data/BAGS.md)")
     try:
         bags_to_dataset(args.bag, args.captions, out, topic_map=args.topic_map, joint_map=args.joint_map,
-                        twist_source=args.twist_source, image_transport=args.image_transport)
+                        twist_source=args.twist_source, image_transport=args.image_transport,
+                        resample=resample_config(args))
     except (BagError, ValueError) as e:
         first, *rest = str(e).splitlines() or [""]
         raise CliError("--bag" if isinstance(e, BagError) else "--captions",

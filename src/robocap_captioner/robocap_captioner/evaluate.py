@@ -304,7 +304,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.dataset is not None:
                 dataset = load_dataset_dir(args.dataset)
             elif args.generate is not None:
-                dataset = generate_dataset(out / "dataset", args.generate, args.dataset_seed, progress)
+                dataset = generate_dataset(out / "dataset", args.generate, args.dataset_seed, progress,
+                                           mode=args.generate_mode)
             else:
                 raise CliError("--dataset", "required (or --generate N); e.g. --dataset data/dataset")
             if len(dataset.episodes) < n_folds:

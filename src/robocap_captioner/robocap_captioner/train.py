@@ -192,6 +192,7 @@ def _provenance(args: argparse.Namespace, config: ExperimentConfig, dataset: Any
         "dataset_manifest_sha256": manifest_sha256(dataset),
         "dataset_episodes_sha256": episodes_sha256(dataset.manifest),
         "dataset_episodes": len(dataset.episodes),
+        "dataset_mode": str(dataset.manifest.generator.get("mode", "isolated")),
         "split": {"scheme": f"stratified 10 groups, seed {args.split_seed}, group {args.val_group} validates",
                   "split_seed": args.split_seed, "val_group": args.val_group, "train": list(train_ids),
                   "validation": list(val_ids)},
@@ -265,7 +266,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             elif args.bag is not None:
                 dataset = dataset_from_bags(args, Path(tmp) / "from_bags")
             else:
-                dataset = generate_dataset(Path(tmp) / "dataset", args.generate, args.dataset_seed, not args.quiet)
+                dataset = generate_dataset(Path(tmp) / "dataset", args.generate, args.dataset_seed, not args.quiet,
+                                           mode=args.generate_mode)
             fresh = None
             if args.fresh:
                 fresh = generate_dataset(Path(tmp) / "fresh", args.fresh, args.fresh_seed, not args.quiet, "--fresh")

@@ -114,7 +114,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(f"--bundle: {bundle_path}: provenance.experiment_config.{e}; it is not a recipe `train` can replay")
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="robocap-verify-") as tmp:
-        data_args = ["--generate", str(prov["dataset_episodes"]), "--dataset-seed", str(prov["dataset_seed"])]
+        data_args = ["--generate", str(prov["dataset_episodes"]), "--dataset-seed", str(prov["dataset_seed"]),
+                     "--generate-mode", str(prov.get("dataset_mode", "isolated"))]
         if args.dataset:
             try:
                 digest = episodes_sha256(load_dataset_dir(args.dataset).manifest)

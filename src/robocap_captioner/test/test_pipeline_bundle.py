@@ -41,8 +41,10 @@ def test_shipped_bundle_loads_and_is_small(capsys: pytest.CaptureFixture[str]) -
     assert size < 20e6
     b = load_bundle(SHIPPED)
     prov = b.provenance
-    # The recipe of models/README.md: 250 simulated episodes (seed 2000), 225/25 split, train seed 0.
+    # The recipe of models/README.md: 250 segments of continuous simulated runs (stream mode, seed 2000), 225/25
+    # split, train seed 0; with the end-pose model fitted on its training segments.
     assert prov["dataset_seed"] == 2000 and prov["train_seed"] == 0 and prov["dataset_episodes"] == 250
+    assert prov["dataset_mode"] == "stream" and "end_pose_model" in b.manifest
     assert len(prov["split"]["train"]) == 225 and len(prov["split"]["validation"]) == 25
     assert {"val_fully_correct", "val_paper_bleu4", "fresh_fully_correct", "fresh_paper_bleu4"} <= set(b.metrics)
 
@@ -60,12 +62,14 @@ def test_shipped_bundle_reproduces_its_golden_caption() -> None:
 
 
 def test_the_shipped_recipe_maps_to_the_component_configs_it_was_trained_with() -> None:
-    """The bundle's provenance stores the flat experiment config of its day; read through the migration, it gives
-    exactly the CAE, training and seq2seq configs recorded beside it, and verify_bundle's replay of it builds it."""
+    """The bundle's provenance stores its experiment config; read back, it gives exactly the CAE, training and
+    seq2seq configs recorded beside it, and verify_bundle's replay of it builds it. The flat layout of the bundle
+    before (2026-12-20, flat_experiment_config.json) reads through the migration to the same config."""
     manifest = json.loads((SHIPPED / "manifest.json").read_text())
     prov = manifest["provenance"]
-    assert "cae_epochs" in prov["experiment_config"]  # the old, flat layout
     config = read_experiment_config(prov["experiment_config"])
+    flat = json.loads((Path(__file__).parent / "flat_experiment_config.json").read_text())
+    assert "cae_epochs" in flat and read_experiment_config(flat) == config
     seed = prov["train_seed"]
     assert config.cae_config(seed) == from_dict(CAEConfig, manifest["frame_encoder_config"]["cae"])
     assert config.kmeans_config(seed) == from_dict(KMeansConfig, prov["segmenter_fit"]["kmeans_config"])
@@ -168,3 +172,10 @@ def test_verify_bundle_refuses_a_dataset_with_other_episodes(tmp_path: Path,
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: --dataset: ") and "other episodes" in err[0]
+
+
+def test_generate_mode_choices_are_the_simulators_modes() -> None:
+    from robocap_captioner.cli_common import GENERATE_MODES
+
+    generate_dataset = pytest.importorskip("robocap_sim.generate_dataset")
+    assert GENERATE_MODES == generate_dataset.MODES

@@ -8,6 +8,7 @@ from std_msgs.msg import Header
 
 from robocap_data.bags import io as bag_topics
 from robocap_data.bags.ingest import BagDatasetError, bags_to_dataset, load_bag_frames, main, read_captions_csv
+from robocap_data.stream.resample import ResampleConfig
 from robocap_data.bags.io import TOPIC_TYPES, write_bag
 from robocap_data.dataset import load_dataset
 from robocap_data.domain import ActionKind
@@ -26,8 +27,9 @@ def _joints(i: int) -> np.ndarray:
 
 
 def make_bag(path: Path, *, joint_topic: str = bag_topics.JOINT_STATES, names: tuple[str, ...] = JOINT_NAMES,
-             image: bool = True, boundary: bool = False) -> Path:
-    """A bag of STILL + MOVING + TAIL frames, 0.3 s apart, recorded twice as fast as real time."""
+             image: bool = True, boundary: bool = False, image_every: int = 1) -> Path:
+    """A bag of STILL + MOVING + TAIL frames, 0.3 s apart, recorded twice as fast as real time (with an image every
+    `image_every` frames)."""
     rng = np.random.default_rng(0)
     messages: list[tuple[str, int, object]] = []
     for i in range(STILL + MOVING + TAIL):
@@ -35,7 +37,7 @@ def make_bag(path: Path, *, joint_topic: str = bag_topics.JOINT_STATES, names: t
         log = T0 + i * PERIOD_NS // 2
         messages.append((joint_topic, log, array_to_joint_state(_joints(i), stamp, names)))
         messages.append((bag_topics.BASE_VELOCITY, log + 1, array_to_twist(np.zeros(3))))
-        if image:
+        if image and i % image_every == 0:
             pixels = rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)
             messages.append((bag_topics.HAND_CAMERA_IMAGE, log + 2, array_to_image(pixels, stamp, "cam")))
         if boundary and i == STILL + MOVING:
@@ -168,3 +170,26 @@ def test_bad_ground_truth_in_a_bag_is_reported_not_a_traceback(tmp_path: Path, t
     assert frames.truths == [] and any("ground truth not used" in p.problem for p in frames.problems)
     assert main(["--bag", str(bad), "--list"]) == 0
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_a_slow_camera_needs_the_image_age_the_live_node_is_given_and_the_dataset_records_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = make_bag(tmp_path / "slow", image_every=3)  # an image every 0.9 s
+    frames = STILL + MOVING + TAIL
+    default = load_bag_frames(bag)  # max_image_age_s 0.5: two ticks in three have no image young enough
+    assert len(default.frames) < frames and any("image" in p.problem for p in default.problems)
+    patient = load_bag_frames(bag, resample=ResampleConfig(max_image_age_s=1.0))
+    assert len(patient.frames) == frames and patient.problems == []
+    csv = _csv(tmp_path / "c.csv", "bag,start,end,caption,kind,object_name,place\n"
+                                   "slow,auto,auto,the robot picked up the cup,pick_up,cup,table\n")
+    assert main(["--bag", str(bag), "--captions", str(csv), "--out", str(tmp_path / "ds"),
+                 "--max-image-age-s", "1.0", "--joint-sampling", "hold"]) == 0
+    generator = load_dataset(tmp_path / "ds").manifest.generator
+    assert generator["resample"] == {"joint_sampling": "hold", "max_joint_age_s": 0.5, "max_image_age_s": 1.0,
+                                     "max_twist_age_s": 1.0}
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
+        main(["--bag", str(bag), "--list", "--max-image-age-s", "0"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --max-image-age-s: "), err

@@ -323,8 +323,8 @@ def twist_to_array(msg: Twist) -> npt.NDArray[np.float64]:
 def odometry_to_array(msg: Odometry) -> npt.NDArray[np.float64]:
     """The (vx, vy, wz) of a nav_msgs/Odometry's twist (child frame: the base), stamped; all finite."""
     _check_stamp(msg.header)
-    values = (msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z,
-              msg.twist.twist.angular.x, msg.twist.twist.angular.y, msg.twist.twist.angular.z)
+    linear, angular = msg.twist.twist.linear, msg.twist.twist.angular
+    values = (linear.x, linear.y, linear.z, angular.x, angular.y, angular.z)
     if not all(math.isfinite(v) for v in values):
         raise MessageRejected("twist_not_finite", f"non-finite component in {values}")
     return np.array([values[0], values[1], values[5]], dtype=np.float64)

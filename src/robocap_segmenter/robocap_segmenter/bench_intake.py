@@ -3,11 +3,12 @@
 
     python -m robocap_segmenter.bench_intake [--seconds 60] [--json docs/results/bench/intake.json]
 
-Feeds what the segmenter node's callbacks do, without DDS: 50 Hz JointStates with 14 joints in shuffled order
-(validated and picked by name), 50 Hz Odometry, a 15 Hz camera (raw bgr8 640x480: checked at arrival, converted
-for the frame that uses it; or CompressedImage jpeg, of pure noise (the worst case for a decoder) and of a
-camera-like scene), through the Resampler, and per frame the bundle's frame
-features and cluster id. CPU time (thread time) per frame, total over the run. Prints a table, writes JSON.
+Feeds what the segmenter node's callbacks do (robocap_data.stream.intake.SensorIntake, as the node), without DDS:
+50 Hz JointStates with 14 joints in shuffled order (validated and picked by name), 50 Hz Odometry, a 15 Hz camera
+(raw bgr8 640x480: checked at arrival, converted for the frame that uses it; or CompressedImage jpeg, of pure noise
+(the worst case for a decoder) and of a camera-like scene), through the Resampler, and per frame the bundle's frame
+features and cluster id. CPU time of the whole process (OpenCV may use worker threads) per frame, over the run.
+Prints a table, writes JSON.
 """
 
 import argparse
@@ -22,19 +23,10 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import CompressedImage, Image, JointState
 
 from robocap_data.bundle import default_bundle_path, open_bundle
-from robocap_data.stream.resample import Resampler
-from robocap_msgs_py.conversions import (
-    check_compressed_image,
-    check_image,
-    compressed_image_to_rgb,
-    image_to_rgb,
-    joint_state_positions,
-    ns_to_stamp,
-    odometry_to_array,
-    stamp_to_ns,
-)
+from robocap_data.stream.intake import SensorIntake
+from robocap_msgs_py.conversions import ns_to_stamp
 from robocap_msgs_py.files import atomic_write_json
-from robocap_msgs_py.frame_layout import JOINT_NAMES
+from robocap_msgs_py.frame_layout import JOINT_NAMES, FrameLayout
 from robocap_segmenter.frame_encoder import FrameEncoder
 
 T0 = 1_700_000_000_000_000_000
@@ -85,26 +77,24 @@ def _messages(seconds: float, compressed: bool, rng: np.random.Generator,
     return out
 
 
-def _run(encoder: FrameEncoder, messages: list[tuple[int, Any]]) -> dict[str, float]:
-    def decode(msg: Image | CompressedImage) -> np.ndarray:
-        return compressed_image_to_rgb(msg) if isinstance(msg, CompressedImage) else image_to_rgb(msg)
-
-    resampler: Resampler[Image | CompressedImage] = Resampler(JOINT_NAMES, decode)
+def _run(encoder: FrameEncoder, layout: FrameLayout, messages: list[tuple[int, Any]]) -> dict[str, float]:
+    intake = SensorIntake(layout)
     frames = 0
-    started = time.thread_time()
+    started = time.process_time()
     for _, msg in messages:
         if isinstance(msg, JointState):
-            got = resampler.add_joints(stamp_to_ns(msg.header.stamp), joint_state_positions(msg))
+            got = intake.joint_state(msg)
         elif isinstance(msg, Odometry):
-            got = resampler.add_twist(odometry_to_array(msg), stamp_to_ns(msg.header.stamp))
+            got = intake.odometry(msg)
+        elif isinstance(msg, CompressedImage):
+            got = intake.compressed_image(msg)
         else:
-            (check_compressed_image if isinstance(msg, CompressedImage) else check_image)(msg)  # type: ignore[operator]
-            got = resampler.add_image(stamp_to_ns(msg.header.stamp), msg)
+            got = intake.image(msg)
         for frame in got:
             features = encoder.features(frame.joints[None], frame.twist[None], frame.image[None])
             encoder.cluster_ids(features)
             frames += 1
-    cpu = time.thread_time() - started
+    cpu = time.process_time() - started
     return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
 
 
@@ -114,14 +104,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, default=Path("docs/results/bench/intake.json"))
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    encoder = FrameEncoder.from_bundle(open_bundle(default_bundle_path(), {"variant": str}))
+    bundle = open_bundle(default_bundle_path(), {"variant": str})
+    encoder = FrameEncoder.from_bundle(bundle)
+    layout = bundle.layout
     rng = np.random.default_rng(0)
     results = {}
     cases = (("bgr8_640x480_15hz", False, False), ("jpeg_640x480_15hz", True, False),
              ("jpeg_scene_640x480_15hz", True, True))
     for name, compressed, scene in cases:
         messages = _messages(args.seconds, compressed, rng, scene)
-        results[name] = _run(encoder, messages)
+        results[name] = _run(encoder, layout, messages)
         images = [m for _, m in messages if isinstance(m, CompressedImage | Image)]
         results[name]["image_bytes"] = len(images[0].data)
     print(f"{'case':<24} {'frames':>7} {'messages':>9} {'image bytes':>12} {'cpu ms/frame':>13}")
@@ -129,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<24} {r['frames']:>7} {r['messages']:>9} {r['image_bytes']:>12} {r['cpu_ms_per_frame']:>13.3f}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.json, {"benchmark": "bench_intake", "seconds": args.seconds, "results": results,
-                                  "note": "thread CPU of the node's intake work without DDS (message validation, "
+                                  "note": "process CPU of the node's intake work without DDS (message validation, "
                                           "resampling, one image conversion and the frame encoder per frame); "
                                           "jpeg = pure noise (worst case), jpeg_scene = camera-like picture"})
     print(f"wrote {args.json}")

@@ -167,10 +167,12 @@ def check_images(images: npt.ArrayLike, name: str = "images") -> npt.NDArray[np.
 
 
 def images_to_tensor(images: npt.NDArray[np.uint8]) -> torch.Tensor:
-    """uint8 [N, H, W, 3] -> float32 [N, 3, H, W] in [0, 1]. Always a private copy: the input may be a read-only
-    message buffer (torch warns about those) or a view with negative strides (which torch refuses)."""
-    return torch.from_numpy(np.array(images, dtype=np.uint8, order="C", copy=True)).permute(0, 3, 1, 2).float().div_(
-        255.0)
+    """uint8 [N, H, W, 3] -> float32 [N, 3, H, W] in [0, 1], laid out channels-last in memory. Always a private copy:
+    the input may be a read-only message buffer (torch warns about those) or a view with negative strides (which
+    torch refuses). Converted by numpy in one pass (4x faster than torch's permute + float for one live frame), to
+    the very strides and values torch's conversion gave, so the convolutions see the same input bit for bit."""
+    pixels = np.ascontiguousarray(images, dtype=np.uint8).transpose(0, 3, 1, 2)
+    return torch.from_numpy(pixels.astype(np.float32, order="K")).div_(255.0)
 
 
 def reconstruction_loss(model: ConvAutoencoder, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -248,10 +250,21 @@ def train_cae(images: npt.ArrayLike, config: CAEConfig | None = None,
     return model, losses
 
 
+def _fc_float64(model: ConvAutoencoder) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """The encoder's final linear layer (weight, bias) in float64, converted once per change of the weights (the
+    live node embeds one frame at a time, and converting 51,200 weights each time cost more than the product)."""
+    weight, bias = model.encoder_fc.weight, model.encoder_fc.bias
+    key = (weight.data_ptr(), weight._version, bias.data_ptr(), bias._version)
+    cached = model.__dict__.get("_fc_float64_cache")
+    if cached is None or cached[0] != key:
+        cached = (key, weight.detach().double().numpy(), bias.detach().double().numpy())
+        model.__dict__["_fc_float64_cache"] = cached
+    return cached[1], cached[2]
+
+
 def _project_exact(model: ConvAutoencoder, feats: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
     """The encoder's final linear layer in float64 with a fixed per-row summation order (batch-invariant)."""
-    w = model.encoder_fc.weight.detach().double().numpy()
-    b = model.encoder_fc.bias.detach().double().numpy()
+    w, b = _fc_float64(model)
     prod = feats.astype(np.float64)[:, None, :] * w[None, :, :]
     return (np.add.reduce(prod, axis=2) + b).astype(np.float32)
 

@@ -76,6 +76,33 @@ def test_an_image_embeds_the_same_whatever_else_is_in_the_call() -> None:
         np.testing.assert_allclose(model.encode(images_to_tensor(images)).numpy(), full, rtol=1e-4, atol=1e-5)
 
 
+def test_images_become_the_tensor_torchs_own_conversion_gives_bit_for_bit() -> None:
+    images, _ = coloured_shapes(3, seed=4)
+    for batch in (images, images[:1], images[::-1], images[:, ::-1]):  # contiguous, one frame, negative strides
+        reference = torch.from_numpy(np.array(batch, dtype=np.uint8, order="C", copy=True)).permute(0, 3, 1, 2)
+        reference = reference.float().div_(255.0)
+        got = images_to_tensor(batch)
+        assert torch.equal(got, reference) and got.stride() == reference.stride()
+    frozen = np.frombuffer(images[0].tobytes(), dtype=np.uint8).reshape(1, *images.shape[1:])  # a read-only buffer
+    got = images_to_tensor(frozen)
+    got[0, 0, 0, 0] = 2.0  # a private copy: writable, the buffer unchanged
+    assert frozen[0, 0, 0, 0] == images[0, 0, 0, 0]
+
+
+def test_embeddings_follow_the_weights_when_they_change() -> None:
+    model = ConvAutoencoder(TINY)
+    images, _ = coloured_shapes(2, seed=5)
+    before = embed_images(model, images)
+    with torch.no_grad():
+        model.encoder_fc.weight.mul_(2.0)  # in place, as an optimiser step or load_state_dict does
+        model.encoder_fc.bias.add_(1.0)
+    after = embed_images(model, images)
+    fresh = ConvAutoencoder(TINY)
+    fresh.load_state_dict(model.state_dict())
+    np.testing.assert_array_equal(after, embed_images(fresh, images))
+    assert not np.array_equal(before, after)
+
+
 def test_bad_images_are_rejected_clearly() -> None:
     model = ConvAutoencoder(TINY)
     with pytest.raises(SegmenterInputError, match=r"images: expected shape \[N, 120, 160, 3\], got \[2, 160, 120, 3\]"):

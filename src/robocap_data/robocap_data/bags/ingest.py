@@ -54,6 +54,7 @@ from robocap_data.stream.frames import Frame
 from robocap_data.stream.intake import SensorIntake
 from robocap_data.stream.resample import IMAGE_TRANSPORTS, ResampleConfig, parse_joint_map
 from robocap_msgs_py.cli import OneLineParser, fail
+from robocap_msgs_py.config import OptionTable, add_options
 from robocap_msgs_py.conversions import MessageRejected, stamp_to_ns
 from robocap_msgs_py.diagnostics import cap
 from robocap_msgs_py.files import sha256_file
@@ -242,11 +243,12 @@ _DROP_TEXT: Final[dict[str, str]] = {
 def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] | None = None,
                     joint_map: Mapping[str, str] | None = None,
                     boundary: BoundaryConfig | None = None, *, twist_source: str | None = None,
-                    image_transport: str | None = None) -> BagFrames:
+                    image_transport: str | None = None, resample: ResampleConfig | None = None) -> BagFrames:
     """Read a bag into frames and auto-detected actions, through the live segmenter's intake and resampler
     (robocap_data.stream.intake): a frame every period of message time, whatever rates the bag's topics have.
     `twist_source` (twist/odometry) and `image_transport` (raw/compressed) pick the topics; None = the bag's
-    (Twist and raw images where the bag has them). Raises BagError if the bag cannot be read at all; missing topics
+    (Twist and raw images where the bag has them). `resample`: the resampler's other settings (joint sampling, how
+    old a source may be at a tick; default: the segmenter node's defaults). Raises BagError if the bag cannot be read at all; missing topics
     and bad messages are recorded in the result (the rows that need them report them)."""
     tmap, jmap = dict(topic_map or {}), dict(joint_map or {})
     info = open_bag(path, tmap)
@@ -270,8 +272,9 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
         raise BagError(exc.path, exc.problem, "map a topic of the right type onto it with --topic-map") from None
     name = out.bag_topics.get
     layout = dataclasses.replace(DEFAULT_LAYOUT, twist_source=twist_source)
-    intake = SensorIntake(layout, ResampleConfig(joint_map=tuple(f"{a}:={b}" for a, b in jmap.items()),
-                                                 twist_source=twist_source, image_transport=image_transport))
+    intake = SensorIntake(layout, dataclasses.replace(resample or ResampleConfig(),
+                                                      joint_map=tuple(f"{a}:={b}" for a, b in jmap.items()),
+                                                      twist_source=twist_source, image_transport=image_transport))
     drop_topic = {"joints_missing": JOINT_STATES, "image_missing": camera, "image_rejected": camera,
                   "twist_missing": motion}
 
@@ -506,15 +509,17 @@ def _bag_sha256(path: Path) -> str:
 
 def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], out: str | os.PathLike[str], *,
                     topic_map: Sequence[str] = (), joint_map: Sequence[str] = (), twist_source: str | None = None,
-                    image_transport: str | None = None, overwrite: bool = False) -> BagDatasetReport:
+                    image_transport: str | None = None, resample: ResampleConfig | None = None,
+                    overwrite: bool = False) -> BagDatasetReport:
     """Write the standard robocap dataset made of the CSV's rows over `bags`, atomically (`twist_source`,
-    `image_transport`: as load_bag_frames). Raises BagDatasetError (rows), BagError (a bag), DatasetError (the
+    `image_transport`, `resample`: as load_bag_frames; the dataset records the resampler settings used). Raises BagDatasetError (rows), BagError (a bag), DatasetError (the
     output) or ValueError (a map, or bags whose base velocities come from different sources)."""
     tmap = parse_topic_map(topic_map, "--topic-map")
     jmap = parse_joint_map(joint_map, "--joint-map", JOINT_NAMES)
     rows, row_problems = _read_rows(Path(captions_csv))
-    loaded = {b: load_bag_frames(b, tmap, jmap, twist_source=twist_source, image_transport=image_transport)
-              for b in bags}
+    resample = resample or ResampleConfig()
+    loaded = {b: load_bag_frames(b, tmap, jmap, twist_source=twist_source, image_transport=image_transport,
+                                 resample=resample) for b in bags}
     try:
         episodes = build_episodes(rows, loaded)
     except BagDatasetError as exc:
@@ -537,6 +542,7 @@ def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], o
         "topic_map": list(topic_map), "joint_map": list(joint_map),
         "twist_source": twist_source,
         "image_transport": sorted({loaded[b].image_transport for b in used}),
+        "resample": {f: getattr(resample, f) for f in BAG_RESAMPLE_FIELDS},
         "episodes": [{"bag": e.bag, "rows": list(e.rows)} for e in episodes],
     }
     layout = dataclasses.replace(DEFAULT_LAYOUT, period_s=period, twist_source=twist_source)
@@ -580,6 +586,25 @@ def describe_bag(bag: BagFrames) -> list[str]:
 # ---------------------------------------------------------------------------------------------------- CLI
 
 
+BAG_RESAMPLE_FIELDS: Final[tuple[str, ...]] = ("joint_sampling", "max_joint_age_s", "max_image_age_s",
+                                               "max_twist_age_s")
+"""The resampler settings a bag reader takes as options, named as the segmenter node's parameters (the joint map,
+twist source and image transport have options of their own)."""
+
+
+def add_resample_options(parser: argparse.ArgumentParser) -> OptionTable:
+    """`--joint-sampling`, `--max-joint-age-s`, `--max-image-age-s`, `--max-twist-age-s` (ResampleConfig)."""
+    return add_options(parser, ResampleConfig, only=BAG_RESAMPLE_FIELDS,
+                       title="resampling, as the segmenter node's parameters of the same names (give the node the "
+                             "same values)")
+
+
+def resample_config(args: argparse.Namespace) -> ResampleConfig:
+    """The ResampleConfig of the options add_resample_options added; a bad value exits 2 with one line naming its
+    option."""
+    return add_resample_options(argparse.ArgumentParser()).build(ResampleConfig, args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="bag_to_dataset", description=__doc__.split("\n\n")[0],
                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -596,19 +621,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="raw Image or CompressedImage topic (default: the raw one where a bag has one)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
     p.add_argument("--list", action="store_true", help="only print what the bags hold and the actions found")
+    add_resample_options(p)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point: 0 ok, 2 bad arguments, rows or bags."""
     args = build_parser().parse_args(argv)
+    resample = resample_config(args)
     try:
         if args.list:
             tmap = parse_topic_map(args.topic_map, "--topic-map")
             jmap = parse_joint_map(args.joint_map, "--joint-map", JOINT_NAMES)
             for b in args.bag:
                 print("\n".join(describe_bag(load_bag_frames(b, tmap, jmap, twist_source=args.twist_source,
-                                                              image_transport=args.image_transport))))
+                                                              image_transport=args.image_transport,
+                                                              resample=resample))))
             return 0
         if not args.captions:
             fail("--captions: required (or pass --list); run with --help for usage")
@@ -616,7 +644,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             fail("--out: required; run with --help for usage")
         report = bags_to_dataset(args.bag, args.captions, args.out, topic_map=args.topic_map,
                                  joint_map=args.joint_map, twist_source=args.twist_source,
-                                 image_transport=args.image_transport, overwrite=args.overwrite)
+                                 image_transport=args.image_transport, resample=resample,
+                                 overwrite=args.overwrite)
     except BagDatasetError as exc:
         for problem in exc.problems:
             print(f"error: --captions: {problem}", file=sys.stderr)

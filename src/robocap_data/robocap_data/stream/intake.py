@@ -11,7 +11,7 @@ frames the live node would have formed from the same messages.
 Every method raises MessageRejected (reason, detail) for a message it cannot use; nothing here logs.
 """
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 import numpy.typing as npt
@@ -39,10 +39,11 @@ MAX_ABS_VALUE = 1e6
 beyond float32's range became inf in the frame features and crashed the node: found by fuzzing.)"""
 
 
-def _in_range(values: npt.NDArray[np.float64], reason: str, what: str) -> npt.NDArray[np.float64]:
-    if values.size and float(np.max(np.abs(values))) > MAX_ABS_VALUE:
-        raise MessageRejected(reason, f"{what} {float(np.max(np.abs(values))):.3g} is beyond +-{MAX_ABS_VALUE:g}")
-    return values
+def _check_range(values: Iterable[float], reason: str, what: str) -> None:
+    # (plain Python: for the handful of values of one message it is several times faster than numpy's reductions)
+    largest = max(map(abs, values), default=0.0)
+    if largest > MAX_ABS_VALUE:
+        raise MessageRejected(reason, f"{what} {float(largest):.3g} is beyond +-{MAX_ABS_VALUE:g}")
 
 
 class SensorIntake:
@@ -67,18 +68,20 @@ class SensorIntake:
     def joint_state(self, msg: JointState, source_ns: int | None = None) -> list[Frame]:
         """A JointState (any joints, any order; `source_ns`: when it was published)."""
         positions = joint_state_positions(msg, self.layout.joint_names, self.rename)
-        _in_range(np.fromiter(positions.values(), dtype=np.float64), "joint_out_of_range", "joint position")
+        _check_range(positions.values(), "joint_out_of_range", "joint position")
         return self.resampler.add_joints(stamp_to_ns(msg.header.stamp), positions, source_ns=source_ns)
 
     def twist(self, msg: Twist, source_ns: int | None = None) -> list[Frame]:
         """A Twist: no stamp, so it goes with the joint state published last before it (`source_ns`), since a
         subscriber may be handed it after the next joint state."""
-        twist = _in_range(twist_to_array(msg), "twist_out_of_range", "base velocity")
+        twist = twist_to_array(msg)
+        _check_range(twist.tolist(), "twist_out_of_range", "base velocity")
         return self.resampler.add_twist(twist, source_ns=source_ns)
 
     def odometry(self, msg: Odometry) -> list[Frame]:
         """An Odometry: its twist at its stamp."""
-        twist = _in_range(odometry_to_array(msg), "twist_out_of_range", "base velocity")
+        twist = odometry_to_array(msg)
+        _check_range(twist.tolist(), "twist_out_of_range", "base velocity")
         return self.resampler.add_twist(twist, stamp_to_ns(msg.header.stamp))
 
     def image(self, msg: Image) -> list[Frame]:
