@@ -8,10 +8,10 @@ from std_msgs.msg import Header
 
 from robocap_data.bags import io as bag_topics
 from robocap_data.bags.ingest import BagDatasetError, bags_to_dataset, load_bag_frames, main, read_captions_csv
-from robocap_data.stream.resample import ResampleConfig
 from robocap_data.bags.io import TOPIC_TYPES, write_bag
 from robocap_data.dataset import load_dataset
 from robocap_data.domain import ActionKind
+from robocap_data.stream.resample import ResampleConfig
 from robocap_msgs_py.conversions import array_to_image, array_to_joint_state, array_to_twist, ns_to_stamp
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 

@@ -248,8 +248,9 @@ def load_bag_frames(path: str | os.PathLike[str], topic_map: Mapping[str, str] |
     (robocap_data.stream.intake): a frame every period of message time, whatever rates the bag's topics have.
     `twist_source` (twist/odometry) and `image_transport` (raw/compressed) pick the topics; None = the bag's
     (Twist and raw images where the bag has them). `resample`: the resampler's other settings (joint sampling, how
-    old a source may be at a tick; default: the segmenter node's defaults). Raises BagError if the bag cannot be read at all; missing topics
-    and bad messages are recorded in the result (the rows that need them report them)."""
+    old a source may be at a tick; default: the segmenter node's defaults). Raises BagError if the bag cannot be
+    read at all; missing topics and bad messages are recorded in the result (the rows that need them report
+    them)."""
     tmap, jmap = dict(topic_map or {}), dict(joint_map or {})
     info = open_bag(path, tmap)
     out = BagFrames(Path(path), message_count=info.message_count,
@@ -512,8 +513,9 @@ def bags_to_dataset(bags: Sequence[str], captions_csv: str | os.PathLike[str], o
                     image_transport: str | None = None, resample: ResampleConfig | None = None,
                     overwrite: bool = False) -> BagDatasetReport:
     """Write the standard robocap dataset made of the CSV's rows over `bags`, atomically (`twist_source`,
-    `image_transport`, `resample`: as load_bag_frames; the dataset records the resampler settings used). Raises BagDatasetError (rows), BagError (a bag), DatasetError (the
-    output) or ValueError (a map, or bags whose base velocities come from different sources)."""
+    `image_transport`, `resample`: as load_bag_frames; the dataset records the resampler settings used). Raises
+    BagDatasetError (rows), BagError (a bag), DatasetError (the output) or ValueError (a map, or bags whose base
+    velocities come from different sources)."""
     tmap = parse_topic_map(topic_map, "--topic-map")
     jmap = parse_joint_map(joint_map, "--joint-map", JOINT_NAMES)
     rows, row_problems = _read_rows(Path(captions_csv))
