@@ -171,6 +171,9 @@ def test_joint_map_renames_into_the_model_order() -> None:
     assert list(out.position) == [8.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0, 0.0, 9.0]
     with pytest.raises(UnknownJoints, match=r"missing.*joint_map"):
         remap_joint_state(msg, {})
+    part = JointState(name=["wheel", "my_arm_lift_joint"], position=[1.0, 2.0], velocity=[], effort=[])
+    out = remap_joint_state(part, mapping, require_all=False)  # a robot's partial JointState: renamed, model first
+    assert list(out.name) == ["arm_lift_joint", "wheel"] and list(out.position) == [2.0, 1.0]
     with pytest.raises(ValueError, match="not a model joint"):
         parse_joint_map(["my_arm:=elbow"], model_joints=JOINT_NAMES)
     with pytest.raises(ValueError, match="same model joint"):

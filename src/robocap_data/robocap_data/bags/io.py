@@ -445,18 +445,27 @@ class UnknownJoints(ValueError):
     """A JointState that lacks model joints even after the joint map."""
 
 
-def remap_joint_state(msg: JointState, joint_map: Mapping[str, str]) -> JointState:
+def missing_joints_error(missing: Sequence[str], seen: Sequence[str], joint_map: Mapping[str, str],
+                         where: str = "the message has") -> UnknownJoints:
+    """The UnknownJoints for model joints `missing` when `seen` joint names were there: names a joint_map fix."""
+    unmapped = [n for n in seen if n not in joint_map and n not in JOINT_NAMES]
+    return UnknownJoints(f"model joints {list(missing)} are missing; {where} {list(seen)}; map yours, "
+                         f"e.g. joint_map [\"{unmapped[0] if unmapped else 'your_joint'}:={missing[0]}\"]")
+
+
+def remap_joint_state(msg: JointState, joint_map: Mapping[str, str], require_all: bool = True) -> JointState:
     """`msg` with names renamed by `joint_map` and reordered to the model's joint order (other joints after them).
-    Raises UnknownJoints if model joints are missing or a name appears twice."""
+    Raises UnknownJoints if a name appears twice, or (`require_all`) if model joints are missing; without
+    `require_all` a message with some of the model's joints (a robot that splits them over several messages) is
+    renamed as it is."""
     names = [joint_map.get(n, n) for n in msg.name]
     if len(set(names)) != len(names):
         raise UnknownJoints(f"joint names {list(msg.name)} give duplicates {names} after joint_map")
     missing = [n for n in JOINT_NAMES if n not in names]
-    if missing:
-        unmapped = [n for n in msg.name if n not in joint_map and n not in JOINT_NAMES]
-        raise UnknownJoints(f"model joints {missing} are missing; the message has {list(msg.name)}; map yours, "
-                            f"e.g. joint_map [\"{unmapped[0] if unmapped else 'your_joint'}:={missing[0]}\"]")
-    order = [names.index(n) for n in JOINT_NAMES] + [i for i, n in enumerate(names) if n not in JOINT_NAMES]
+    if missing and require_all:
+        raise missing_joints_error(missing, list(msg.name), joint_map)
+    order = [names.index(n) for n in JOINT_NAMES if n in names] + \
+        [i for i, n in enumerate(names) if n not in JOINT_NAMES]
 
     def pick(values: Sequence[float]) -> list[float]:
         return [float(values[i]) for i in order] if len(values) == len(names) else []

@@ -6,9 +6,9 @@
 Publishes the bag's JointState, Twist and Image (and ground truth / action boundary when present) on robocap's
 topics with their original relative timing (log times) scaled by `rate`; header stamps stay as recorded, since the
 segmenter works on stamps. `topic_map` renames another robot's topics onto robocap's, `joint_map` renames its
-joints onto the model's (and JointStates are reordered into the model's joint order). A bag that cannot be read,
-lacks a sensor topic or has JointStates without the model's joints stops the node before it publishes anything:
-one error line, exit code 2.
+joints onto the model's (and JointStates are reordered, the model's joints first; a robot's JointStates may each
+carry only some of them). A bag that cannot be read, lacks a sensor topic or whose joint states do not name every
+model joint within their first 2 s stops the node before it publishes anything: one error line, exit code 2.
 """
 
 import sys
@@ -34,6 +34,7 @@ from robocap_data.bags.io import (
     BagInfo,
     BagMessage,
     UnknownJoints,
+    missing_joints_error,
     open_bag,
     parse_topic_map,
     read_messages,
@@ -42,7 +43,6 @@ from robocap_data.bags.io import (
 from robocap_data.stream.resample import parse_joint_map
 from robocap_msgs_py import topics
 from robocap_msgs_py.config import ConfigError, setting, validate
-from robocap_msgs_py.conversions import MessageRejected, joint_state_to_array
 from robocap_msgs_py.frame_layout import JOINT_NAMES
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import declare_config, parameters_text
@@ -89,7 +89,8 @@ class ReplayPlan:
 
 
 def plan_replay(config: ReplayConfig) -> ReplayPlan:
-    """Open and check the bag (readable, sensor topics present, the first JointState has the model's joints).
+    """Open and check the bag (readable, sensor topics present, its first JOINT_SCAN_S of joint states name every
+    model joint, in one message or several).
     Raises BagError, ValueError or UnknownJoints with a message that says what is wrong."""
     topic_map = parse_topic_map(config.topic_map)
     joint_map = parse_joint_map(config.joint_map, model_joints=JOINT_NAMES)
@@ -97,20 +98,36 @@ def plan_replay(config: ReplayConfig) -> ReplayPlan:
     info.require_sources()
     present = tuple(t for t in (*SENSOR_TOPICS, *EVENT_TOPICS) if t in info.topics
                     and info.topics[t].msgtype == TOPIC_TYPES[t])
+    seen: dict[str, None] = {}  # the bag's joint names, in order of appearance
+    first: int | None = None
     for message in read_messages(config.bag, [JOINT_STATES], topic_map):
+        first = message.log_ns if first is None else first
+        if message.log_ns - first > JOINT_SCAN_S * 1e9:
+            break
         check_joint_state(message, joint_map, info)
-        break
+        seen.update(dict.fromkeys(message.msg.name))
+    named = {joint_map.get(n, n) for n in seen}
+    missing = [n for n in JOINT_NAMES if n not in named]
+    if missing:
+        bag_topic = info.topics[JOINT_STATES].name
+        raise UnknownJoints(f"{info.path}: topic {bag_topic}: " + str(missing_joints_error(
+            missing, list(seen), joint_map, f"its joint states of the first {JOINT_SCAN_S:g} s name")))
     return ReplayPlan(info, present, topic_map, joint_map)
 
 
+JOINT_SCAN_S = 2.0
+"""Seconds of the bag's joint states in which every model joint must be named (the segmenter's
+missing_joint_after_s): a robot may split its joints over several messages."""
+
+
 def check_joint_state(message: BagMessage, joint_map: dict[str, str], info: BagInfo) -> JointState:
-    """The message's JointState in the model's names and order; UnknownJoints naming the topic if it cannot be."""
+    """The message's JointState renamed into the model's names, the model's joints first (it may have only some of
+    them, or bad values: the segmenter rejects and counts those as it would live); UnknownJoints naming the topic if
+    the joint map makes two of its joints one."""
     try:
-        msg = remap_joint_state(message.msg, joint_map)
-        joint_state_to_array(msg)
-    except (UnknownJoints, MessageRejected) as exc:
+        return remap_joint_state(message.msg, joint_map, require_all=False)
+    except UnknownJoints as exc:
         raise UnknownJoints(f"{info.path}: topic {message.bag_topic}: {exc}") from None
-    return msg
 
 
 def schedule(messages: Iterator[BagMessage], rate: float) -> Iterator[tuple[float, BagMessage]]:
