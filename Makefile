@@ -116,10 +116,12 @@ bench-end-live: build
 	    $(if $(DATASET),--end-pose-dataset $(DATASET))
 
 # Live accuracy and latency on robot-like streams (50 Hz joints and odometry, 15 Hz 640x480 camera) vs lockstep
-# topics, same seeds. SEEDS= and ACTIONS= narrow it (default 2 seeds x 40 actions per mode: about 1 h on 2 cores).
+# topics, same seeds. SEEDS=, ACTIONS= and MODES= (lockstep,robot_like) narrow it (default 2 seeds x 40 actions per
+# mode; robot-like runs at x2, about 4.5 min per 10 actions on 2 cores).
 bench-robot-like: build
 	$(ENV)
-	python -m robocap_captioner.bench_robot_like $(if $(SEEDS),--seeds $(SEEDS)) $(if $(ACTIONS),--actions $(ACTIONS))
+	python -m robocap_captioner.bench_robot_like $(if $(SEEDS),--seeds $(SEEDS)) $(if $(ACTIONS),--actions $(ACTIONS)) \
+	    $(if $(MODES),--modes $(MODES))
 
 # Record a robot-like bag (200 actions, JPEG camera), write its captions CSV, train a bundle from it (`train --bag`)
 # and caption robot-like streams of 5 other seeds live with it and with the shipped bundle (about 40 min on 2 cores;

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from collections.abc import Sequence
@@ -71,7 +72,7 @@ def run_mode(mode: str, seed: int, actions: int, domain_id: int, log_dir: Path) 
 def summarize(runs: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per mode: totals over seeds, accuracy and latency percentiles."""
     out: dict[str, dict[str, Any]] = {}
-    for mode in MODES:
+    for mode in dict.fromkeys(r["mode"] for r in runs):
         mine = [r for r in runs if r["mode"] == mode]
         actions = sum(r["actions"] for r in mine)
         latency = percentiles([v for r in mine for v in r["latency_wall_s"]], digits=4)
@@ -94,8 +95,10 @@ def markdown(summary: dict[str, dict[str, Any]], seeds: Sequence[int], runs: Seq
         lines.append(f"| {mode} | x{s['speed_factor']:g} | {s['actions']} | {s['captioned']} | {s['fully_right']} "
                      f"| {acc} | {p50} | {p95} |")
     lines += ["", "Latency: wall time from the simulator publishing an action's ground truth (right after its last "
-              "observation) to its caption, at the mode's own speed factor.", "",
-              "Actions where the two modes' captions differ:", ""]
+              "observation) to its caption, at the mode's own speed factor.", ""]
+    if set(summary) != set(MODES):
+        return "\n".join(lines) + "\n"
+    lines += ["Actions where the two modes' captions differ:", ""]
     lockstep = {(r["seed"], i): o for r in runs if r["mode"] == "lockstep" for i, o in enumerate(r["outcomes"])}
     differ = 0
     for r in runs:
@@ -117,8 +120,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bench_robot_like", description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", default=",".join(map(str, SEEDS)), help="simulator seeds, comma-separated")
     parser.add_argument("--actions", type=int, default=40, help="actions per seed and mode (default 40)")
+    parser.add_argument("--modes", default=",".join(MODES),
+                        help="modes to run, comma-separated (default both; lockstep alone is bench_accuracy's hints "
+                             "pass at the same speed)")
     parser.add_argument("--out", type=Path, default=Path("docs/results/bench/robot_like.json"))
     args = parser.parse_args(argv)
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    if not modes or any(m not in MODES for m in modes):
+        parser.error(f"--modes: some of {','.join(MODES)}, got {args.modes!r}")
     try:
         seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     except ValueError:
@@ -129,7 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     runs = []
     with tempfile.TemporaryDirectory() as logs:
         for seed in seeds:
-            for mode in MODES:
+            for mode in modes:
                 log_dir = Path(logs) / f"{mode}_{seed}"
                 log_dir.mkdir()
                 run = run_mode(mode, seed, args.actions, domain, log_dir)
@@ -141,7 +150,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(text)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.out, {"benchmark": "bench_robot_like", "seeds": seeds, "actions_per_seed": args.actions,
-                                 "summary": summary, "runs": runs})
+                                 "modes": modes, "summary": summary, "runs": runs,
+                                 "command": "bench_robot_like " + " ".join(sys.argv[1:] if argv is None else argv)})
     atomic_write_text(args.out.with_suffix(".md"), text)
     print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
     return 0
