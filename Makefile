@@ -117,7 +117,7 @@ bench-end-live: build
 
 # Live accuracy and latency on robot-like streams (50 Hz joints and odometry, 15 Hz 640x480 camera) vs lockstep
 # topics, same seeds. SEEDS=, ACTIONS= and MODES= (lockstep,robot_like) narrow it (default 2 seeds x 40 actions per
-# mode; robot-like runs at x2, about 4.5 min per 10 actions on 2 cores).
+# mode; robot-like runs at x2: 170-220 s per 10 actions on 2 cores on a loaded day, 2026-12-20).
 bench-robot-like: build
 	$(ENV)
 	python -m robocap_captioner.bench_robot_like $(if $(SEEDS),--seeds $(SEEDS)) $(if $(ACTIONS),--actions $(ACTIONS)) \
