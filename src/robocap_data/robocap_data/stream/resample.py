@@ -107,13 +107,19 @@ class _Series:
     values: list[object] = field(default_factory=list)
 
     def add(self, stamp: int, value: object) -> None:
-        i = bisect_right(self.stamps, stamp)
-        self.stamps.insert(i, stamp)
-        self.values.insert(i, value)
+        if not self.stamps or stamp >= self.stamps[-1]:  # the usual case: in stamp order
+            self.stamps.append(stamp)
+            self.values.append(value)
+        else:
+            i = bisect_right(self.stamps, stamp)
+            self.stamps.insert(i, stamp)
+            self.values.insert(i, value)
         if len(self.stamps) > self.limit:
             del self.stamps[0], self.values[0]
 
     def has(self, stamp: int) -> bool:
+        if not self.stamps or stamp > self.stamps[-1]:
+            return False
         i = bisect_left(self.stamps, stamp)
         return i < len(self.stamps) and self.stamps[i] == stamp
 
