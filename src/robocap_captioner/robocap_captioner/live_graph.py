@@ -99,7 +99,9 @@ class ActionOutcome:
 
     @property
     def latency_s(self) -> float | None:
-        """Wall time from the action's last frame (its ground truth is published with it) to the caption."""
+        """Wall time from the action's last frame (its ground truth is published with it) to the caption; negative
+        when the caption came first (without executive hints the end-pose model may close an action that ends
+        holding still, e.g. a pick-up holding the object up, before the simulator calls it done)."""
         if self.caption_received_s is None:
             return None
         return self.caption_received_s - self.truth_received_s
@@ -109,6 +111,10 @@ class ActionOutcome:
 class GraphRecord:
     outcomes: list[ActionOutcome] = field(default_factory=list)
     unmatched_captions: list[CaptionDetail] = field(default_factory=list)
+    """Captions whose span overlaps no action performed (at the end of the run: a caption that came before its
+    action's ground truth is matched to it when the ground truth comes)."""
+    unmatched_received_s: list[float] = field(default_factory=list)
+    """When each of unmatched_captions came (monotonic s)."""
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
     frames: list[Frame] = field(default_factory=list)
     diagnostics_received: int = 0
@@ -219,8 +225,23 @@ class LiveGraph:
         return None if self.config.log_dir is None else self.config.log_dir / f"{name}.log"
 
     def _truth(self, msg: String) -> None:
-        with contextlib.suppress(MessageRejected):
-            self.record.outcomes.append(ActionOutcome(ActionRecord.from_msg(msg), time.monotonic()))
+        try:
+            outcome = ActionOutcome(ActionRecord.from_msg(msg), time.monotonic())
+        except MessageRejected:
+            return
+        self.record.outcomes.append(outcome)
+        early = self.record.unmatched_captions
+
+        def overlap(i: int) -> int:
+            return outcome.truth.overlap_ns(early[i].start_stamp_ns, early[i].end_stamp_ns)
+
+        waiting = [i for i in range(len(early)) if overlap(i) > 0]
+        if waiting:  # its caption came first (see ActionOutcome.latency_s)
+            i = max(waiting, key=overlap)
+            outcome.caption = early.pop(i)
+            outcome.caption_received_s = self.record.unmatched_received_s.pop(i)
+            if self._on_caption is not None:
+                self._on_caption(outcome)
 
     def _caption(self, msg: String) -> None:
         try:
@@ -235,6 +256,7 @@ class LiveGraph:
         candidates = [o for o in self.record.outcomes if o.caption is None and overlap(o) > 0]
         if not candidates:
             self.record.unmatched_captions.append(detail)
+            self.record.unmatched_received_s.append(now)
             return
         outcome = max(candidates, key=overlap)
         outcome.caption, outcome.caption_received_s = detail, now
