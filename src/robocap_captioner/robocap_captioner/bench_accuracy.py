@@ -401,7 +401,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="docs/results/bench/accuracy.json",
                         help="JSON report; the .md and .png go beside it (default %(default)s)")
     parser.add_argument("--closed-actions", default=None,
-                        help="JSON lines of every closed action (default: beside --out, *_closed_actions.jsonl)")
+                        help="JSON lines of every closed action (default: out/bench/NAME_closed_actions.jsonl)")
     options = add_options(parser, GraphConfig, only=["actions", "speed_factor", "model", "beam_size"],
                           defaults=ACCURACY, aliases={"--speed": ["speed_factor"]},
                           title="each graph run (--actions per seed)")
@@ -418,7 +418,9 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     if out.suffix != ".json":
         fail(f"--out: must end in .json (the .md and .png go beside it), got {out}")
-    jsonl = Path(args.closed_actions) if args.closed_actions else out.with_name(out.stem + "_closed_actions.jsonl")
+    # (not beside --out: for 400 actions the JSON lines are 13 MB, too big for docs/results)
+    jsonl = Path(args.closed_actions) if args.closed_actions else Path("out/bench") / f"{out.stem}_closed_actions.jsonl"
+    jsonl.parent.mkdir(parents=True, exist_ok=True)
     try:
         base = replace(ACCURACY, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "21")))
     except (ConfigError, ValueError) as exc:
