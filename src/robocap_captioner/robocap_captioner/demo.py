@@ -15,8 +15,10 @@ def _print_outcome(outcome: ActionOutcome) -> None:
     text = outcome.caption.caption if outcome.caption is not None else None
     what = f"{truth.kind} {truth.object_name or ''} @ {truth.place}".replace("  ", " ")
     mark = "ok " if outcome.correct else f"({outcome.grade})"
-    latency = outcome.latency_s or 0.0
-    print(f"[{truth.index:>2}] {mark} {text!r:<58} truth: {what:<36} {1000 * latency:6.0f} ms", flush=True)
+    latency = 1000 * (outcome.latency_s or 0.0)
+    # (negative: the segmenter closed the action, still in an end pose, before the simulator called it done)
+    when = f"{latency:6.0f} ms" if latency >= 0 else f"{-latency:4.0f} ms before the truth"
+    print(f"[{truth.index:>2}] {mark} {text!r:<58} truth: {what:<36} {when}", flush=True)
 
 
 DEMO = GraphConfig(actions=10, speed_factor=3.0, seed=1)
@@ -50,12 +52,14 @@ def main(argv: list[str] | None = None) -> int:
     outcomes = record.outcomes
     captioned = [o for o in outcomes if o.caption is not None]
     right = sum(o.correct for o in outcomes)
-    latencies = sorted(1000 * o.latency_s for o in captioned if o.latency_s is not None)
+    latencies = sorted(1000 * o.latency_s for o in captioned if o.latency_s is not None and o.latency_s >= 0)
     print(f"summary: {right}/{len(outcomes)} captions fully right (action, object, place), "
           f"{len(captioned)}/{len(outcomes)} actions captioned")
+    early = sum(1 for o in captioned if o.latency_s is not None and o.latency_s < 0)
     if latencies:
         print(f"latency after the closing frame: median {statistics.median(latencies):.0f} ms, "
-              f"max {latencies[-1]:.0f} ms")
+              f"max {latencies[-1]:.0f} ms" + (f" ({early} caption(s) came before the ground truth: closed early "
+                                               "by the end-pose model)" if early else ""))
     print("nodes stopped: " + ", ".join(f"{k} exit {v}" for k, v in codes.items()))
     return 0 if len(captioned) == len(outcomes) == config.actions and not any(codes.values()) else 1
 
