@@ -1,6 +1,8 @@
 """The end-pose model is an optional bundle section: a bundle with one loads it in the segmenter, one without (every
 bundle trained before it) loads as before, and a malformed one is refused naming the section."""
 
+import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -21,18 +23,34 @@ def _model() -> EndPoseModel:
     return fit_end_pose_model([(joints, np.zeros((len(joints), 3)))], 2e-3, 5e-3)
 
 
-def test_a_bundle_with_an_end_pose_model_loads_it_and_keeps_everything_else(tmp_path: Path) -> None:
+def _without_end_pose(bundle: Path, out: Path) -> Path:
+    """A copy of `bundle` without its end-pose model: a bundle as trained before there was one."""
+    shutil.copytree(bundle, out)
+    manifest = json.loads((out / "manifest.json").read_text())
+    manifest.pop(SECTION, None)
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    return out
+
+
+def test_the_shipped_bundle_closes_actions_with_its_end_pose_model() -> None:
     shipped = default_bundle_path()
-    assert SECTION not in open_bundle(shipped).manifest  # old bundles: stillness only
-    assert _end_model(str(shipped), None, 9) is None
+    section = open_bundle(shipped).manifest[SECTION]
+    model = _end_model(str(shipped), section, 9)
+    assert model is not None and model.to_dict() == EndPoseModel.from_dict(section).to_dict()
+
+
+def test_a_bundle_with_an_end_pose_model_loads_it_and_keeps_everything_else(tmp_path: Path) -> None:
+    old = _without_end_pose(default_bundle_path(), tmp_path / "old")
+    assert SECTION not in open_bundle(old).manifest  # bundles trained before: stillness only
+    assert _end_model(str(old), None, 9) is None
     out = tmp_path / "bundle"
     model = _model()
-    copy_with_section(shipped, out, SECTION, model.to_dict())
+    copy_with_section(old, out, SECTION, model.to_dict())
     reader = open_bundle(out)
     loaded = _end_model(str(out), reader.manifest[SECTION], 9)
     assert loaded is not None and loaded.to_dict() == model.to_dict()
-    assert reader.manifest["files"] == open_bundle(shipped).manifest["files"]
-    assert load_bundle(out).encoder_sha256 == load_bundle(shipped).encoder_sha256
+    assert reader.manifest["files"] == open_bundle(old).manifest["files"]
+    assert load_bundle(out).encoder_sha256 == load_bundle(old).encoder_sha256
 
 
 @pytest.mark.parametrize(("section", "message"), [({"format": "nope"}, "format"), ([1, 2], "expected an object")])
