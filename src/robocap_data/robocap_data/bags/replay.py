@@ -40,7 +40,7 @@ from robocap_data.bags.io import (
     read_messages,
     remap_joint_state,
 )
-from robocap_data.stream.resample import parse_joint_map
+from robocap_data.stream.resample import ResampleConfig, parse_joint_map
 from robocap_msgs_py import topics
 from robocap_msgs_py.config import ConfigError, setting, validate
 from robocap_msgs_py.frame_layout import JOINT_NAMES
@@ -115,9 +115,9 @@ def plan_replay(config: ReplayConfig) -> ReplayPlan:
     return ReplayPlan(info, present, topic_map, joint_map)
 
 
-JOINT_SCAN_S = 2.0
-"""Seconds of the bag's joint states in which every model joint must be named (the segmenter's
-missing_joint_after_s): a robot may split its joints over several messages."""
+JOINT_SCAN_S = ResampleConfig().missing_joint_after_s
+"""Seconds of the bag's joint states in which every model joint must be named (the segmenter's default
+missing_joint_after_s, 2 s): a robot may split its joints over several messages."""
 
 
 def check_joint_state(message: BagMessage, joint_map: dict[str, str], info: BagInfo) -> JointState:
