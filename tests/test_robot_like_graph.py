@@ -26,13 +26,16 @@ BAG_ACTIONS = 11
 """train needs 10 episodes; the first action may be left out if the recorder joined late."""
 
 
-def test_robot_like_streams_are_captioned_like_lockstep_ones(ros_domain: int, tmp_path: Path,
-                                                              test_model: str) -> None:
+@pytest.mark.parametrize("poll_period_s", [0.0, 0.1], ids=["per_message", "batched"])
+def test_robot_like_streams_are_captioned_like_lockstep_ones(ros_domain: int, tmp_path: Path, test_model: str,
+                                                              poll_period_s: float) -> None:
+    """Also with the segmenter taking joint states and odometry in batches (intake_poll_period_s)."""
     # x2: a 640x480 camera at 15 Hz is 14 MB/s of images per simulated second through one Python process
     graph = LiveGraph(GraphConfig(actions=ACTIONS, speed_factor=2.0, seed=SEED, model=test_model,
                                   domain_id=ros_domain, log_dir=tmp_path,
                                   parameters={"sim": {"publish_mode": "robot_like", "robot_like.seed": 5},
-                                              "segmenter": {"twist_source": "odometry"}}))
+                                              "segmenter": {"twist_source": "odometry",
+                                                            "intake_poll_period_s": poll_period_s}}))
     try:
         graph.start_nodes()
         graph.start_sim()
@@ -49,6 +52,11 @@ def test_robot_like_streams_are_captioned_like_lockstep_ones(ros_domain: int, tm
     segmenter = record.diagnostics["robocap_segmenter"]
     assert int(segmenter["accepted//robot/odom"]) > 0 and int(segmenter["frames"]) > 0, segmenter
     assert segmenter.get("missing_joints", "") == "", segmenter
+    assert float(segmenter["process_cpu_ms_per_frame"]) > 0, segmenter
+    # batched, the node takes the 50 Hz streams itself: every one of them is still counted
+    assert int(segmenter["accepted//robot/joint_states"]) > 10 * int(segmenter["frames"]), segmenter
+    with_closing = [o.latency_after_closing_frame_s for o in record.outcomes]
+    assert all(v is not None and v > 0 for v in with_closing), with_closing
 
 
 def test_a_robot_like_bag_trains_a_bundle_that_captions_robot_like_streams_live(ros_domain: int,

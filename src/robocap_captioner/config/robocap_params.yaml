@@ -15,6 +15,14 @@
     # No frame for this long (wall time) while frames were flowing: the sensor stream is reported stalled [s]; in
     # (0, 3600]; start-up only
     stall_timeout_s: 2.0
+    # 0: every joint state and base velocity is handled as it arrives (one executor wake-up each). > 0: they are
+    # queued (intake_queue_depth) and taken in one batch before each image, each boundary hint and every this many
+    # seconds; the executor's cost per message (about 1 ms in Python) then goes with the camera's rate, not with a
+    # 50-1000 Hz joint_states [s]; in [0, 1]; start-up only
+    intake_poll_period_s: 0.0
+    # With intake_poll_period_s > 0: joint states (and base velocities) queued between two batches; more are dropped
+    # by DDS, oldest first; in [1, 10000]; start-up only
+    intake_queue_depth: 200
     # A closed action with no caption detail this long (wall time) after it was published is reported lost [s]; in
     # (0, 3600]; start-up only
     caption_timeout_s: 15.0

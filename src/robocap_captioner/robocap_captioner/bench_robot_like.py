@@ -33,6 +33,10 @@ MODES: dict[str, dict[str, Any]] = {
     "lockstep": {"speed_factor": 5.0, "parameters": {}},
     "robot_like": {"speed_factor": 2.0, "parameters": {"sim": {"publish_mode": "robot_like", "robot_like.seed": 5},
                                                        "segmenter": {"twist_source": "odometry"}}},
+    # the same streams, the segmenter taking joint states and odometry in batches (docs/OWN_ROBOT.md's setting)
+    "robot_like_batched": {"speed_factor": 2.0,
+                           "parameters": {"sim": {"publish_mode": "robot_like", "robot_like.seed": 5},
+                                          "segmenter": {"twist_source": "odometry", "intake_poll_period_s": 0.1}}},
 }
 SEEDS = (7101, 7102)
 
@@ -49,6 +53,8 @@ def run_graph(config: GraphConfig) -> dict[str, Any]:
         codes = graph.stop()
     latencies = [o.caption_received_s - o.truth_received_s for o in record.outcomes
                  if o.caption_received_s is not None]
+    after_closing = [v for v in (o.latency_after_closing_frame_s for o in record.outcomes) if v is not None]
+    segmenter = record.diagnostics.get("robocap_segmenter", {})
     return {
         "seed": config.seed, "speed_factor": config.speed_factor, "exit_codes": codes,
         "wall_s": time.monotonic() - started,
@@ -56,9 +62,19 @@ def run_graph(config: GraphConfig) -> dict[str, Any]:
         "captioned": sum(o.caption is not None for o in record.outcomes),
         "fully_right": sum(o.correct for o in record.outcomes),
         "latency_wall_s": latencies,
+        "latency_after_closing_frame_s": after_closing,
+        "segmenter_process_cpu_ms_per_frame": _float(segmenter.get("process_cpu_ms_per_frame")),
+        "segmenter_frame_cpu_ms_per_frame": _float(segmenter.get("mean_cpu_ms_per_frame")),
+        "segmenter_frames": int(segmenter.get("frames", 0) or 0),
+        "segmenter_dropped_frames": {k.split("/", 1)[1]: int(v) for k, v in segmenter.items()
+                                     if k.startswith("dropped_frames/")},
         "outcomes": [{"truth": list(o.truth.slots), "caption": o.caption.caption if o.caption else None,
                       "correct": o.correct} for o in record.outcomes],
     }
+
+
+def _float(text: str | None) -> float | None:
+    return float(text) if text else None
 
 
 def run_mode(mode: str, seed: int, actions: int, domain_id: int, log_dir: Path) -> dict[str, Any]:
@@ -76,40 +92,56 @@ def summarize(runs: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         mine = [r for r in runs if r["mode"] == mode]
         actions = sum(r["actions"] for r in mine)
         latency = percentiles([v for r in mine for v in r["latency_wall_s"]], digits=4)
+        closing = percentiles([v for r in mine for v in r.get("latency_after_closing_frame_s", [])], digits=4)
+        cpu = [r["segmenter_process_cpu_ms_per_frame"] for r in mine
+               if r.get("segmenter_process_cpu_ms_per_frame") is not None]
         out[mode] = {"actions": actions, "captioned": sum(r["captioned"] for r in mine),
                      "fully_right": sum(r["fully_right"] for r in mine),
                      "accuracy_pct": 100.0 * sum(r["fully_right"] for r in mine) / actions if actions else None,
                      "latency_p50_s": latency["p50"], "latency_p95_s": latency["p95"],
+                     "latency_after_closing_frame_p50_s": closing["p50"],
+                     "latency_after_closing_frame_p95_s": closing["p95"],
+                     "segmenter_process_cpu_ms_per_frame_max": max(cpu) if cpu else None,
                      "speed_factor": MODES[mode]["speed_factor"]}
     return out
 
 
 def markdown(summary: dict[str, dict[str, Any]], seeds: Sequence[int], runs: Sequence[dict[str, Any]]) -> str:
     lines = [f"# Robot-like streams vs lockstep topics (seeds {', '.join(map(str, seeds))})", "",
-             "| mode | speed | actions | captioned | fully right | accuracy | latency p50 | latency p95 |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| mode | speed | actions | captioned | fully right | accuracy | latency p50 / p95 | after closing "
+             "frame p50 / p95 | segmenter CPU ms/frame (max over seeds) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+
+    def ms(value: float | None) -> str:
+        return "-" if value is None else f"{1000 * value:.0f}"
+
     for mode, s in summary.items():
         acc = "-" if s["accuracy_pct"] is None else f"{s['accuracy_pct']:.1f} %"
-        p50 = "-" if s["latency_p50_s"] is None else f"{1000 * s['latency_p50_s']:.0f} ms"
-        p95 = "-" if s["latency_p95_s"] is None else f"{1000 * s['latency_p95_s']:.0f} ms"
+        cpu = s.get("segmenter_process_cpu_ms_per_frame_max")
         lines.append(f"| {mode} | x{s['speed_factor']:g} | {s['actions']} | {s['captioned']} | {s['fully_right']} "
-                     f"| {acc} | {p50} | {p95} |")
+                     f"| {acc} | {ms(s['latency_p50_s'])} / {ms(s['latency_p95_s'])} ms "
+                     f"| {ms(s.get('latency_after_closing_frame_p50_s'))} / "
+                     f"{ms(s.get('latency_after_closing_frame_p95_s'))} ms | {'-' if cpu is None else f'{cpu:.1f}'} |")
     lines += ["", "Latency: wall time from the simulator publishing an action's ground truth (right after its last "
-              "observation) to its caption, at the mode's own speed factor.", ""]
-    if set(summary) != set(MODES):
+              "observation) to its caption, at the mode's own speed factor. After the closing frame: from the "
+              "segmenter's tokens of the action's last frame (with hints, the frame that closed it) to the caption. "
+              "A resampled stream forms a tick's frame only once every source has a later sample (the camera's "
+              "next image), which is the difference. Segmenter CPU: the whole node process (rclpy executor, message "
+              "conversion, intake, encoder, publishing) per frame formed, from its /diagnostics.", ""]
+    if not {"lockstep", "robot_like"} <= set(summary):
         return "\n".join(lines) + "\n"
     lines += ["Actions where the two modes' captions differ:", ""]
     lockstep = {(r["seed"], i): o for r in runs if r["mode"] == "lockstep" for i, o in enumerate(r["outcomes"])}
     differ = 0
     for r in runs:
-        if r["mode"] != "robot_like":
+        if r["mode"] == "lockstep":
             continue
         for i, o in enumerate(r["outcomes"]):
             other = lockstep.get((r["seed"], i))
             if other is not None and other["caption"] != o["caption"]:
                 differ += 1
                 lines.append(f"- seed {r['seed']} action {i} {tuple(o['truth'])}: lockstep {other['caption']!r} "
-                             f"({'right' if other['correct'] else 'wrong'}), robot-like {o['caption']!r} "
+                             f"({'right' if other['correct'] else 'wrong'}), {r['mode']} {o['caption']!r} "
                              f"({'right' if o['correct'] else 'wrong'})")
     if not differ:
         lines.append("- none")

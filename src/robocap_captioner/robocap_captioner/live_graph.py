@@ -41,6 +41,9 @@ from robocap_msgs_py.qos import ACTION_QOS, EVENT_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
 from robocap_msgs_py.wire import ActionRecord, CaptionDetail, ClosedAction, FrameTokens
 
+TOKEN_ARRIVALS_KEPT = 2000
+"""Frames whose tokens' arrival the observer remembers (10 min at 0.3 s): enough for any action to be captioned."""
+
 
 @dataclass(frozen=True)
 class GraphConfig:
@@ -86,6 +89,9 @@ class ActionOutcome:
     truth_received_s: float
     caption: CaptionDetail | None = None
     caption_received_s: float | None = None
+    closing_frame_received_s: float | None = None
+    """When the segmenter's tokens of the caption's last frame came (with hints: the frame that closed the action;
+    None if that frame's tokens were not seen)."""
 
     @property
     def grade(self) -> str | None:
@@ -106,6 +112,15 @@ class ActionOutcome:
             return None
         return self.caption_received_s - self.truth_received_s
 
+    @property
+    def latency_after_closing_frame_s(self) -> float | None:
+        """Wall time from the segmenter's report of the action's last frame (its tokens) to the caption: the
+        processing after the frame was formed, which a resampled robot's stream reaches only once a later sample of
+        every source arrived."""
+        if self.caption_received_s is None or self.closing_frame_received_s is None:
+            return None
+        return self.caption_received_s - self.closing_frame_received_s
+
 
 @dataclass
 class GraphRecord:
@@ -115,6 +130,8 @@ class GraphRecord:
     action's ground truth is matched to it when the ground truth comes)."""
     unmatched_received_s: list[float] = field(default_factory=list)
     """When each of unmatched_captions came (monotonic s)."""
+    unmatched_closing_s: list[float | None] = field(default_factory=list)
+    """When each of unmatched_captions' last frame's tokens came (ActionOutcome.closing_frame_received_s)."""
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
     frames: list[Frame] = field(default_factory=list)
     diagnostics_received: int = 0
@@ -154,6 +171,7 @@ class LiveGraph:
         self._node.create_subscription(String, topics.CAPTION_DETAIL, self._caption, EVENT_QOS)
         self._node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._diagnostics, 10)
         self._node.create_subscription(String, topics.TOKENS, self._tokens, 100)
+        self._token_arrivals: dict[int, float] = {}
         self.processes: dict[str, RunningNode] = {}
         self.log_paths: dict[str, Path | None] = {}
         self._closed_action_texts: list[str] = []
@@ -218,7 +236,11 @@ class LiveGraph:
 
     def _tokens(self, msg: String) -> None:
         with contextlib.suppress(MessageRejected):  # (fault and fuzz tests publish garbage on these topics too)
-            if FrameTokens.from_msg(msg).in_action:
+            tokens = FrameTokens.from_msg(msg)
+            self._token_arrivals[tokens.stamp_ns] = time.monotonic()
+            while len(self._token_arrivals) > TOKEN_ARRIVALS_KEPT:
+                del self._token_arrivals[next(iter(self._token_arrivals))]
+            if tokens.in_action:
                 self.record.in_action_frames += 1
 
     def _log(self, name: str) -> Path | None:
@@ -240,6 +262,7 @@ class LiveGraph:
             i = max(waiting, key=overlap)
             outcome.caption = early.pop(i)
             outcome.caption_received_s = self.record.unmatched_received_s.pop(i)
+            outcome.closing_frame_received_s = self.record.unmatched_closing_s.pop(i)
             if self._on_caption is not None:
                 self._on_caption(outcome)
 
@@ -249,6 +272,7 @@ class LiveGraph:
         except MessageRejected:
             return
         now = time.monotonic()
+        closing = self._token_arrivals.get(detail.end_stamp_ns)
 
         def overlap(o: ActionOutcome) -> int:
             return o.truth.overlap_ns(detail.start_stamp_ns, detail.end_stamp_ns)
@@ -257,9 +281,10 @@ class LiveGraph:
         if not candidates:
             self.record.unmatched_captions.append(detail)
             self.record.unmatched_received_s.append(now)
+            self.record.unmatched_closing_s.append(closing)
             return
         outcome = max(candidates, key=overlap)
-        outcome.caption, outcome.caption_received_s = detail, now
+        outcome.caption, outcome.caption_received_s, outcome.closing_frame_received_s = detail, now, closing
         if self._on_caption is not None:
             self._on_caption(outcome)
 

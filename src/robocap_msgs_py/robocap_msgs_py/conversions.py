@@ -108,8 +108,13 @@ def check_image(msg: Image) -> None:
 
 
 def _to_size(rgb: Any, height: int, width: int) -> npt.NDArray[np.uint8]:
+    # INTER_AREA: the average over each target pixel's footprint (no aliasing when shrinking). Halved first while
+    # each side is an even multiple of the target's: OpenCV's 2x2 area step is vectorised, so a 640x480 camera
+    # reaches 160x120 in a quarter of the time of one 4x4 step. The footprints are the same blocks; only the
+    # rounding in between differs (each value within 1 of one step per halving).
+    while rgb.shape[0] % (2 * height) == 0 and rgb.shape[1] % (2 * width) == 0:
+        rgb = cv2.resize(rgb, (rgb.shape[1] // 2, rgb.shape[0] // 2), interpolation=cv2.INTER_AREA)
     if rgb.shape[:2] != (height, width):
-        # INTER_AREA: the average over each target pixel's footprint (no aliasing when shrinking)
         rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
     return np.ascontiguousarray(rgb, dtype=np.uint8)
 

@@ -119,7 +119,8 @@ ENCODINGS = {"rgb8": None, "bgr8": cv2.COLOR_RGB2BGR, "mono8": cv2.COLOR_RGB2GRA
 
 
 @pytest.mark.parametrize("encoding", sorted(ENCODINGS))
-@pytest.mark.parametrize(("height", "width", "pad"), [(120, 160, 0), (480, 640, 0), (481, 643, 5), (60, 90, 3)])
+@pytest.mark.parametrize(("height", "width", "pad"),
+                         [(120, 160, 0), (480, 640, 0), (720, 1280, 2), (481, 643, 5), (60, 90, 3)])
 def test_any_raw_image_becomes_the_bundles_rgb_size_as_convert_then_resize_would(
         encoding: str, height: int, width: int, pad: int) -> None:
     """image_to_rgb resizes before converting colours (cheaper); the pixels are those of converting first."""
@@ -135,10 +136,17 @@ def test_any_raw_image_becomes_the_bundles_rgb_size_as_convert_then_resize_would
     back = {"rgb8": None, "bgr8": cv2.COLOR_BGR2RGB, "mono8": cv2.COLOR_GRAY2RGB, "rgba8": cv2.COLOR_RGBA2RGB,
             "bgra8": cv2.COLOR_BGRA2RGB}[encoding]
     want = native if back is None else cv2.cvtColor(native, back)
-    want = cv2.resize(want, (160, 120), interpolation=cv2.INTER_AREA) if (height, width) != (120, 160) else want
+    one_step = cv2.resize(want, (160, 120), interpolation=cv2.INTER_AREA)
+    halvings = 0
+    while want.shape[0] % 240 == 0 and want.shape[1] % 320 == 0:
+        want = cv2.resize(want, (want.shape[1] // 2, want.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        halvings += 1  # (exact 2x2 area steps first, as _to_size does)
+    want = cv2.resize(want, (160, 120), interpolation=cv2.INTER_AREA) if want.shape[:2] != (120, 160) else want
     got = image_to_rgb(msg)
     assert got.shape == (120, 160, 3) and got.dtype == np.uint8 and got.flags.c_contiguous
     np.testing.assert_array_equal(got, want)
+    # the same footprints as one area step; only the rounding in between differs
+    assert np.abs(got.astype(int) - one_step.astype(int)).max() <= halvings
 
 
 @pytest.mark.parametrize("progressive", [False, True])

@@ -103,7 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="message time to simulate per case")
     parser.add_argument("--json", type=Path, default=Path("docs/results/bench/intake.json"))
     args = parser.parse_args(argv)
-    torch.set_num_threads(1)
+    torch.set_num_threads(1)  # as the node
+    cv2.setNumThreads(1)
     bundle = open_bundle(default_bundle_path(), {"variant": str})
     encoder = FrameEncoder.from_bundle(bundle)
     layout = bundle.layout

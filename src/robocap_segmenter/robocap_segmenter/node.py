@@ -18,13 +18,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar, cast
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+from rclpy.callback_groups import CallbackGroup
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import CompressedImage, Image, JointState
 from std_msgs.msg import Header, String
 
@@ -64,6 +69,14 @@ class SegmenterNodeConfig:
     stall_timeout_s: float = setting(2.0, "No frame for this long (wall time) while frames were flowing: the sensor "
                                           "stream is reported stalled", unit="s", range=(0.0, 3600.0),
                                      open=(True, False))
+    intake_poll_period_s: float = setting(
+        0.0, "0: every joint state and base velocity is handled as it arrives (one executor wake-up each). > 0: they "
+             "are queued (intake_queue_depth) and taken in one batch before each image, each boundary hint and "
+             "every this many seconds; the executor's cost per message (about 1 ms in Python) then goes with the "
+             "camera's rate, not with a 50-1000 Hz joint_states", unit="s", range=(0.0, 1.0))
+    intake_queue_depth: int = setting(200, "With intake_poll_period_s > 0: joint states (and base velocities) queued "
+                                           "between two batches; more are dropped by DDS, oldest first",
+                                      range=(1, 10000))
     caption_timeout_s: float = setting(15.0, "A closed action with no caption detail this long (wall time) after it "
                                              "was published is reported lost", unit="s", range=(0.0, 3600.0),
                                        open=(True, False))
@@ -79,6 +92,21 @@ class SegmenterNodeConfig:
 
 
 _NO_IMAGE = np.zeros((0, 0, 3), dtype=np.uint8)
+
+
+class _TakenByTheNode(CallbackGroup):
+    """Subscriptions the executor never waits on: the node takes their queued messages itself, in batches
+    (SegmenterNode._take_polled)."""
+
+    def can_execute(self, entity: object) -> bool:
+        return False
+
+    def beginning_execution(self, entity: object) -> bool:
+        return False
+
+    def ending_execution(self, entity: object) -> None:
+        pass
+
 
 def _source_timestamp(info: Any) -> int | None:
     """The DDS source timestamp (ns) of a message info from rclpy, or None if it has none."""
@@ -114,6 +142,7 @@ class SegmenterNode(Node):
         self._counter = RejectionCounter()
         self._frames = 0
         self._frame_cpu_s = 0.0
+        self._process_cpu_start: float | None = None
         self._lost_reported: Counter[str] = Counter()
         self._awaiting_caption: dict[int, float] = {}
         self._uncaptioned = 0
@@ -126,29 +155,44 @@ class SegmenterNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         topic = self.resolve_topic_name  # counters and warnings name the resolved topic (/robot/joint_states)
         resample = self.config.resample
-        self.create_subscription(JointState, topics.JOINT_STATES,
-                                 self._guard(topic(topics.JOINT_STATES), self._on_joints), SENSOR_QOS)
+        # High-rate streams: with intake_poll_period_s, taken in batches (see _take_polled), not one wake-up each.
+        polled = self.config.intake_poll_period_s > 0
+        high_rate_qos = SENSOR_QOS if not polled else QoSProfile(
+            history=SENSOR_QOS.history, depth=self.config.intake_queue_depth, reliability=SENSOR_QOS.reliability,
+            durability=SENSOR_QOS.durability)
+        high_rate_group = _TakenByTheNode() if polled else None
+        self._polled: list[tuple[Subscription, Callable[..., None]]] = []
+
+        def high_rate(msg_type: Any, name: str, handler: Callable[[Any], list[Frame]]) -> None:
+            callback = self._guard(topic(name), handler)
+            sub = self.create_subscription(msg_type, name, callback, high_rate_qos, callback_group=high_rate_group)
+            if polled:
+                self._polled.append((sub, callback))
+
+        high_rate(JointState, topics.JOINT_STATES, self._on_joints)
         if resample.twist_source != self.layout.twist_source:
             self.get_logger().warning(
                 f"twist_source is {resample.twist_source} but the bundle was trained on base velocity from "
                 f"{self.layout.twist_source} (its manifest's frame_layout): commanded and observed velocities "
                 "differ (lag, noise), so captions may be less right; train on this robot's own topics to match")
         if resample.twist_source == "odometry":
-            self.create_subscription(Odometry, topics.ODOMETRY,
-                                     self._guard(topic(topics.ODOMETRY), self._on_odometry), SENSOR_QOS)
+            high_rate(Odometry, topics.ODOMETRY, self._on_odometry)
         else:
-            self.create_subscription(Twist, topics.BASE_VELOCITY,
-                                     self._guard(topic(topics.BASE_VELOCITY), self._on_twist), SENSOR_QOS)
+            high_rate(Twist, topics.BASE_VELOCITY, self._on_twist)
         if resample.image_transport == "compressed":
             self.create_subscription(CompressedImage, topics.HAND_CAMERA_COMPRESSED,
-                                     self._guard(topic(topics.HAND_CAMERA_COMPRESSED), self._on_compressed),
-                                     SENSOR_QOS)
+                                     self._after_polled(self._guard(topic(topics.HAND_CAMERA_COMPRESSED),
+                                                                    self._on_compressed)), SENSOR_QOS)
         else:
             self.create_subscription(Image, topics.HAND_CAMERA_IMAGE,
-                                     self._guard(topic(topics.HAND_CAMERA_IMAGE), self._on_image), SENSOR_QOS)
+                                     self._after_polled(self._guard(topic(topics.HAND_CAMERA_IMAGE), self._on_image)),
+                                     SENSOR_QOS)
         if self.config.use_boundary_topic:
             self.create_subscription(Header, topics.ACTION_BOUNDARY,
-                                     self._guard(topic(topics.ACTION_BOUNDARY), self._on_boundary), EVENT_LISTENER_QOS)
+                                     self._after_polled(self._guard(topic(topics.ACTION_BOUNDARY), self._on_boundary)),
+                                     EVENT_LISTENER_QOS)
+        if polled:
+            self.create_timer(self.config.intake_poll_period_s, self._take_polled)
         self.create_subscription(String, topics.CAPTION_DETAIL,
                                  self._guard(topic(topics.CAPTION_DETAIL), self._on_caption_detail), EVENT_LISTENER_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
@@ -204,6 +248,34 @@ class SegmenterNode(Node):
 
         # rclpy calls a two-argument callback with (message, message info); its type hints know only one argument
         return cast("Callable[[MsgT], None]", callback)
+
+    def _after_polled(self, callback: Callable[[MsgT], None]) -> Callable[[MsgT], None]:
+        """`callback`, run after the queued high-rate messages were taken (an image or a hint may decide a frame
+        that needs the joint states published just before it)."""
+        if not self._polled:
+            return callback
+
+        two_arguments = cast("Callable[[MsgT, Any], None]", callback)  # (see _guard)
+
+        def after(msg: MsgT, info: Any) -> None:
+            self._take_polled()
+            two_arguments(msg, info)
+
+        return cast("Callable[[MsgT], None]", after)
+
+    def _take_polled(self) -> None:
+        """Every queued message of the polled subscriptions, each source in arrival order, joint states first (a
+        Twist is placed by the joint state published before it)."""
+        for sub, callback in self._polled:
+            for _ in range(self.config.intake_queue_depth):
+                try:
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                except InvalidHandle:  # destroyed while shutting down
+                    return
+                if taken is None:
+                    break
+                callback(*taken)
 
     def _callback_error(self, topic: str, exc: Exception) -> None:
         self._counter.reject(topic, "callback_error", f"{type(exc).__name__}: {exc}")
@@ -285,6 +357,8 @@ class SegmenterNode(Node):
         if self._stalled:
             self._stalled = False
             self.get_logger().info("sensor stream resumed")
+        if self._process_cpu_start is None:
+            self._process_cpu_start = time.process_time()
         started = time.thread_time()
         features = self.encoder.features(frame.joints[None], frame.twist[None], frame.image[None])
         cluster = int(self.encoder.cluster_ids(features)[0])
@@ -350,6 +424,9 @@ class SegmenterNode(Node):
             "frames": str(self._frames),
             "actions_closed": str(self._next_action_id),
             "mean_cpu_ms_per_frame": f"{1000 * self._frame_cpu_s / max(self._frames, 1):.3f}",
+            # the whole process since the first frame (executor, message conversion, intake, encoder, publishing)
+            "process_cpu_ms_per_frame": "" if self._process_cpu_start is None else
+            f"{1000 * (time.process_time() - self._process_cpu_start) / max(self._frames - 1, 1):.3f}",
             "ignored_boundaries": str(self._segmenter.ignored_boundaries),
             **{f"ignored_boundaries/{k}": str(v) for k, v in sorted(self._segmenter.ignored.items())},
             "session": str(self._session),
@@ -395,8 +472,10 @@ def _end_model(bundle_path: str, section: object, joints: int) -> EndPoseModel |
 
 
 def main(args: list[str] | None = None) -> int:
-    # One intra-op thread: per-message inference is tiny, and extra threads only contend with the other nodes.
+    # One intra-op thread (torch and OpenCV): per-message work is tiny, and extra threads only contend with the
+    # other nodes.
     torch.set_num_threads(1)
+    cv2.setNumThreads(1)
     return run_node("robocap_segmenter", SegmenterNode, args=args,
                     startup_errors=((BundleError, "cannot load the model bundle"), (ValueError, "invalid parameter")))
 
