@@ -2,7 +2,8 @@
 # Edit the settings in the code, not this file (then: make params).
 /**/robocap_sim:
   ros__parameters:
-    # Seed of the world layout and of every action drawn; in [0, 2147483647]; start-up only
+    # Seed of where the objects start and of every action drawn (layout_seed picks the home); in [0, 2147483647];
+    # start-up only
     seed: 0
     # Actions to perform, then stop (0 = endless); >= 0; start-up only
     num_actions: 0
@@ -60,3 +61,7 @@
     # Simulated seconds the robot holds still between two actions in endless use; longer than the segmenter's
     # hold_time_s (3 s), so that stillness alone separates actions [s]; in [0, 600]; live
     idle_between_actions_s: 4.0
+    # Home layout: -1 the default home of the paper; a seed >= 0 a drawn variant
+    # (furniture moved and resized, objects in other shades and sizes; robocap_sim.catalog.home_layout); in
+    # [-1, 2147483647]; start-up only
+    layout_seed: -1

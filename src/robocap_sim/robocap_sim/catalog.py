@@ -1,11 +1,21 @@
 """What exists in the simulated home: places and graspable objects, their geometry and colour.
 
+`DEFAULT_HOME` is the one home of the paper (the module constants PLACES, OBJECTS, ... are its parts);
+`home_layout(layout_seed)` draws a held-out variant of it: furniture moved, resized and a little higher or lower,
+objects of each kind in another shade and size (no textures). Pure Python and numpy.
+
 The words people use for them are data of robocap_data (language/home_vocabulary.yaml), keyed by the same names;
 a test checks that both name the same objects and places.
 """
 
-from dataclasses import dataclass
+import colorsys
+import functools
+import math
+import operator
+from dataclasses import dataclass, replace
 from typing import Final
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -58,3 +68,181 @@ USER_XY: Final[tuple[float, float]] = (0.0, 0.0)
 
 PLACE_BY_NAME: Final[dict[str, Place]] = {p.name: p for p in PLACES}
 OBJECT_BY_NAME: Final[dict[str, GraspableObject]] = {o.name: o for o in OBJECTS}
+
+DEFAULT_HOME_SEED: Final[int] = -1
+"""layout_seed meaning the default home (for settings that cannot be None, as ROS parameters)."""
+WALL_INNER: Final[float] = 3.3
+"""Half span of the walls (m); robocap_sim.world.WALL_HALF_SPAN is this value."""
+WALL_CLEARANCE: Final[float] = 0.1
+"""Least free gap between furniture and a wall (m)."""
+PLACE_GAP: Final[float] = 0.6
+"""Least free gap between two places (m): room for the robot base between them."""
+USER_CLEARANCE: Final[float] = 1.4
+"""Least distance from the user to a place's approach edge (m): room for the robot to stand in front of it."""
+MAX_SHIFT: Final[float] = 0.35
+"""Largest move of a place's centre along each axis in a drawn layout (m)."""
+SIZE_SCALE: Final[tuple[float, float]] = (0.8, 1.25)
+HEIGHT_SHIFT: Final[float] = 0.04
+"""Largest change of a raised surface's height in a drawn layout (m)."""
+OBJECT_SCALE: Final[tuple[float, float]] = (0.85, 1.15)
+HUE_SHIFT: Final[float] = 0.05
+"""Largest hue change of an object's colour (fraction of the colour circle: 0.05 = 18 degrees)."""
+SATURATION_SCALE: Final[tuple[float, float]] = (0.75, 1.1)
+VALUE_SCALE: Final[tuple[float, float]] = (0.75, 1.05)
+MAX_GRIP_WIDTH: Final[float] = 0.15
+"""Widest horizontal extent an object may have (m): the open hand (0.22 m) must pass it with 6 cm to spare."""
+
+
+class HomeLayoutError(ValueError):
+    """A home layout is invalid: the message names the place or object and what is wrong."""
+
+
+@dataclass(frozen=True)
+class HomeLayout:
+    """Everything that can differ between homes: the places, the objects and where the user stands."""
+
+    places: tuple[Place, ...]
+    objects: tuple[GraspableObject, ...]
+    user_xy: tuple[float, float]
+    layout_seed: int | None = None
+    """The seed it was drawn from (None: the default home)."""
+
+    @functools.cached_property
+    def place_by_name(self) -> dict[str, Place]:
+        return {p.name: p for p in self.places}
+
+    @functools.cached_property
+    def object_by_name(self) -> dict[str, GraspableObject]:
+        return {o.name: o for o in self.objects}
+
+
+DEFAULT_HOME: Final[HomeLayout] = HomeLayout(PLACES, OBJECTS, USER_XY)
+"""The home of the paper, exactly the module constants above."""
+
+
+def _approach_axis(place: Place, user_xy: tuple[float, float]) -> int:
+    """0 when the place faces the user with an x edge (|dx| >= |dy|), 1 with a y edge (as world.place_frame)."""
+    dx, dy = user_xy[0] - place.center_xy[0], user_xy[1] - place.center_xy[1]
+    return 0 if abs(dx) >= abs(dy) else 1
+
+
+def _edge_distance(place: Place, user_xy: tuple[float, float]) -> float:
+    """Distance from the user to the place's approach edge, along its normal (m)."""
+    axis = _approach_axis(place, user_xy)
+    return abs(user_xy[axis] - place.center_xy[axis]) - place.size_xy[axis] / 2
+
+
+def _footprint(obj: GraspableObject) -> float:
+    """Widest horizontal extent of an object standing upright (m)."""
+    if obj.shape == "box":
+        return 2 * math.hypot(obj.dimensions[0], obj.dimensions[1])
+    return 2 * obj.dimensions[0]
+
+
+def validate_home(home: HomeLayout) -> None:
+    """HomeLayoutError unless the home is one the robot's scripts can work in: the default's names, the user where
+    the routes expect them, places inside the walls, apart, facing the user with the default's edge and far enough
+    from them, objects graspable."""
+    if home.user_xy != USER_XY:
+        raise HomeLayoutError(f"user_xy: must be {USER_XY} (the routes around the user assume it), got {home.user_xy}")
+    names = [p.name for p in home.places]
+    if names != [p.name for p in PLACES]:
+        raise HomeLayoutError(f"places: must be {[p.name for p in PLACES]} in that order, got {names}")
+    if [o.name for o in home.objects] != [o.name for o in OBJECTS]:
+        raise HomeLayoutError(f"objects: must be {[o.name for o in OBJECTS]} in that order, "
+                              f"got {[o.name for o in home.objects]}")
+    for place, default in zip(home.places, PLACES, strict=True):
+        where = f"place {place.name!r}"
+        values = (*place.center_xy, *place.size_xy, place.height, *place.color_rgba)
+        if not all(math.isfinite(v) for v in values):
+            raise HomeLayoutError(f"{where}: geometry must be finite, got {place}")
+        if min(place.size_xy) < 0.3:
+            raise HomeLayoutError(f"{where}: size_xy {place.size_xy} must be at least 0.3 m each way")
+        if (place.height <= 0.0) != (default.height <= 0.0) or not (0.0 <= place.height <= 1.0):
+            allowed = "0" if default.height <= 0 else "in (0, 1] m"
+            raise HomeLayoutError(f"{where}: height {place.height} must stay {allowed}")
+        for axis in (0, 1):
+            outer = abs(place.center_xy[axis]) + place.size_xy[axis] / 2
+            if outer > WALL_INNER - WALL_CLEARANCE:
+                raise HomeLayoutError(f"{where}: reaches {outer:.3f} m along {'xy'[axis]}, beyond the walls' "
+                                      f"{WALL_INNER - WALL_CLEARANCE:.2f} m")
+        if _approach_axis(place, home.user_xy) != _approach_axis(default, USER_XY):
+            raise HomeLayoutError(f"{where}: centre {place.center_xy} must face the user with the same edge as in "
+                                  "the default home")
+        distance = _edge_distance(place, home.user_xy)
+        if distance < USER_CLEARANCE:
+            raise HomeLayoutError(f"{where}: approach edge {distance:.3f} m from the user, nearer than "
+                                  f"{USER_CLEARANCE} m")
+    for i, a in enumerate(home.places):
+        for b in home.places[i + 1:]:
+            gaps = [abs(a.center_xy[k] - b.center_xy[k]) - (a.size_xy[k] + b.size_xy[k]) / 2 for k in (0, 1)]
+            if max(gaps) < PLACE_GAP:
+                raise HomeLayoutError(f"places {a.name!r} and {b.name!r}: {max(gaps):.3f} m apart, less than "
+                                      f"{PLACE_GAP} m")
+    for obj, default_obj in zip(home.objects, OBJECTS, strict=True):
+        where = f"object {obj.name!r}"
+        if obj.shape != default_obj.shape or len(obj.dimensions) != len(default_obj.dimensions):
+            raise HomeLayoutError(f"{where}: must stay a {default_obj.shape} with {len(default_obj.dimensions)} "
+                                  f"dimensions, got {obj.shape} {obj.dimensions}")
+        if not all(math.isfinite(v) and v > 0.0 for v in obj.dimensions) or not obj.mass > 0.0:
+            raise HomeLayoutError(f"{where}: dimensions and mass must be finite and > 0, got {obj.dimensions}, "
+                                  f"{obj.mass}")
+        if not all(0.0 <= c <= 1.0 for c in obj.color_rgba):
+            raise HomeLayoutError(f"{where}: color_rgba {obj.color_rgba} must lie in [0, 1]")
+        if _footprint(obj) > MAX_GRIP_WIDTH:
+            raise HomeLayoutError(f"{where}: {_footprint(obj):.3f} m wide, more than the hand's {MAX_GRIP_WIDTH} m")
+
+
+def _varied_color(rgba: tuple[float, float, float, float], rng: np.random.Generator) -> tuple[float, float, float,
+                                                                                             float]:
+    """The colour in another shade of its kind: hue, saturation and brightness jittered (alpha kept)."""
+    h, s, v = colorsys.rgb_to_hsv(*rgba[:3])
+    h = (h + float(rng.uniform(-HUE_SHIFT, HUE_SHIFT))) % 1.0
+    s = min(s * float(rng.uniform(*SATURATION_SCALE)), 1.0)
+    v = min(v * float(rng.uniform(*VALUE_SCALE)), 1.0)
+    r, g, b = colorsys.hsv_to_rgb(h, s, v)
+    return (round(r, 6), round(g, 6), round(b, 6), rgba[3])
+
+
+def _draw(rng: np.random.Generator, layout_seed: int) -> HomeLayout:
+    places = []
+    for place in PLACES:
+        cx, cy = (c + float(rng.uniform(-MAX_SHIFT, MAX_SHIFT)) for c in place.center_xy)
+        sx, sy = (s * float(rng.uniform(*SIZE_SCALE)) for s in place.size_xy)
+        dh = float(rng.uniform(-HEIGHT_SHIFT, HEIGHT_SHIFT))
+        height = place.height + dh if place.height > 0.0 else 0.0
+        places.append(replace(place, center_xy=(round(cx, 4), round(cy, 4)), size_xy=(round(sx, 4), round(sy, 4)),
+                              height=round(height, 4), color_rgba=_varied_color(place.color_rgba, rng)))
+    objects = []
+    for obj in OBJECTS:
+        scale = float(rng.uniform(*OBJECT_SCALE))
+        objects.append(replace(obj, dimensions=tuple(round(d * scale, 4) for d in obj.dimensions),
+                               color_rgba=_varied_color(obj.color_rgba, rng)))
+    return HomeLayout(tuple(places), tuple(objects), USER_XY, layout_seed)
+
+
+def home_layout(layout_seed: int | None) -> HomeLayout:
+    """The home of a layout seed: DEFAULT_HOME for None or DEFAULT_HOME_SEED (-1); else a valid layout drawn with
+    numpy's default_rng(layout_seed) (redrawn until valid; the same seed always gives the same home)."""
+    if layout_seed is None or (type(layout_seed) is int and layout_seed == DEFAULT_HOME_SEED):
+        return DEFAULT_HOME
+    try:
+        if isinstance(layout_seed, bool):
+            raise TypeError
+        seed = operator.index(layout_seed)
+    except TypeError:
+        raise HomeLayoutError(f"layout_seed={layout_seed!r}: must be an int >= 0, or None / -1 for the default "
+                              "home") from None
+    if seed < 0:
+        raise HomeLayoutError(f"layout_seed={layout_seed!r}: must be an int >= 0, or None / -1 for the default home")
+    rng = np.random.default_rng(seed)
+    problem: HomeLayoutError | None = None
+    for _ in range(100):
+        home = _draw(rng, seed)
+        try:
+            validate_home(home)
+        except HomeLayoutError as e:
+            problem = e
+            continue
+        return home
+    raise HomeLayoutError(f"layout_seed={seed}: no valid layout in 100 draws (last: {problem})")

@@ -10,7 +10,8 @@ from robocap_msgs_py.frame_layout import IMAGE_HEIGHT, IMAGE_WIDTH, OBSERVATION_
 @dataclass(frozen=True)
 class SimConfig:
     """Parameters of HomeSimulator; defaults follow the paper (0.3 s observations, 160x120 images). The ROS node
-    exposes period_s, action_mix and idle_between_actions_s as parameters (ros=True); the rest is for offline use."""
+    exposes period_s, action_mix, idle_between_actions_s and layout_seed as parameters (ros=True); the rest is for
+    offline use."""
 
     period_s: float = setting(OBSERVATION_PERIOD_S, "Observation period in simulated seconds (paper: 0.3)", unit="s",
                               range=(0.0, 10.0), open=(True, False))
@@ -47,6 +48,9 @@ class SimConfig:
     settle_s: float = setting(0.5, "Physics settling time after building the world, before the clock starts (not "
                                    "observed)", unit="s", range=(0.0, 10.0), ros=False)
     walls: bool = setting(True, "Build low walls around the home (background for the camera)", ros=False)
+    layout_seed: int = setting(-1, "Home layout: -1 the default home of the paper; a seed >= 0 a drawn variant "
+                                   "(furniture moved and resized, objects in other shades and sizes; "
+                                   "robocap_sim.catalog.home_layout)", range=(-1, 2**31 - 1))
 
     def __post_init__(self) -> None:
         validate(self)

@@ -21,7 +21,6 @@ import numpy as np
 from robocap_data.domain import ActionKind
 from robocap_msgs_py.arrays import FloatArray
 from robocap_msgs_py.frame_layout import JOINT_NAMES
-from robocap_sim.catalog import OBJECT_BY_NAME, PLACE_BY_NAME
 from robocap_sim.config import SimConfig
 from robocap_sim.episode import ActionSpec
 from robocap_sim.motion import (
@@ -47,7 +46,6 @@ from robocap_sim.motion import (
 )
 from robocap_sim.robot import GEOMETRY, J, Robot, finger_angle_for_width
 from robocap_sim.world import (
-    PLACE_FRAMES,
     USER_TRAY_CENTER,
     USER_TRAY_HEIGHT,
     PlaceFrame,
@@ -215,6 +213,10 @@ class Executive:
         """Fold the arm into the travel pose."""
         yield from self.move(joints=self.travel_joints(), minimum=minimum)
 
+    def _clear(self, xy: FloatArray) -> bool:
+        """Whether the base at xy stands clear of this home's furniture, the tray, the user and the walls."""
+        return base_is_clear(xy, places=self.world.home.places)
+
     def _approach_base(self, target: FloatArray, reach: float, yaw: float) -> FloatArray:
         return np.array([target[0] - reach * math.cos(yaw), target[1] - reach * math.sin(yaw), yaw])
 
@@ -223,15 +225,15 @@ class Executive:
         for scale in (1.0, 0.75, 0.5, 0.25, 0.0):
             yaw = nominal + offset * scale
             base = self._approach_base(target, reach, yaw)
-            if base_is_clear(base[:2]) and base_is_clear(self._approach_base(target, reach + 0.35, yaw)[:2]):
+            if self._clear(base[:2]) and self._clear(self._approach_base(target, reach + 0.35, yaw)[:2]):
                 return yaw
         return nominal
 
     # ----------------------------------------------------------------------------------------- manipulation
     def pick(self, name: str, place: str, approach_offset: float) -> Iterator[Trajectory]:
         """Approach an object on a place, come down on it from above, close the fingers, grasp, lift."""
-        obj = OBJECT_BY_NAME[name]
-        frame = PLACE_FRAMES[place]
+        obj = self.world.home.object_by_name[name]
+        frame = self.world.place_frames[place]
         surface = frame.place.height
         rng = self._rng
         pos, orn = self.world.object_pose(name)
@@ -325,7 +327,7 @@ class Executive:
 
     def drop_held(self, place: str) -> Iterator[Trajectory]:
         """Back away from the place with the held object, raise it over the floor and let it fall."""
-        frame = PLACE_FRAMES[place]
+        frame = self.world.place_frames[place]
         rng = self._rng
         drop_z = min(max(frame.place.height + 0.3, 0.75), 1.15) + float(rng.uniform(0.0, 0.1))
         sol = solve_arm(drop_z, STRAIGHT_DOWN)
@@ -354,12 +356,12 @@ class Executive:
         yaw = float(base[2])
         heading = np.array([math.cos(yaw), math.sin(yaw)])
         side = np.array(frame.tangent)
-        radius = footprint_radius(OBJECT_BY_NAME[self.hold.name]) if self.hold is not None else 0.05
+        radius = footprint_radius(self.world.home.object_by_name[self.hold.name]) if self.hold is not None else 0.05
         outside = 0.1 + radius + extra
         for k in range(30):
             for lateral in (0.0, 0.25, -0.25, 0.5, -0.5):
                 xy = base[:2] - 0.05 * k * heading + lateral * side
-                if frame.to_local(xy + reach * heading)[1] <= -outside and base_is_clear(xy):
+                if frame.to_local(xy + reach * heading)[1] <= -outside and self._clear(xy):
                     return np.array([xy[0], xy[1], yaw])
         return base
 
@@ -371,7 +373,7 @@ class Executive:
             self.robot.release()
             self.robot.restore_collisions()
             self.hold = None
-        obj = OBJECT_BY_NAME[name]
+        obj = self.world.home.object_by_name[name]
         half = upright_half_height(obj)
         top_offset = half  # grasp near the top, as pick() does: grasp point above the centre
         above_center = max(min(top_offset - PALM_CLEARANCE, top_offset - 0.01), 0.0)
@@ -440,7 +442,7 @@ class Executive:
 
     def _drop(self, spec: ActionSpec) -> Iterator[Trajectory]:
         if self.hold is not None and self.at_place != spec.place:
-            frame = PLACE_FRAMES[spec.place]
+            frame = self.world.place_frames[spec.place]
             sol = solve_arm(frame.place.height + 0.3, STRAIGHT_DOWN)
             u = float(self._rng.uniform(-0.5, 0.5)) * frame.edge_half_length
             spot = np.asarray(frame.to_world(u, 0.1))
@@ -453,16 +455,16 @@ class Executive:
         assert spec.object_name is not None
         if self.hold is None or self.hold.name != spec.object_name:
             raise RuntimeError(f"put {spec.object_name!r}: the robot must hold it when the action starts")
-        obj = OBJECT_BY_NAME[spec.object_name]
-        place = PLACE_BY_NAME[spec.place]
+        obj = self.world.home.object_by_name[spec.object_name]
+        place = self.world.home.place_by_name[spec.place]
         spot = self.world.sample_spot(place.name, obj, self._rng, exclude=obj.name, tries=200)
-        frame = PLACE_FRAMES[place.name]
+        frame = self.world.place_frames[place.name]
         target = np.asarray(spot if spot is not None else frame.to_world(0.0, 0.12), dtype=np.float64)
         yield from self.place_held(target, place.height, frame.approach_yaw, spec.approach_angle)
         self.at_place = place.name
 
     def _go_to_see(self, spec: ActionSpec) -> Iterator[Trajectory]:
-        frame = PLACE_FRAMES[spec.place]
+        frame = self.world.place_frames[spec.place]
         surface = frame.place.height
         rng = self._rng
         u = float(rng.uniform(-0.45, 0.45)) * frame.edge_half_length
@@ -491,4 +493,4 @@ class Executive:
         base = self._base()
         yaw = float(base[2])
         out = np.array([base[0] - distance * math.cos(yaw), base[1] - distance * math.sin(yaw), yaw])
-        return out if base_is_clear(out[:2]) else base
+        return out if self._clear(out[:2]) else base

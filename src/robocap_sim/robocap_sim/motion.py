@@ -3,6 +3,7 @@ base clearance, grasp widths, the arm's inverse kinematics and head aiming. Pure
 scripts that use them are robocap_sim.executive."""
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Final, Protocol
 
@@ -10,7 +11,7 @@ import numpy as np
 
 from robocap_msgs_py.arrays import FloatArray
 from robocap_msgs_py.frame_layout import JOINT_NAMES
-from robocap_sim.catalog import PLACES, GraspableObject
+from robocap_sim.catalog import PLACES, GraspableObject, Place
 from robocap_sim.robot import GEOMETRY
 from robocap_sim.world import (
     KEEP_OUT_CENTER,
@@ -156,10 +157,11 @@ def rect_distance(xy: FloatArray, center: tuple[float, float], half: tuple[float
     return math.hypot(dx, dy)
 
 
-def base_is_clear(xy: FloatArray, margin: float = 0.04) -> bool:
-    """Whether the robot base at xy keeps `margin` from furniture, the tray, the user and the walls."""
+def base_is_clear(xy: FloatArray, margin: float = 0.04, places: Sequence[Place] = PLACES) -> bool:
+    """Whether the robot base at xy keeps `margin` from furniture (of `places`: the default home's unless told), the
+    tray, the user and the walls."""
     r = GEOMETRY.base_radius + margin
-    for place in PLACES:
+    for place in places:
         if place.height > 0.0 and rect_distance(xy, place.center_xy,
                                                 (place.size_xy[0] / 2, place.size_xy[1] / 2)) < r:
             return False

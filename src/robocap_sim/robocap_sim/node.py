@@ -70,10 +70,12 @@ def robot_like_messages(item: JointSample | CameraSample, frame_id: str,
 @dataclass(frozen=True)
 class SimNodeConfig:
     """The simulator node's parameters: what the node adds around the simulator, and the SimConfig fields it
-    exposes (flattened: period_s, action_mix, idle_between_actions_s). speed_factor, idle_between_actions_s and
-    (until the first action) start_still_s are live (`ros2 param set`), the rest start-up only."""
+    exposes (flattened: period_s, action_mix, idle_between_actions_s, layout_seed). speed_factor,
+    idle_between_actions_s and (until the first action) start_still_s are live (`ros2 param set`), the rest start-up
+    only."""
 
-    seed: int = setting(0, "Seed of the world layout and of every action drawn", range=(0, 2**31 - 1))
+    seed: int = setting(0, "Seed of where the objects start and of every action drawn (layout_seed picks the home)",
+                        range=(0, 2**31 - 1))
     num_actions: int = setting(0, "Actions to perform, then stop (0 = endless)", range=(0, None))
     speed_factor: float = setting(1.0, "Simulated seconds per wall second (> 1 runs faster than real time)",
                                   range=(0.01, 1000.0), live=True)

@@ -26,7 +26,7 @@ import pybullet
 from pybullet_utils import bullet_client
 
 from robocap_data.domain import ActionKind, EpisodeRecording, GroundTruth
-from robocap_sim.catalog import OBJECT_BY_NAME, OBJECTS, PLACE_BY_NAME, PLACES, USER_XY
+from robocap_sim.catalog import home_layout
 from robocap_sim.config import SimConfig
 from robocap_sim.episode import ActionSpec, Observation
 from robocap_sim.executive import Executive, Trajectory
@@ -68,7 +68,9 @@ class HomeSimulator:
         p.setPhysicsEngineParameter(fixedTimeStep=config.time_step, numSolverIterations=config.solver_iterations,
                                     deterministicOverlappingPairs=1)
         p.setGravity(0.0, 0.0, -9.81)
-        self.world = World(p, np.random.default_rng(world_seq), walls=config.walls)
+        self.home = home_layout(config.layout_seed)
+        """The home of config.layout_seed (the default home for -1)."""
+        self.world = World(p, np.random.default_rng(world_seq), walls=config.walls, home=self.home)
         self.robot = Robot(p, image_width=config.image_width, image_height=config.image_height,
                            camera_fov_deg=config.camera_fov_deg)
         self.executive = Executive(self.world, self.robot, config)
@@ -167,14 +169,14 @@ class HomeSimulator:
     def _tidy(self) -> None:
         self.robot.restore_collisions()
         held = self.executive.hold.name if self.executive.hold is not None else None
-        for obj in OBJECTS:
+        for obj in self.home.objects:
             if obj.name != held and self.world.band_place_of(obj.name) is None:
                 self.world.place_on_random_spot(obj, self._rng)
 
     # ----------------------------------------------------------------------------------------- sampling
     def _band_objects(self) -> list[str]:
         held = self.executive.hold.name if self.executive.hold is not None else None
-        return [o.name for o in OBJECTS if o.name != held and self.world.band_place_of(o.name) is not None]
+        return [o.name for o in self.home.objects if o.name != held and self.world.band_place_of(o.name) is not None]
 
     def feasible_kinds(self) -> list[ActionKind]:
         """Action kinds that can start in the current state."""
@@ -211,12 +213,12 @@ class HomeSimulator:
         hold = self.executive.hold
         here = self.executive.at_place
         if kind is ActionKind.GO_TO_SEE:
-            choices = [p.name for p in PLACES if p.name != here]
+            choices = [p.name for p in self.home.places if p.name != here]
             return ActionSpec(kind, None, choices[int(rng.integers(len(choices)))], speed, angle)
         if hold is not None:
             name = hold.name
             if kind is ActionKind.DROP:
-                return ActionSpec(kind, name, hold.from_place or (here or PLACES[0].name), speed, angle)
+                return ActionSpec(kind, name, hold.from_place or (here or self.home.places[0].name), speed, angle)
             return ActionSpec(kind, name, self._put_target(name, avoid=hold.from_place or here), speed, angle)
         objects = self._band_objects()
         name = objects[int(rng.integers(len(objects)))]
@@ -227,15 +229,17 @@ class HomeSimulator:
         return ActionSpec(kind, name, source, speed, angle)
 
     def _put_target(self, name: str, avoid: str | None) -> str:
-        obj = OBJECT_BY_NAME[name]
+        obj = self.home.object_by_name[name]
         probe = np.random.default_rng(self._rng.integers(2**32))
-        with_room = [p.name for p in PLACES if self.world.sample_spot(p.name, obj, probe, exclude=name) is not None]
-        preferred = [n for n in with_room if n != avoid] or with_room or [p.name for p in PLACES]
+        with_room = [p.name for p in self.home.places
+                     if self.world.sample_spot(p.name, obj, probe, exclude=name) is not None]
+        preferred = [n for n in with_room if n != avoid] or with_room or [p.name for p in self.home.places]
         return preferred[int(self._rng.integers(len(preferred)))]
 
     def _validate(self, spec: ActionSpec) -> None:
-        if spec.place not in PLACE_BY_NAME:
-            raise ValueError(f"ActionSpec.place={spec.place!r}: not a catalog place ({sorted(PLACE_BY_NAME)})")
+        if spec.place not in self.home.place_by_name:
+            raise ValueError(f"ActionSpec.place={spec.place!r}: not a catalog place "
+                             f"({sorted(self.home.place_by_name)})")
         if not (0.2 <= spec.speed <= 3.0):
             raise ValueError(f"ActionSpec.speed={spec.speed!r}: must be in [0.2, 3.0]")
         if not (math.isfinite(spec.approach_angle) and abs(spec.approach_angle) <= 0.6):
@@ -246,7 +250,7 @@ class HomeSimulator:
             if self.executive.hold is not None:
                 raise ValueError(f"go_to_see: robot holds {self.executive.hold.name!r}; put or drop it first")
             return
-        if spec.object_name not in OBJECT_BY_NAME:
+        if spec.object_name not in self.home.object_by_name:
             raise ValueError(f"ActionSpec.object_name={spec.object_name!r}: not a catalog object")
         hold = self.executive.hold
         if hold is not None and (spec.object_name != hold.name or spec.kind not in (ActionKind.PUT, ActionKind.DROP)):
@@ -261,7 +265,7 @@ class HomeSimulator:
     # ----------------------------------------------------------------------------------------- queries
     def object_positions(self) -> dict[str, npt.NDArray[np.float64]]:
         """World position of every catalog object (catalog order)."""
-        return {o.name: self.world.object_position(o.name) for o in OBJECTS}
+        return {o.name: self.world.object_position(o.name) for o in self.home.objects}
 
     def camera_visibility(self) -> dict[str, float]:
         """Fraction of the arm-camera image covered by each place and object now (for tests and checks)."""
@@ -275,7 +279,7 @@ class HomeSimulator:
         self._check_open()
         if not (8 <= width <= 4096 and 8 <= height <= 4096):
             raise ValueError(f"render_third_person: width={width}, height={height} must be in [8, 4096]")
-        return self.robot.render_third_person(width, height, avoid_xy=USER_XY, room_half=WALL_HALF_SPAN - 0.3)
+        return self.robot.render_third_person(width, height, avoid_xy=self.home.user_xy, room_half=WALL_HALF_SPAN - 0.3)
 
     @property
     def holding(self) -> str | None:

@@ -13,7 +13,7 @@ import numpy as np
 from pybullet_utils import bullet_client
 
 from robocap_msgs_py.arrays import FloatArray
-from robocap_sim.catalog import OBJECT_BY_NAME, OBJECTS, PLACES, USER_XY, GraspableObject, Place
+from robocap_sim.catalog import DEFAULT_HOME, PLACES, USER_XY, WALL_INNER, GraspableObject, HomeLayout, Place
 
 BAND_DEPTH: Final[float] = 0.22
 """Deepest an object's centre may lie inside a place's approach edge (m)."""
@@ -23,7 +23,7 @@ OBJECT_GAP: Final[float] = 0.08
 """Free gap between two neighbouring objects along the approach edge (m): room for the open fingers."""
 FLOOR_COLOR: Final[tuple[float, float, float, float]] = (0.42, 0.42, 0.45, 1.0)
 WALL_COLOR: Final[tuple[float, float, float, float]] = (0.93, 0.9, 0.72, 1.0)
-WALL_HALF_SPAN: Final[float] = 3.3
+WALL_HALF_SPAN: Final[float] = WALL_INNER
 WALL_HEIGHT: Final[float] = 1.0
 USER_BODY_RADIUS: Final[float] = 0.17
 USER_HEIGHT: Final[float] = 1.15
@@ -73,9 +73,9 @@ class PlaceFrame:
         return math.atan2(-self.normal[1], -self.normal[0])
 
 
-def place_frame(place: Place) -> PlaceFrame:
-    """The approach edge of a place: the side of its rectangle that faces USER_XY."""
-    dx, dy = USER_XY[0] - place.center_xy[0], USER_XY[1] - place.center_xy[1]
+def place_frame(place: Place, user_xy: tuple[float, float] = USER_XY) -> PlaceFrame:
+    """The approach edge of a place: the side of its rectangle that faces the user."""
+    dx, dy = user_xy[0] - place.center_xy[0], user_xy[1] - place.center_xy[1]
     if abs(dx) >= abs(dy):
         normal = (math.copysign(1.0, dx), 0.0)
         half_n, half_t = place.size_xy[0] / 2, place.size_xy[1] / 2
@@ -88,6 +88,7 @@ def place_frame(place: Place) -> PlaceFrame:
 
 
 PLACE_FRAMES: Final[dict[str, PlaceFrame]] = {p.name: place_frame(p) for p in PLACES}
+"""The approach edges of the default home (World.place_frames: those of its own home)."""
 
 
 def footprint_radius(obj: GraspableObject) -> float:
@@ -112,15 +113,18 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
 
 
 class World:
-    """Static home plus the graspable objects, built into one pybullet client."""
+    """Static home plus the graspable objects, built into one pybullet client (the default home unless told)."""
 
-    def __init__(self, client: bullet_client.BulletClient, rng: np.random.Generator, *, walls: bool = True) -> None:
+    def __init__(self, client: bullet_client.BulletClient, rng: np.random.Generator, *, walls: bool = True,
+                 home: HomeLayout = DEFAULT_HOME) -> None:
         self._p = client
+        self.home = home
+        self.place_frames: dict[str, PlaceFrame] = {p.name: place_frame(p, home.user_xy) for p in home.places}
         self.place_ids: dict[str, int] = {}
         self.object_ids: dict[str, int] = {}
         self.static_ids: list[int] = []
         self._build_static(walls)
-        for obj in OBJECTS:
+        for obj in home.objects:
             self.object_ids[obj.name] = self._make_object(obj)
         self.body_names: dict[int, str] = {v: k for k, v in self.place_ids.items()}
         self.body_names.update({v: k for k, v in self.object_ids.items()})
@@ -159,7 +163,7 @@ class World:
         self.floor_id = self._quad(((-s, -s, 0.0), (s, -s, 0.0), (s, s, 0.0), (-s, s, 0.0)), FLOOR_COLOR,
                                    (s, s, 0.05), (0.0, 0.0, -0.05))
         self.static_ids.append(self.floor_id)
-        for place in PLACES:
+        for place in self.home.places:
             sx, sy = place.size_xy[0] / 2, place.size_xy[1] / 2
             cx, cy = place.center_xy
             if place.height <= 0.0:
@@ -184,13 +188,13 @@ class World:
         body_col = p.createCollisionShape(p.GEOM_CYLINDER, radius=USER_BODY_RADIUS, height=USER_HEIGHT)
         body_vis = p.createVisualShape(p.GEOM_CYLINDER, radius=USER_BODY_RADIUS, length=USER_HEIGHT,
                                        rgbaColor=(0.2, 0.3, 0.55, 1.0))
+        ux, uy = self.home.user_xy
         self.user_id = int(p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=body_col,
-                                             baseVisualShapeIndex=body_vis,
-                                             basePosition=(USER_XY[0], USER_XY[1], USER_HEIGHT / 2)))
+                                             baseVisualShapeIndex=body_vis, basePosition=(ux, uy, USER_HEIGHT / 2)))
         head_vis = p.createVisualShape(p.GEOM_SPHERE, radius=0.11, rgbaColor=(0.9, 0.75, 0.6, 1.0))
         self.static_ids += [self.user_id, int(p.createMultiBody(
             baseMass=0.0, baseVisualShapeIndex=head_vis,
-            basePosition=(USER_XY[0], USER_XY[1], USER_HEIGHT + 0.11)))]
+            basePosition=(ux, uy, USER_HEIGHT + 0.11)))]
         h = USER_TRAY_SIZE / 2
         self.tray_id = self._box((h, h, USER_TRAY_HEIGHT / 2),
                                  (USER_TRAY_CENTER[0], USER_TRAY_CENTER[1], USER_TRAY_HEIGHT / 2), USER_TRAY_COLOR)
@@ -242,7 +246,7 @@ class World:
     def band_place_of(self, name: str) -> str | None:
         """The place whose reachable band holds the object at rest, or None (held, fallen, handed over)."""
         pos = self.object_position(name)
-        for frame in PLACE_FRAMES.values():
+        for frame in self.place_frames.values():
             u, d = frame.to_local(pos)
             z_ok = frame.place.height - 0.02 <= pos[2] <= frame.place.height + 0.25
             if z_ok and abs(u) <= frame.edge_half_length and -0.01 <= d <= BAND_DEPTH + 0.03:
@@ -252,7 +256,7 @@ class World:
     def surface_place_of(self, name: str) -> str | None:
         """The place whose surface rectangle the object rests on (anywhere on it), or None."""
         pos = self.object_position(name)
-        for frame in PLACE_FRAMES.values():
+        for frame in self.place_frames.values():
             if frame.contains_xy(pos) and frame.place.height - 0.02 <= pos[2] <= frame.place.height + 0.25:
                 return frame.place.name
         return None
@@ -266,12 +270,12 @@ class World:
 
     def objects_in_band(self, place: str, exclude: str | None = None) -> list[str]:
         """Names (catalog order) of the objects resting in the reachable band of a place."""
-        return [o.name for o in OBJECTS if o.name != exclude and self.band_place_of(o.name) == place]
+        return [o.name for o in self.home.objects if o.name != exclude and self.band_place_of(o.name) == place]
 
     def sample_spot(self, place: str, obj: GraspableObject, rng: np.random.Generator,
                     exclude: str | None = None, tries: int = 40) -> tuple[float, float] | None:
         """A random free xy in the reachable band of a place for obj, or None if the band is full."""
-        frame = PLACE_FRAMES[place]
+        frame = self.place_frames[place]
         radius = footprint_radius(obj)
         u_max = frame.edge_half_length - radius - EDGE_MARGIN
         d_min = radius + 0.02
@@ -281,7 +285,7 @@ class World:
         taken: list[tuple[float, float]] = []
         for other in self.objects_in_band(place, exclude=exclude or obj.name):
             u, _ = frame.to_local(self.object_position(other))
-            taken.append((u, footprint_radius(OBJECT_BY_NAME[other])))
+            taken.append((u, footprint_radius(self.home.object_by_name[other])))
         for _ in range(tries):
             u = float(rng.uniform(-u_max, u_max))
             d = float(rng.uniform(d_min, d_max))
@@ -310,7 +314,8 @@ class World:
 
     def place_on_random_spot(self, obj: GraspableObject, rng: np.random.Generator) -> str:
         """Put an object at a random free spot of a random place; returns the place name."""
-        order = [PLACES[int(i)] for i in rng.permutation(len(PLACES))]
+        places = self.home.places
+        order = [places[int(i)] for i in rng.permutation(len(places))]
         for place in order:
             spot = self.sample_spot(place.name, obj, rng)
             if spot is not None:
@@ -320,8 +325,8 @@ class World:
 
     def scatter_objects(self, rng: np.random.Generator) -> None:
         """Place all catalog objects at random free spots of random places (episode setup)."""
-        for obj in OBJECTS:
+        for obj in self.home.objects:
             self._p.resetBasePositionAndOrientation(self.object_ids[obj.name], (0.0, 0.0, -5.0 - len(obj.name)),
                                                     (0.0, 0.0, 0.0, 1.0))
-        for obj in OBJECTS:
+        for obj in self.home.objects:
             self.place_on_random_spot(obj, rng)
