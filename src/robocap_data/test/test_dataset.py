@@ -55,6 +55,26 @@ def test_round_trip(tmp_path: Path) -> None:
         assert sorted(npz.files) == ["image", "joint", "times", "twist"]
 
 
+def test_layout_seed_round_trips_and_is_optional(tmp_path: Path) -> None:
+    """An episode's layout_seed is written when given and read back; without one the record has no key (as
+    older datasets) and loads as None; a bad value is refused on load."""
+    eps = [EpisodeToWrite(fake_recording(i, ACTION_KINDS[i]), ["Drop it."], layout_seed=s)
+           for i, s in enumerate((None, 0, 1041))]
+    path = write_dataset(tmp_path / "ds", eps, seed=1)
+    assert [ep.layout_seed for ep in load_dataset(path)] == [None, 0, 1041]
+    assert "layout_seed" not in json.loads((path / "episodes" / "ep_0000.json").read_text())
+    j = path / "episodes" / "ep_0001.json"
+    record = json.loads(j.read_text())
+    assert record["layout_seed"] == 0
+    for bad in (-3, "7", True):
+        j.write_text(json.dumps({**record, "layout_seed": bad}))
+        _rehash(path, "episodes/ep_0001.json")
+        _assert_rejected(path, "ep_0001.json", "layout_seed")
+    with pytest.raises(ValueError, match="layout_seed"):
+        write_dataset(tmp_path / "bad", [EpisodeToWrite(fake_recording(0, ACTION_KINDS[0]), ["x"], layout_seed=-1)],
+                      seed=1)
+
+
 def test_existing_output_refused_and_overwrite_replaces(tmp_path: Path) -> None:
     path = _small_dataset(tmp_path)
     with pytest.raises(DatasetError, match="not empty; pass --overwrite"):

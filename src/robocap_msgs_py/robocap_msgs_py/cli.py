@@ -23,6 +23,30 @@ def fail(line: str, code: int = 2) -> NoReturn:
     raise SystemExit(code)
 
 
+MAX_SEED_SET: int = 1_000_000
+"""Most seeds a seed set may name."""
+
+
+def parse_seed_set(text: str) -> tuple[int, ...]:
+    """Seeds named as ranges and single values, e.g. '1-40', '3,5,9' or '1-20,501' (in that order, no repeats);
+    ValueError saying what is wrong."""
+    seeds: list[int] = []
+    for part in text.replace(" ", "").split(","):
+        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if m is None:
+            raise ValueError(f"{part!r} is not a seed (>= 0) or a range LOW-HIGH, in {text!r}")
+        low, high = int(m.group(1)), int(m.group(2) if m.group(2) is not None else m.group(1))
+        if high < low:
+            raise ValueError(f"range {part!r} ends before it starts")
+        if len(seeds) + high - low + 1 > MAX_SEED_SET:
+            raise ValueError(f"{text!r} names more than {MAX_SEED_SET} seeds")
+        seeds.extend(range(low, high + 1))
+    if len(set(seeds)) != len(seeds):
+        repeated = sorted({s for s in seeds if seeds.count(s) > 1})[:5]
+        raise ValueError(f"{text!r} names seeds more than once ({', '.join(map(str, repeated))})")
+    return tuple(seeds)
+
+
 def usage_error_line(message: str) -> str:
     """argparse's message as `--opt: problem` (or `--opt: required`)."""
     m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)", message)

@@ -1,10 +1,12 @@
 """Generate the training dataset: simulate episodes in parallel, caption them, write them atomically.
 
     ros2 run robocap_sim generate_dataset --episodes 50 --captions-per-episode 20 --seed 0 --out DIR \
-        [--workers N] [--video] [--overwrite] [--captions-csv FILE]
+        [--workers N] [--video] [--overwrite] [--captions-csv FILE] [--layout-seeds 1-40]
 
 Defaults follow the paper (section 2.2): 50 episodes, 10 per action (in a seeded shuffled order), 20 captions
-each. The same --seed gives a bitwise identical dataset whatever --workers is.
+each. The same --seed gives a bitwise identical dataset whatever --workers is. --layout-seeds records each episode
+(stream mode: each run) in a home drawn from those layout seeds (robocap_sim.catalog.home_layout); without it every
+episode is in the default home, as before.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Generator, Sequence
+from collections.abc import Generator, Mapping, Sequence
 from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +37,7 @@ from robocap_data.dataset import (
     write_video,
 )
 from robocap_data.domain import ACTION_KINDS, ActionKind, EpisodeRecording
-from robocap_msgs_py.cli import OneLineParser, fail
+from robocap_msgs_py.cli import OneLineParser, fail, parse_seed_set
 from robocap_msgs_py.config import (
     ConfigError,
     OptionTable,
@@ -56,6 +58,11 @@ MODES: Final[tuple[str, ...]] = ("isolated", "stream")
 _MODE_FIELDS: Final[tuple[str, ...]] = ("workers", "mode", "stream_group")
 """Not part of the manifest's generator config (an isolated dataset's episodes digest stays what it was); the mode
 and the stream settings are recorded beside it, as generator.mode and generator.stream."""
+_UNRECORDED_FIELDS: Final[tuple[str, ...]] = ("layout_seeds",)
+"""Not part of the manifest's generator config either (a default-home dataset's episodes digest stays what it was);
+given layout seeds are recorded beside it, as generator.layout_seeds."""
+LAYOUT_STREAM: Final[int] = 2
+"""spawn_key of the SeedSequence that shuffles the layout seeds (0 and 1 are plan_episodes' streams)."""
 MAX_EPISODES: Final[int] = 100_000
 """More is no dataset anyone can store (about 5 MB per episode)."""
 
@@ -80,15 +87,27 @@ class GeneratorConfig:
                                     "node), kinds as the live simulator draws them", choices=MODES)
     stream_group: int = setting(10, "Stream mode: actions per continuous run (each run starts from a fresh world)",
                                 range=(1, 10_000))
+    layout_seeds: str = setting("", "Home layouts to record in, as seeds of robocap_sim.catalog.home_layout: ranges "
+                                    "and values like 1-40 or 3,5,9; each episode (stream: each run) gets one, "
+                                    "drawn from --seed; empty: the default home")
 
     def __post_init__(self) -> None:
         validate(self)
+        try:
+            parse_seed_set(self.layout_seeds) if self.layout_seeds else ()
+        except ValueError as e:
+            raise ConfigError("layout_seeds", str(e)) from None
         if self.mode == "stream":
             return
         if self.episodes % len(ACTION_KINDS):
             raise ConfigError(
                 "episodes", f"must be a positive multiple of {len(ACTION_KINDS)} (the same number of episodes for "
                             f"each action; the paper uses 50), got {self.episodes}")
+
+    @property
+    def layout_seed_set(self) -> tuple[int, ...]:
+        """The layout seeds named by layout_seeds (empty: the default home)."""
+        return parse_seed_set(self.layout_seeds) if self.layout_seeds else ()
 
     def resolved_workers(self) -> int:
         """Number of processes to use: ``workers``, or the CPU count when it is 0, at most ``episodes``."""
@@ -104,15 +123,31 @@ class PlannedEpisode:
     kind: ActionKind
     sim_seed: int
     caption_seed: int
+    layout_seed: int | None = None
+    """Home layout of the episode (None: the default home)."""
 
 
-def plan_episodes(seed: int, episodes: int) -> list[PlannedEpisode]:
-    """Kinds (equal counts, seeded shuffled order) and per-episode seeds derived from ``seed``."""
+def plan_layouts(seed: int, layout_seeds: Sequence[int], count: int) -> list[int | None]:
+    """The layout of each of ``count`` episodes (or runs): the seed set in an order shuffled by ``seed``, reshuffled
+    each time it is used up (so layouts are used as evenly as possible); all None without layout seeds."""
+    if not layout_seeds:
+        return [None] * count
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(LAYOUT_STREAM,)))
+    out: list[int | None] = []
+    while len(out) < count:
+        out.extend(int(layout_seeds[int(i)]) for i in rng.permutation(len(layout_seeds)))
+    return out[:count]
+
+
+def plan_episodes(seed: int, episodes: int, layout_seeds: Sequence[int] = ()) -> list[PlannedEpisode]:
+    """Kinds (equal counts, seeded shuffled order), per-episode seeds derived from ``seed`` and, with layout seeds,
+    each episode's layout (plan_layouts; the kinds and seeds are the same with or without)."""
     if episodes % len(ACTION_KINDS):
         raise ValueError(f"episodes: must be a multiple of {len(ACTION_KINDS)}, got {episodes}")
     order_ss, episodes_ss = np.random.SeedSequence(seed).spawn(2)
     kinds = [k for k in ACTION_KINDS for _ in range(episodes // len(ACTION_KINDS))]
     order = np.random.default_rng(order_ss).permutation(episodes)
+    layouts = plan_layouts(seed, layout_seeds, episodes)
     plan = []
     for i, child in enumerate(episodes_ss.spawn(episodes)):
         sim_ss, cap_ss = child.spawn(2)
@@ -121,6 +156,7 @@ def plan_episodes(seed: int, episodes: int) -> list[PlannedEpisode]:
             kind=kinds[int(order[i])],
             sim_seed=int(sim_ss.generate_state(1, np.uint32)[0]),
             caption_seed=int(cap_ss.generate_state(1, np.uint32)[0]),
+            layout_seed=layouts[i],
         ))
     return plan
 
@@ -205,6 +241,25 @@ def _sim_config_or_default(sim_config: Any) -> Any:
     return SimConfig()
 
 
+def _in_layout(sim_config: Any, layout_seed: int | None) -> Any:
+    """The simulator config for one episode's layout (the config itself for None; a plain mapping, as tests pass,
+    gets the key)."""
+    if layout_seed is None:
+        return sim_config
+    if isinstance(sim_config, Mapping):
+        return {**sim_config, "layout_seed": layout_seed}
+    return dataclasses.replace(sim_config, layout_seed=layout_seed)
+
+
+def _recorded_layout(sim_config: Any, layout_seed: int | None) -> int | None:
+    """The layout seed an episode records: the planned one, else the config's own (None for the default home)."""
+    if layout_seed is not None:
+        return layout_seed
+    own = (sim_config.get("layout_seed", -1) if isinstance(sim_config, Mapping)
+           else getattr(sim_config, "layout_seed", -1))
+    return int(own) if isinstance(own, int) and own >= 0 else None
+
+
 def generate(out: str | os.PathLike[str], config: GeneratorConfig | None = None, *,
              caption_config: CaptionConfig | None = None, sim_config: Any = None, overwrite: bool = False,
              captions_csv: str | os.PathLike[str] | None = None, progress: bool = True) -> GenerationReport:
@@ -218,15 +273,18 @@ def generate(out: str | os.PathLike[str], config: GeneratorConfig | None = None,
         raise ValueError(f"sim_config: the dataset format needs {IMAGE_WIDTH}x{IMAGE_HEIGHT} images")
     generator_info: dict[str, Any] = {
         "name": GENERATOR_NAME,
-        "config": {k: v for k, v in to_dict(config).items() if k not in _MODE_FIELDS},
+        "config": {k: v for k, v in to_dict(config).items() if k not in _MODE_FIELDS + _UNRECORDED_FIELDS},
         "mode": config.mode,
     }
+    layout_seeds = config.layout_seed_set
+    if layout_seeds:
+        generator_info["layout_seeds"] = list(layout_seeds)
     if config.mode == "stream":
         if captions_csv is not None or config.video:
             raise ValueError("mode: stream datasets take neither --captions-csv nor --video (episodes are known only "
                              "once the segmenter has closed them)")
         return _generate_stream(out, config, caption_config, sim_config, overwrite, progress, generator_info)
-    plan = plan_episodes(config.seed, config.episodes)
+    plan = plan_episodes(config.seed, config.episodes, layout_seeds)
     ids = [episode_id(p.index) for p in plan]
     human = import_captions(captions_csv, ids) if captions_csv is not None else {}
     workers = config.resolved_workers()
@@ -236,7 +294,7 @@ def generate(out: str | os.PathLike[str], config: GeneratorConfig | None = None,
     start = time.perf_counter()
     layout = dataclasses.replace(DEFAULT_LAYOUT, period_s=period)
     with DatasetWriter(out, overwrite=overwrite, layout=layout) as writer:
-        tasks = [_Task(p.index, p.kind.value, p.sim_seed, sim_config,
+        tasks = [_Task(p.index, p.kind.value, p.sim_seed, _in_layout(sim_config, p.layout_seed),
                        str(writer.scratch_video_path(p.index)) if config.video else None,
                        (config.video_width, config.video_height)) for p in plan]
         _write_episodes(writer, tasks, plan, human, caption_config, workers, progress)
@@ -268,7 +326,8 @@ def _write_episodes(writer: DatasetWriter, tasks: list[_Task], plan: list[Planne
             if recording.ground_truth.kind is not planned.kind:
                 raise RuntimeError(f"{eid}: simulator recorded {recording.ground_truth.kind} for {planned.kind}")
             writer.add(recording, captions, caption_source=source, caption_seed=caption_seed,
-                       video_file=tasks[index].video_path if has_video else None)
+                       video_file=tasks[index].video_path if has_video else None,
+                       layout_seed=_recorded_layout(tasks[index].sim_config, planned.layout_seed))
             bar.update(1)
 
 
@@ -282,16 +341,20 @@ class PlannedGroup:
     index: int
     sim_seed: int
     caption_seeds: tuple[int, ...]
+    layout_seed: int | None = None
+    """Home layout of the run (None: the default home)."""
 
 
-def plan_groups(seed: int, groups: int, group_size: int) -> list[PlannedGroup]:
-    """Per-group seeds derived from ``seed`` (numpy SeedSequence; independent of the number of workers)."""
+def plan_groups(seed: int, groups: int, group_size: int, layout_seeds: Sequence[int] = ()) -> list[PlannedGroup]:
+    """Per-group seeds derived from ``seed`` (numpy SeedSequence; independent of the number of workers), and each
+    group's layout with layout seeds (plan_layouts)."""
+    layouts = plan_layouts(seed, layout_seeds, groups)
     out = []
     for i, child in enumerate(np.random.SeedSequence(seed).spawn(groups)):
         sim_ss, cap_ss = child.spawn(2)
         # A run closes at most as many segments as it has actions, plus a few split pieces.
         caption_seeds = tuple(int(x) for x in cap_ss.generate_state(2 * group_size + 8, np.uint32))
-        out.append(PlannedGroup(i, int(sim_ss.generate_state(1, np.uint32)[0]), caption_seeds))
+        out.append(PlannedGroup(i, int(sim_ss.generate_state(1, np.uint32)[0]), caption_seeds, layouts[i]))
     return out
 
 
@@ -418,7 +481,7 @@ def _generate_stream(out: str | os.PathLike[str], config: GeneratorConfig, capti
     group = min(config.stream_group, config.episodes)
     needed = -(-config.episodes // group)
     max_groups = 2 * needed + 2
-    planned = plan_groups(config.seed, max_groups, group)
+    planned = plan_groups(config.seed, max_groups, group, config.layout_seed_set)
     workers = max(1, min(config.workers or (os.cpu_count() or 1), needed))
     period = float(getattr(sim_config, "period_s", OBSERVATION_PERIOD_S))
     start = time.perf_counter()
@@ -430,7 +493,8 @@ def _generate_stream(out: str | os.PathLike[str], config: GeneratorConfig, capti
         # segments); the output depends on the seed only.
         batch = planned[:needed]
         while batch and len(writer.entries) < config.episodes:
-            with closing(_group_results([_StreamTask(g, group, sim_config) for g in batch], workers)) as results:
+            tasks = [_StreamTask(g, group, _in_layout(sim_config, g.layout_seed)) for g in batch]
+            with closing(_group_results(tasks, workers)) as results:
                 for index, run in results:
                     if len(writer.entries) >= config.episodes:
                         continue
@@ -443,7 +507,8 @@ def _generate_stream(out: str | os.PathLike[str], config: GeneratorConfig, capti
                         caption_seed = planned[index].caption_seeds[j % len(planned[index].caption_seeds)]
                         rng = np.random.default_rng(caption_seed)
                         captions = generate_captions(segment.recording.ground_truth, caption_config, rng)
-                        writer.add(segment.recording, captions, caption_source="grammar", caption_seed=caption_seed)
+                        writer.add(segment.recording, captions, caption_source="grammar", caption_seed=caption_seed,
+                                   layout_seed=_recorded_layout(sim_config, planned[index].layout_seed))
                         bar.update(1)
             done = batch[-1].index + 1
             batch = planned[done:done + max(1, needed // 10)]
@@ -477,7 +542,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable, OptionTable]:
     return p, generator, captions
 
 
-_FIXES: Final[dict[str, str]] = {"--episodes": "pass e.g. --episodes 50", "--captions-per-episode": "pass e.g. 20"}
+_FIXES: Final[dict[str, str]] = {"--episodes": "pass e.g. --episodes 50", "--captions-per-episode": "pass e.g. 20",
+                                 "--layout-seeds": "pass seeds and ranges, e.g. --layout-seeds 1-40 or 3,5,9"}
 
 
 def option_error(e: ValueError, *tables: OptionTable) -> NoReturn:

@@ -56,6 +56,39 @@ def test_plan_balanced_and_seeded() -> None:
     assert len({p.sim_seed for p in plan}) == 50
 
 
+def test_layout_plan_is_seeded_even_and_leaves_the_rest_alone() -> None:
+    plain = gd.plan_episodes(0, 50)
+    with_layouts = gd.plan_episodes(0, 50, tuple(range(1, 41)))
+    assert [(p.kind, p.sim_seed, p.caption_seed) for p in plain] == \
+        [(p.kind, p.sim_seed, p.caption_seed) for p in with_layouts]
+    assert all(p.layout_seed is None for p in plain)
+    layouts = [p.layout_seed for p in with_layouts]
+    assert set(layouts) == set(range(1, 41)) and max(layouts.count(s) for s in set(layouts)) == 2
+    assert layouts == [p.layout_seed for p in gd.plan_episodes(0, 50, tuple(range(1, 41)))]
+    assert layouts != [p.layout_seed for p in gd.plan_episodes(1, 50, tuple(range(1, 41)))]
+
+
+@pytest.mark.parametrize(("spec", "needle"), [("3-1", "ends before it starts"), ("1,x", "'x' is not a seed"),
+                                              ("1,1", "more than once"), ("-2", "is not a seed")])
+def test_bad_layout_seeds_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str], spec: str,
+                                              needle: str) -> None:
+    code, err = _run(["--out", str(tmp_path / "x"), f"--layout-seeds={spec}"], capsys)
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith("error: --layout-seeds: ") and needle in err and "e.g. --layout-seeds 1-40" in err
+
+
+def test_layout_seeds_are_recorded_per_episode_and_in_the_manifest(tmp_path: Path, fake_sim: None) -> None:
+    plain = gd.generate(tmp_path / "plain", gd.GeneratorConfig(episodes=5, seed=3, workers=1), progress=False)
+    drawn = gd.generate(tmp_path / "drawn", gd.GeneratorConfig(episodes=5, seed=3, workers=1, layout_seeds="7,9-10"),
+                        progress=False)
+    a, b = load_dataset(plain.path), load_dataset(drawn.path)
+    assert [e.layout_seed for e in a] == [None] * 5
+    assert set(e.layout_seed for e in b) == {7, 9, 10}
+    assert "layout_seeds" not in a.manifest.generator and "layout_seeds" not in a.manifest.generator["config"]
+    assert b.manifest.generator["layout_seeds"] == [7, 9, 10]
+    assert a.manifest.generator["config"] == b.manifest.generator["config"]
+
+
 def test_same_seed_same_bytes_different_seed_differs(tmp_path: Path, fake_sim: None) -> None:
     cfg = gd.GeneratorConfig(episodes=5, seed=3, workers=1)
     a = gd.generate(tmp_path / "a", cfg, progress=False).path
@@ -177,6 +210,26 @@ def test_end_to_end_real_simulator_same_bytes_across_worker_counts(tmp_path: Pat
     for ep in ds:
         assert len(ep.captions) == 20
         assert all(parse_caption(c).kind is ep.ground_truth.kind for c in ep.captions)
+
+
+def test_real_simulator_records_in_the_planned_layouts(tmp_path: Path) -> None:
+    """Episodes of a --layout-seeds dataset are those of record_episode in their layout's home."""
+    import dataclasses
+
+    from robocap_sim.simulator import record_episode
+
+    sim = _fast_sim_config()
+    report = gd.generate(tmp_path / "a", gd.GeneratorConfig(episodes=5, seed=5, workers=1, layout_seeds="1001-1003"),
+                         sim_config=sim, progress=False)
+    ds = load_dataset(report.path)
+    plan = gd.plan_episodes(5, 5, (1001, 1002, 1003))
+    assert [e.layout_seed for e in ds] == [p.layout_seed for p in plan]
+    first = ds[0]
+    again = record_episode(first.recording.seed, first.ground_truth.kind,
+                           dataclasses.replace(sim, layout_seed=first.layout_seed))
+    np.testing.assert_array_equal(again.image, first.recording.image)
+    default_home = record_episode(first.recording.seed, first.ground_truth.kind, sim)
+    assert default_home.image.shape != again.image.shape or not np.array_equal(default_home.image, again.image)
 
 
 def test_video_matches_plain_recording(tmp_path: Path) -> None:

@@ -89,6 +89,9 @@ class DatasetEpisode:
     """Seed of the caption generator's numpy Generator for this episode (None for human captions)."""
     video: Path | None = None
     """Absolute path of the third-person video, if the dataset has one."""
+    layout_seed: int | None = None
+    """Seed of the home layout the episode was recorded in (robocap_sim.catalog.home_layout); None: the default
+    home (and every episode of older datasets)."""
 
     @property
     def episode_id(self) -> str:

@@ -194,6 +194,10 @@ def _load_entry(root: Path, entry: ManifestEpisode, layout: FrameLayout,
         raise DatasetError(jf, "index", f"is {record['index']}, manifest says {entry.index}", REGENERATE)
     seed = require(record, "seed", int, jf)
     caption_seed = require(record, "caption_seed", (int, type(None)), jf)
+    layout_seed = record.get("layout_seed")
+    if layout_seed is not None and (isinstance(layout_seed, bool) or not isinstance(layout_seed, int)
+                                    or layout_seed < 0):
+        raise DatasetError(jf, "layout_seed", f"is {layout_seed!r}, expected an int >= 0 (or no key)", REGENERATE)
     if require(record, "frames", int, jf) != frames:
         raise DatasetError(jf, "frames", f"is {record['frames']}, the npz has {frames}", REGENERATE)
     gt = validate_ground_truth(record.get("ground_truth"), jf, vocabulary)
@@ -216,7 +220,7 @@ def _load_entry(root: Path, entry: ManifestEpisode, layout: FrameLayout,
     recording = EpisodeRecording(joints=arrays["joint"], twist=arrays["twist"], image=arrays["image"],
                                  times=arrays["times"], ground_truth=gt, seed=seed)
     return DatasetEpisode(index=entry.index, recording=recording, captions=captions, caption_source=source,
-                          caption_seed=caption_seed, video=video)
+                          caption_seed=caption_seed, video=video, layout_seed=layout_seed)
 
 
 def load_dataset(path: str | os.PathLike[str], vocabulary: Vocabulary = DEFAULT_VOCABULARY) -> Dataset:

@@ -164,8 +164,10 @@ class DatasetWriter:
     def add(self, recording: EpisodeRecording, captions: Sequence[str], *, caption_source: str = "grammar",
             caption_seed: int | None = None,
             video_frames: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8] | None = None,
-            video_fps: float = VIDEO_FPS, video_file: str | os.PathLike[str] | None = None) -> ManifestEpisode:
-        """Write the next episode (index = number of episodes added so far).
+            video_fps: float = VIDEO_FPS, video_file: str | os.PathLike[str] | None = None,
+            layout_seed: int | None = None) -> ManifestEpisode:
+        """Write the next episode (index = number of episodes added so far). ``layout_seed``: the home layout it
+        was recorded in (None, the default home, writes no key, so such records stay as they were).
 
         The optional video is given either as RGB frames (encoded here) or as an mp4 already written by the
         caller (moved into the dataset; :meth:`scratch_video_path` gives a good place for it)."""
@@ -193,6 +195,10 @@ class DatasetWriter:
             "captions": list(caps),
             "caption_source": caption_source,
         }
+        if layout_seed is not None:
+            if isinstance(layout_seed, bool) or not isinstance(layout_seed, int) or layout_seed < 0:
+                raise ValueError(f"{eid}: layout_seed: must be an int >= 0 or None, got {layout_seed!r}")
+            record["layout_seed"] = layout_seed
         record_bytes = json_bytes(record)
         npz_rel = f"{EPISODES_DIR}/{eid}.npz"
         json_rel = f"{EPISODES_DIR}/{eid}.json"
@@ -259,6 +265,7 @@ class EpisodeToWrite:
     caption_source: str = "grammar"
     caption_seed: int | None = None
     video_frames: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8] | None = None
+    layout_seed: int | None = None
 
 
 def write_dataset(out: str | os.PathLike[str], episodes: Iterable[EpisodeToWrite], *, seed: int | None,
@@ -268,7 +275,8 @@ def write_dataset(out: str | os.PathLike[str], episodes: Iterable[EpisodeToWrite
     with DatasetWriter(out, overwrite=overwrite, layout=layout) as writer:
         for ep in episodes:
             writer.add(ep.recording, ep.captions, caption_source=ep.caption_source,
-                       caption_seed=ep.caption_seed, video_frames=ep.video_frames)
+                       caption_seed=ep.caption_seed, video_frames=ep.video_frames,
+                       layout_seed=ep.layout_seed)
         return writer.commit(seed=seed, caption_config=caption_config, sim_config=sim_config,
                              generator=generator)
 
