@@ -2,6 +2,7 @@
 
     evaluate [--dataset DIR | --generate 50 --dataset-seed 0] [--out out/eval] [--workers 2]
              [--variant all] [--bundle PATH] [--fresh 25 --fresh-seed 1000 | --no-fresh]
+    evaluate --heldout-train DIR --heldout-test DIR [--heldout-variants reference,slots] [--out DIR]
 
 (`ros2 run robocap_captioner evaluate ...` once installed.) Every fold (40/5/5 episodes, stratified by
 action, each episode tested once) fits its own frame encoder on its training episodes and trains all
@@ -12,6 +13,8 @@ bundle (or `--bundle`) captions `--fresh` newly simulated episodes of another se
 On the same folds, two non-neural rows (`robocap_captioner.slot_classifier`): the `reference` slot classifier
 every variant is read against, and `slots`, the variant beyond the paper (skip both with `--no-slot-rows`).
 The report folder gets report.md, results.json, folds/fold_NN.json and the PNG plots (`report.py`).
+`--heldout-train/--heldout-test` instead trains on one dataset and scores another whose home layouts it never saw,
+all episodes and unseen (action, object, place) combinations apart (`robocap_captioner.heldout_layouts`).
 """
 
 from __future__ import annotations
@@ -207,6 +210,46 @@ def fresh_markdown(sets: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _heldout_variants(text: str) -> tuple[str, ...]:
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    known = (*VARIANTS, *SLOT_VARIANTS)
+    bad = [n for n in names if n not in known]
+    if bad or not names:
+        raise CliError("--heldout-variants", f"unknown variant(s) {bad or text!r}; choose from {list(known)}")
+    return names
+
+
+def _heldout_only(args: argparse.Namespace, config: ExperimentConfig) -> int:
+    """--heldout-train/--heldout-test: train on one, score the other (held-out layouts), write the section."""
+    from robocap_captioner.heldout_layouts import heldout_evaluation, split_problem, write_heldout
+
+    if args.heldout_train is None or args.heldout_test is None:
+        missing = "--heldout-test" if args.heldout_test is None else "--heldout-train"
+        raise CliError(missing, "required with " + ("--heldout-train" if missing == "--heldout-test"
+                                                     else "--heldout-test") + "; pass a dataset DIR")
+    variants = _heldout_variants(args.heldout_variants)
+    out = Path(args.out)
+    problem = writable_directory_problem(out)
+    if problem is not None:
+        raise CliError("--out", f"{out} {problem}; choose another path")
+    train = load_dataset_dir(args.heldout_train, "--heldout-train")
+    test = load_dataset_dir(args.heldout_test, "--heldout-test")
+    problem = split_problem(train, test)
+    if problem is not None:
+        raise CliError("--heldout-test", problem)
+    result = heldout_evaluation(train, test, variants, config)
+    path = write_heldout(out, result)
+    for variant, row in result["variants"].items():
+        for key in ("all", "unseen_combinations"):
+            m = row[key]
+            if m["n"]:
+                print(f"{variant:10s} {key:20s} n={m['n']:3d} fully right {m['fully_correct']:5.1f} % action "
+                      f"{m['action_accuracy']:5.1f} object {m['object_accuracy']:5.1f} "
+                      f"place {m['place_accuracy']:5.1f}")
+    print(f"report: {path} ({result['seconds']:.0f} s)")
+    return 0
+
+
 def _fresh_only(args: argparse.Namespace, bundle_path: Path, beam_size: int) -> int:
     out = Path(args.out)
     sets = score_fresh_sets(bundle_path, out, args.fresh_mode, args.fresh, args.fresh_seed, beam_size,
@@ -251,6 +294,13 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
     p.add_argument("--fresh-only", action="store_true",
                    help="only caption the fresh set(s) with the bundle (no cross-validation, no --dataset); writes "
                         "fresh.json and fresh.md into --out")
+    p.add_argument("--heldout-train", metavar="DIR", default=None,
+                   help="held-out layouts: train on this dataset (e.g. generate_dataset --layout-seeds 1-40) ...")
+    p.add_argument("--heldout-test", metavar="DIR", default=None,
+                   help="... and score this one, whose layouts it never saw (no cross-validation, no fresh set); "
+                        "writes heldout_layouts.json and heldout_layouts.md into --out")
+    p.add_argument("--heldout-variants", metavar="V,W", default="reference,slots",
+                   help="variants trained and scored on the held-out layouts (seq2seq ones too, e.g. implicit)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p, add_experiment_options(p, folds=True)
 
@@ -284,6 +334,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     timing: dict[str, float] = {}
     try:
         with sigterm_as_interrupt():
+            if args.heldout_train is not None or args.heldout_test is not None:
+                return _heldout_only(args, config)
             problem = writable_directory_problem(out)
             if problem is not None:
                 raise CliError("--out", f"{out} {problem}; choose another path")

@@ -77,22 +77,11 @@ def _score(captions: Sequence[str], test: Sequence[DatasetEpisode]) -> dict[str,
     return metrics
 
 
-def curve_point(pool: Dataset, test: Dataset, size: int, repeat: int, variants: Sequence[str],
-                config: ExperimentConfig) -> list[dict[str, Any]]:
-    """The points of `variants` at (size, repeat): one record per variant (see the module docstring)."""
-    seed = config.seed + repeat
-    ids = draw_training_set(pool, size, seed)
-    chosen = [pool.episodes[i] for i in ids]
-    test_eps = list(test.episodes)
-    out: list[dict[str, Any]] = []
-
-    def record(variant: str, captions: Sequence[str], seconds: float) -> None:
-        m = _score(captions, test_eps)
-        out.append({"variant": variant, "size": size, "repeat": repeat, "seed": seed, "train_episodes": ids,
-                    "fully_correct": m["fully_correct"], "object_accuracy": m["object_accuracy"],
-                    "action_accuracy": m["action_accuracy"], "place_accuracy": m["place_accuracy"],
-                    "n_test": len(test_eps), "seconds": round(seconds, 1)})
-
+def train_and_caption(chosen: Sequence[DatasetEpisode], test_eps: Sequence[DatasetEpisode], variants: Sequence[str],
+                      config: ExperimentConfig, seed: int) -> list[tuple[str, list[str], float]]:
+    """Train each of `variants` on the `chosen` episodes as a curve point does (module docstring) and caption every
+    test episode: (variant, captions, seconds) in the order seq2seq variants, then slot variants."""
+    out: list[tuple[str, list[str], float]] = []
     seq2seq = [v for v in variants if v in VARIANTS]
     if seq2seq:
         t0 = time.perf_counter()
@@ -110,7 +99,7 @@ def curve_point(pool: Dataset, test: Dataset, size: int, repeat: int, variants: 
             model, _ = train_variant(variant, train_enc, train_eps, val_enc, val_eps, vocab, encoder, config, seed)
             caps = [decode(model, e.inputs(variant), vocab, config.decode.beam_size, config.decode.length_penalty).text
                     for e in test_enc]
-            record(variant, caps, shared + time.perf_counter() - t)
+            out.append((variant, caps, shared + time.perf_counter() - t))
     slot_config = SlotConfig(seed=seed)
     for variant in (v for v in variants if v in SLOT_VARIANTS):
         t = time.perf_counter()
@@ -121,7 +110,24 @@ def curve_point(pool: Dataset, test: Dataset, size: int, repeat: int, variants: 
         else:
             model_s = fit_slot_variant(variant, chosen, slot_config)
             caps = [template_caption(*model_s.predict(*episode_arrays(ep))) for ep in test_eps]
-        record(variant, caps, time.perf_counter() - t)
+        out.append((variant, caps, time.perf_counter() - t))
+    return out
+
+
+def curve_point(pool: Dataset, test: Dataset, size: int, repeat: int, variants: Sequence[str],
+                config: ExperimentConfig) -> list[dict[str, Any]]:
+    """The points of `variants` at (size, repeat): one record per variant (see the module docstring)."""
+    seed = config.seed + repeat
+    ids = draw_training_set(pool, size, seed)
+    chosen = [pool.episodes[i] for i in ids]
+    test_eps = list(test.episodes)
+    out: list[dict[str, Any]] = []
+    for variant, captions, seconds in train_and_caption(chosen, test_eps, variants, config, seed):
+        m = _score(captions, test_eps)
+        out.append({"variant": variant, "size": size, "repeat": repeat, "seed": seed, "train_episodes": ids,
+                    "fully_correct": m["fully_correct"], "object_accuracy": m["object_accuracy"],
+                    "action_accuracy": m["action_accuracy"], "place_accuracy": m["place_accuracy"],
+                    "n_test": len(test_eps), "seconds": round(seconds, 1)})
     return out
 
 
