@@ -211,11 +211,16 @@ def fresh_markdown(sets: dict[str, dict[str, Any]]) -> str:
 
 
 def _heldout_variants(text: str) -> tuple[str, ...]:
+    from robocap_captioner.heldout_layouts import parse_variant
+
     names = tuple(v.strip() for v in text.split(",") if v.strip())
-    known = (*VARIANTS, *SLOT_VARIANTS)
-    bad = [n for n in names if n not in known]
-    if bad or not names:
-        raise CliError("--heldout-variants", f"unknown variant(s) {bad or text!r}; choose from {list(known)}")
+    if not names:
+        raise CliError("--heldout-variants", f"no variant in {text!r}; e.g. reference,slots")
+    for n in names:
+        try:
+            parse_variant(n)
+        except ValueError as e:
+            raise CliError("--heldout-variants", str(e)) from None
     return names
 
 
@@ -300,7 +305,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
                    help="... and score this one, whose layouts it never saw (no cross-validation, no fresh set); "
                         "writes heldout_layouts.json and heldout_layouts.md into --out")
     p.add_argument("--heldout-variants", metavar="V,W", default="reference,slots",
-                   help="variants trained and scored on the held-out layouts (seq2seq ones too, e.g. implicit)")
+                   help="variants trained and scored on the held-out layouts (seq2seq ones too, e.g. implicit; "
+                        "slots:held is slots with the held object signature)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p, add_experiment_options(p, folds=True)
 

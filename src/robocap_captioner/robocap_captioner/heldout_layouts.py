@@ -1,8 +1,9 @@
 """Held-out layouts (issue 15): train on episodes of some home layouts, test on layouts never seen in training.
 
-    evaluate --heldout-train DIR --heldout-test DIR [--heldout-variants reference,slots] [--out DIR]
+    evaluate --heldout-train DIR --heldout-test DIR [--heldout-variants reference,slots,slots:held] [--out DIR]
 
-Every variant trains on all episodes of the training dataset (as a learning-curve point of that size does:
+`slots:held` is `slots` with the `held` object signature (slot_classifier.OBJECT_SIGNATURES). Every variant trains
+on all episodes of the training dataset (as a learning-curve point of that size does:
 `learning_curve.train_and_caption`) and captions every test episode. The test dataset must share no layout seed
 with the training one (`robocap_sim.generate_dataset --layout-seeds`; episodes without a layout seed are in the
 default home, which counts as one layout). Scores: (a) all test episodes; (b) the test episodes whose (action,
@@ -27,6 +28,22 @@ DEFAULT_HELDOUT_VARIANTS: Final[tuple[str, ...]] = ("reference", "slots")
 Combination = tuple[str, str | None, str]
 _KEYS: Final[tuple[str, ...]] = ("fully_correct", "action_accuracy", "object_accuracy", "place_accuracy",
                                  "corpus_bleu4", "grade_a-c")
+
+
+def parse_variant(token: str) -> tuple[str, str]:
+    """(variant, object signature) of a --heldout-variants entry: 'slots:held' -> ('slots', 'held'); ValueError for
+    an unknown one."""
+    from robocap_captioner.seq2seq import VARIANTS
+    from robocap_captioner.slot_classifier import FRAME_VARIANTS, OBJECT_SIGNATURES, SLOT_VARIANTS
+
+    variant, _, signature = token.partition(":")
+    signature = signature or "closing"
+    if variant not in (*VARIANTS, *SLOT_VARIANTS):
+        raise ValueError(f"unknown variant {variant!r}; choose from {[*VARIANTS, *SLOT_VARIANTS]}")
+    if signature not in OBJECT_SIGNATURES or (signature != "closing" and variant not in FRAME_VARIANTS):
+        raise ValueError(f"{token!r}: only {'/'.join(FRAME_VARIANTS)} takes an object signature "
+                         f"({', '.join(OBJECT_SIGNATURES)})")
+    return variant, signature
 
 
 def combination(ep: DatasetEpisode) -> Combination:
@@ -78,8 +95,13 @@ def heldout_evaluation(train: Dataset, test: Dataset, variants: Sequence[str],
     unseen_idx = [i for i, ep in enumerate(test_eps) if combination(ep) not in seen]
     started = time.perf_counter()
     rows: dict[str, Any] = {}
-    for variant, captions, seconds in train_and_caption(list(train.episodes), test_eps, variants, config,
-                                                        config.seed):
+    runs: list[tuple[str, list[str], float]] = []
+    for token in variants:
+        variant, signature = parse_variant(token)
+        for _, captions, seconds in train_and_caption(list(train.episodes), test_eps, [variant], config, config.seed,
+                                                      signature):
+            runs.append((token, captions, seconds))
+    for variant, captions, seconds in runs:
         _, grades = score_captions([normalize_caption(c) for c in captions],
                                    [reference_tokens(ep) for ep in test_eps], [truth_of(ep) for ep in test_eps])
         rows[variant] = {

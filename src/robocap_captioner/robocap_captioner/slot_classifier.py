@@ -57,6 +57,15 @@ GRIP_RESOLUTION: Final[float] = 0.01
 """`slots` measures the grasp width in units of this (rad) beside the unit-variance CAE embedding, so the width
 decides the nearest grasp and the embedding only between objects of about the same width (chosen on seed 0)."""
 _TIME_POINTS: Final[tuple[float, ...]] = (0.0, 0.25, 0.5, 0.75, 1.0)
+OBJECT_SIGNATURES: Final[tuple[str, ...]] = ("closing", "held")
+"""`slots`' object signature: `closing` (the default) the width in GRIP_RESOLUTION units and the embedding of the
+frame before the grip closes, nearest training episode; `held` the width in HELD_GRIP_RESOLUTION units and the mean
+embedding of the frames that hold the object, nearest object centroid (more robust to objects of one kind in other
+shades and sizes, issue 15's held-out layouts; chosen on tuning layouts 501-560, never on the evaluation ones)."""
+HELD_GRIP_RESOLUTION: Final[float] = 0.03
+"""`held` signature: the width unit (rad), chosen on the tuning layouts."""
+HELD_MARGIN: Final[float] = 0.05
+"""`held` signature: frames whose gripper opening is within this of its narrowest (rad) hold the object."""
 
 Slots = tuple[str, str | None, str]
 
@@ -68,6 +77,10 @@ class SlotConfig:
     n_estimators: int = setting(300, "Trees per slot ensemble", range=(1, 5000))
     colour_bins: int = setting(8, "Colour histogram bins per channel and third of the episode", range=(2, 64))
     seed: int = setting(0, "Seed of the tree ensembles", range=(0, 2**32 - 1))
+    object_signature: str = setting("closing", "slots: how the object is recognised (see OBJECT_SIGNATURES): closing "
+                                               "(the frame before the grip closes, nearest episode) or held (the "
+                                               "frames holding it, nearest object centroid)",
+                                    choices=OBJECT_SIGNATURES)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -131,14 +144,22 @@ def frame_summary(frames: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
     return np.concatenate([*points, f.mean(0), f.std(0), f.min(0), f.max(0), [float(t)]])
 
 
-def frame_grasp_signature(frames: npt.NDArray[Any], hand_std: float) -> npt.NDArray[np.float64]:
+def frame_grasp_signature(frames: npt.NDArray[Any], hand_std: float,
+                          signature: str = "closing") -> npt.NDArray[np.float64]:
     """(narrowest gripper opening in GRIP_RESOLUTION units, CAE embedding of the frame before the gripper closes
     most steeply; the first frame when it never falls by more than CLOSING_STEP in one frame). `hand_std` is the
-    standardizer's std of the gripper column, which turns its standardised values back into radians."""
+    standardizer's std of the gripper column, which turns its standardised values back into radians. With
+    signature `held`: (narrowest opening in HELD_GRIP_RESOLUTION units, mean embedding of the frames whose opening
+    is within HELD_MARGIN of the narrowest)."""
     f = _check_frames(frames)
     if not np.isfinite(hand_std) or hand_std <= 0:
         raise ValueError(f"hand_std: must be finite and > 0, got {hand_std}")
+    if signature not in OBJECT_SIGNATURES:
+        raise ValueError(f"signature: expected one of {list(OBJECT_SIGNATURES)}, got {signature!r}")
     hand = f[:, HAND_JOINT] * float(hand_std)  # rad, relative to the training mean
+    if signature == "held":
+        held = hand <= hand.min() + HELD_MARGIN
+        return np.concatenate([[hand.min() / HELD_GRIP_RESOLUTION], f[held, EMBEDDING_START:].mean(0)])
     steps = np.diff(hand)
     closing = int(np.argmin(steps)) if steps.size and steps.min() < -CLOSING_STEP else 0
     return np.concatenate([[hand.min() / GRIP_RESOLUTION], f[closing, EMBEDDING_START:]])
@@ -288,7 +309,7 @@ class SlotModel:
         f = _check_frames(frames)
         if f.shape[1] != self.input_dim:
             raise ValueError(f"frames: expected [T, {self.input_dim}], got {list(f.shape)}")
-        return frame_summary(f), frame_grasp_signature(f, self.hand_std)
+        return frame_summary(f), frame_grasp_signature(f, self.hand_std, self.config.object_signature)
 
     def predict_features(self, summary: npt.NDArray[np.float64], grasp: npt.NDArray[np.float64]) -> Slots:
         """(action, object | None, place) from an episode's (summary, grasp signature) features."""
@@ -331,9 +352,11 @@ class SlotModel:
     def artifact(self) -> tuple[dict[str, npt.NDArray[Any]], dict[str, Any]]:
         """(arrays for a safetensors file, JSON-able metadata): everything `slot_model_from` needs."""
         arrays = {**self.action.arrays("action"), **self.place.arrays("place")}
-        meta: dict[str, Any] = {"format": SLOT_MODEL_FORMAT, "variant": self.variant,
-                                "config": {"n_estimators": self.config.n_estimators,
-                                           "colour_bins": self.config.colour_bins, "seed": self.config.seed},
+        config: dict[str, Any] = {"n_estimators": self.config.n_estimators, "colour_bins": self.config.colour_bins,
+                                  "seed": self.config.seed}
+        if self.config.object_signature != "closing":  # only then: a default model's files stay as they were
+            config["object_signature"] = self.config.object_signature
+        meta: dict[str, Any] = {"format": SLOT_MODEL_FORMAT, "variant": self.variant, "config": config,
                                 "action_classes": list(self.action.classes), "place_classes": list(self.place.classes),
                                 "hand_std": self.hand_std}
         if self.object_trees is not None:
@@ -420,14 +443,18 @@ def fit_slot_model(features: Sequence[tuple[npt.NDArray[np.float64], npt.NDArray
     with_object = [i for i, t in enumerate(truths) if t[1] is not None and has_object(t[0])]
     width = int(np.asarray(features[0][1]).size)
     points = np.stack([features[i][1] for i in with_object]) if with_object else np.zeros((0, width))
-    return SlotModel(variant, config, action, place, None, points.astype(np.float64),
-                     tuple(str(truths[i][1]) for i in with_object), float(hand_std))
+    labels = tuple(str(truths[i][1]) for i in with_object)
+    if variant in FRAME_VARIANTS and config.object_signature == "held" and labels:
+        names = sorted(set(labels))  # one centroid per object
+        points = np.stack([points[[j for j, n in enumerate(labels) if n == name]].mean(0) for name in names])
+        labels = tuple(names)
+    return SlotModel(variant, config, action, place, None, points.astype(np.float64), labels, float(hand_std))
 
 
-def frame_features(frames: npt.NDArray[Any], hand_std: float) -> tuple[npt.NDArray[np.float64],
-                                                                      npt.NDArray[np.float64]]:
+def frame_features(frames: npt.NDArray[Any], hand_std: float, signature: str = "closing"
+                   ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """(frame_summary, frame_grasp_signature) of one action's standardised frames (the `slots` inputs)."""
-    return frame_summary(frames), frame_grasp_signature(frames, hand_std)
+    return frame_summary(frames), frame_grasp_signature(frames, hand_std, signature)
 
 
 # ----------------------------------------------------------------------------------------------------------

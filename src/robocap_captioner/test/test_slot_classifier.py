@@ -14,6 +14,7 @@ from robocap_captioner.slot_classifier import (
     EMBEDDING_START,
     GRIP_RESOLUTION,
     HAND_JOINT,
+    HELD_GRIP_RESOLUTION,
     SlotConfig,
     TreeEnsemble,
     episode_features,
@@ -141,6 +142,31 @@ def test_the_frame_model_names_objects_of_equal_width_and_saves_exactly(tmp_path
         model.predict(*_episode(np.random.default_rng(0), 0.1, (1, 2, 3)))
     with pytest.raises(ValueError, match=r"\[T, 22\]"):
         model.predict_frames(probe[0][:, :20])
+
+
+def test_held_signature_averages_the_holding_frames_and_keeps_one_centroid_per_object(tmp_path: Path) -> None:
+    """`held`: width in HELD_GRIP_RESOLUTION units and the mean embedding of the frames that hold the object; the
+    model stores one centroid per object, saves the choice, and a default model's files do not mention it."""
+    code = np.arange(10) / 10.0
+    frames = _frames(np.random.default_rng(1), 0.12, code)
+    frames[15:, EMBEDDING_START:] = code  # the frames holding the object show it
+    sig = frame_grasp_signature(frames, HAND_STD, "held")
+    np.testing.assert_allclose(sig, [0.12 / HELD_GRIP_RESOLUTION, *code], rtol=1e-5)
+    with pytest.raises(ValueError, match="signature"):
+        frame_grasp_signature(frames, HAND_STD, "middle")
+    train, truths = _frame_set(2)
+    cfg = SlotConfig(n_estimators=20, seed=3, object_signature="held")
+    model = fit_slot_model([frame_features(f, HAND_STD, "held") for f in train], truths, "slots", cfg, HAND_STD)
+    assert model.object_points is not None and len(model.object_labels) == len(set(t[1] for t in truths))
+    model.save(tmp_path / "held")
+    loaded = load_slot_model(tmp_path / "held")
+    assert loaded.config.object_signature == "held"
+    probe, _ = _frame_set(9)
+    assert [loaded.caption_frames(f) for f in probe] == [model.caption_frames(f) for f in probe]
+    default = fit_slot_model([frame_features(f, HAND_STD) for f in train], truths, "slots",
+                             SlotConfig(n_estimators=20, seed=3), HAND_STD)
+    default.save(tmp_path / "closing")
+    assert "object_signature" not in (tmp_path / "closing" / "slot_model.json").read_text()
 
 
 def test_format_1_models_load_with_their_image_variant(tmp_path: Path) -> None:

@@ -211,7 +211,7 @@ def slot_features(variant: str, episodes: Sequence[DatasetEpisode], config: Slot
     if encoder is None:
         raise ValueError(f"variant {variant!r} reads standardised frames: give the frame encoder")
     hand_std = float(encoder.scaler.std[HAND_JOINT])
-    return [frame_features(encoder.features(*episode_arrays(ep)), hand_std) for ep in episodes]
+    return [frame_features(encoder.features(*episode_arrays(ep)), hand_std, config.object_signature) for ep in episodes]
 
 
 def fit_slot_variant(variant: str, episodes: Sequence[DatasetEpisode], config: SlotConfig,
