@@ -2,7 +2,8 @@
 
     evaluate --heldout-train DIR --heldout-test DIR [--heldout-variants reference,slots,slots:held] [--out DIR]
 
-`slots:held` is `slots` with the `held` object signature (slot_classifier.OBJECT_SIGNATURES). Every variant trains
+`slots:held` is `slots` with the `held` object signature (slot_classifier.OBJECT_SIGNATURES), `slots:held+odometry`
+also with the dead-reckoned base path among its action and place features (SlotConfig.odometry). Every variant trains
 on all episodes of the training dataset (as a learning-curve point of that size does:
 `learning_curve.train_and_caption`) and captions every test episode. The test dataset must share no layout seed
 with the training one (`robocap_sim.generate_dataset --layout-seeds`; episodes without a layout seed are in the
@@ -30,20 +31,23 @@ _KEYS: Final[tuple[str, ...]] = ("fully_correct", "action_accuracy", "object_acc
                                  "corpus_bleu4", "grade_a-c")
 
 
-def parse_variant(token: str) -> tuple[str, str]:
-    """(variant, object signature) of a --heldout-variants entry: 'slots:held' -> ('slots', 'held'); ValueError for
-    an unknown one."""
+def parse_variant(token: str) -> tuple[str, str, bool]:
+    """(variant, object signature, odometry) of a --heldout-variants entry: 'slots:held' -> ('slots', 'held',
+    False), 'slots:held+odometry' -> ('slots', 'held', True); ValueError for an unknown one."""
     from robocap_captioner.seq2seq import VARIANTS
     from robocap_captioner.slot_classifier import FRAME_VARIANTS, OBJECT_SIGNATURES, SLOT_VARIANTS
 
-    variant, _, signature = token.partition(":")
-    signature = signature or "closing"
+    variant, _, options = token.partition(":")
+    parts = [p for p in options.split("+") if p]
+    odometry = "odometry" in parts
+    signatures = [p for p in parts if p != "odometry"]
+    signature = signatures[0] if len(signatures) == 1 else "closing"
     if variant not in (*VARIANTS, *SLOT_VARIANTS):
         raise ValueError(f"unknown variant {variant!r}; choose from {[*VARIANTS, *SLOT_VARIANTS]}")
-    if signature not in OBJECT_SIGNATURES or (signature != "closing" and variant not in FRAME_VARIANTS):
-        raise ValueError(f"{token!r}: only {'/'.join(FRAME_VARIANTS)} takes an object signature "
-                         f"({', '.join(OBJECT_SIGNATURES)})")
-    return variant, signature
+    if len(signatures) > 1 or signature not in OBJECT_SIGNATURES or (parts and variant not in FRAME_VARIANTS):
+        raise ValueError(f"{token!r}: only {'/'.join(FRAME_VARIANTS)} takes options, an object signature "
+                         f"({', '.join(OBJECT_SIGNATURES)}) and/or odometry, e.g. slots:held+odometry")
+    return variant, signature, odometry
 
 
 def combination(ep: DatasetEpisode) -> Combination:
@@ -97,9 +101,9 @@ def heldout_evaluation(train: Dataset, test: Dataset, variants: Sequence[str],
     rows: dict[str, Any] = {}
     runs: list[tuple[str, list[str], float]] = []
     for token in variants:
-        variant, signature = parse_variant(token)
+        variant, signature, odometry = parse_variant(token)
         for _, captions, seconds in train_and_caption(list(train.episodes), test_eps, [variant], config, config.seed,
-                                                      signature):
+                                                      signature, odometry):
             runs.append((token, captions, seconds))
     for variant, captions, seconds in runs:
         _, grades = score_captions([normalize_caption(c) for c in captions],
@@ -121,8 +125,16 @@ def heldout_evaluation(train: Dataset, test: Dataset, variants: Sequence[str],
     }
 
 
+def _shown(path: Path) -> str:
+    """The path relative to the working directory when inside it (reports carry no machine's absolute paths)."""
+    try:
+        return str(Path(path).relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
 def _describe(ds: Dataset) -> dict[str, Any]:
-    return {"dataset": str(ds.path), "generator_seed": ds.manifest.seed, "episodes": len(ds.episodes),
+    return {"dataset": _shown(ds.path), "generator_seed": ds.manifest.seed, "episodes": len(ds.episodes),
             "captions_per_episode": ds.manifest.caption_config.get("captions_per_episode"),
             "layout_seeds": layouts_of(ds), "generator_layout_seeds": ds.manifest.generator.get("layout_seeds"),
             "episodes_sha256": episodes_sha256(ds.manifest)}

@@ -25,6 +25,7 @@ safetensors + JSON, no pickle (the trees as arrays); prediction runs from those 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,6 +67,12 @@ HELD_GRIP_RESOLUTION: Final[float] = 0.03
 """`held` signature: the width unit (rad), chosen on the tuning layouts."""
 HELD_MARGIN: Final[float] = 0.05
 """`held` signature: frames whose gripper opening is within this of its narrowest (rad) hold the object."""
+ODOMETRY_PERIOD_S: Final[float] = 0.3
+"""Frame period the odometry features integrate the twist over (the observation period)."""
+ODOMETRY_WIDTH: Final[int] = 17
+"""Numbers `frame_odometry` adds: the farthest point (x, y, yaw), its distance and bearing, 4 poses in time."""
+TwistStats = tuple[tuple[float, float, float], tuple[float, float, float]]
+"""(mean, std) of the standardizer's 3 twist columns, which turn standardised twist back into m/s and rad/s."""
 
 Slots = tuple[str, str | None, str]
 
@@ -81,6 +88,9 @@ class SlotConfig:
                                                "(the frame before the grip closes, nearest episode) or held (the "
                                                "frames holding it, nearest object centroid)",
                                     choices=OBJECT_SIGNATURES)
+    odometry: bool = setting(False, "slots: add the base path dead-reckoned from the twist (in the start pose's "
+                                    "frame: where the robot went, so where the place is) to the action and place "
+                                    "features")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -163,6 +173,24 @@ def frame_grasp_signature(frames: npt.NDArray[Any], hand_std: float,
     steps = np.diff(hand)
     closing = int(np.argmin(steps)) if steps.size and steps.min() < -CLOSING_STEP else 0
     return np.concatenate([[hand.min() / GRIP_RESOLUTION], f[closing, EMBEDDING_START:]])
+
+
+def frame_odometry(frames: npt.NDArray[Any], twist: TwistStats) -> npt.NDArray[np.float64]:
+    """The base path dead-reckoned from standardised frames' twist (base frame vx, vy, wz, un-standardised with
+    `twist`), in the frame of the first pose: the farthest point from the start (x, y, yaw), its distance and
+    bearing, and the pose at 1/4, 1/2, 3/4 and the end of the action (ODOMETRY_WIDTH numbers)."""
+    f = _check_frames(frames)
+    mean, std = (np.asarray(v, np.float64) for v in twist)
+    tw = f[:, NUM_JOINTS:NUM_JOINTS + NUM_TWIST] * std + mean
+    yaw = np.cumsum(tw[:, 2]) * ODOMETRY_PERIOD_S
+    x = np.cumsum((tw[:, 0] * np.cos(yaw) - tw[:, 1] * np.sin(yaw)) * ODOMETRY_PERIOD_S)
+    y = np.cumsum((tw[:, 0] * np.sin(yaw) + tw[:, 1] * np.cos(yaw)) * ODOMETRY_PERIOD_S)
+    path = np.stack([x, y, yaw], axis=1)
+    dist = np.hypot(x, y)
+    far = path[int(np.argmax(dist))]
+    t = path.shape[0]
+    poses = [path[min(t - 1, round(q * (t - 1)))] for q in (0.25, 0.5, 0.75, 1.0)]
+    return np.concatenate([far, [dist.max(), math.atan2(far[1], far[0])], *poses])
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -281,6 +309,8 @@ class SlotModel:
     object_labels: tuple[str, ...] = ()
     hand_std: float = 1.0
     """slots: the frame encoder's standardizer std of the gripper column (see `frame_grasp_signature`)."""
+    twist_stats: TwistStats | None = None
+    """slots with config.odometry: the standardizer's twist (mean, std) (see `frame_odometry`)."""
 
     @property
     def reads_frames(self) -> bool:
@@ -290,7 +320,8 @@ class SlotModel:
     @property
     def input_dim(self) -> int:
         """Width of the frames it reads (0 for the episode variants)."""
-        return (self.action.input_width - 1) // (len(_TIME_POINTS) + 4) if self.reads_frames else 0
+        extra = ODOMETRY_WIDTH if self.config.odometry else 0
+        return (self.action.input_width - 1 - extra) // (len(_TIME_POINTS) + 4) if self.reads_frames else 0
 
     def predict(self, joints: npt.NDArray[Any], twist: npt.NDArray[Any], images: npt.NDArray[Any]) -> Slots:
         """(action, object | None, place) of one recorded episode (the episode variants)."""
@@ -309,7 +340,7 @@ class SlotModel:
         f = _check_frames(frames)
         if f.shape[1] != self.input_dim:
             raise ValueError(f"frames: expected [T, {self.input_dim}], got {list(f.shape)}")
-        return frame_summary(f), frame_grasp_signature(f, self.hand_std, self.config.object_signature)
+        return frame_features(f, self.hand_std, self.config.object_signature, self.twist_stats)
 
     def predict_features(self, summary: npt.NDArray[np.float64], grasp: npt.NDArray[np.float64]) -> Slots:
         """(action, object | None, place) from an episode's (summary, grasp signature) features."""
@@ -356,6 +387,8 @@ class SlotModel:
                                   "seed": self.config.seed}
         if self.config.object_signature != "closing":  # only then: a default model's files stay as they were
             config["object_signature"] = self.config.object_signature
+        if self.config.odometry:
+            config["odometry"] = True
         meta: dict[str, Any] = {"format": SLOT_MODEL_FORMAT, "variant": self.variant, "config": config,
                                 "action_classes": list(self.action.classes), "place_classes": list(self.place.classes),
                                 "hand_std": self.hand_std}
@@ -365,6 +398,8 @@ class SlotModel:
         if self.object_points is not None:
             arrays["object_points"] = self.object_points
             meta["object_labels"] = list(self.object_labels)
+        if self.twist_stats is not None:
+            meta["twist_mean"], meta["twist_std"] = (list(v) for v in self.twist_stats)
         return {k: np.ascontiguousarray(v) for k, v in arrays.items()}, meta
 
     def save(self, directory: str | Path) -> None:
@@ -397,9 +432,15 @@ def slot_model_from(arrays: dict[str, npt.NDArray[Any]], meta: dict[str, Any]) -
     hand_std = float(meta.get("hand_std", 1.0))
     if not np.isfinite(hand_std) or hand_std <= 0:
         raise ValueError(f"hand_std: must be finite and > 0, got {hand_std}")
+    twist: TwistStats | None = None
+    if config.odometry:
+        mean, std = (tuple(float(v) for v in meta[k]) for k in ("twist_mean", "twist_std"))
+        if len(mean) != NUM_TWIST or len(std) != NUM_TWIST or not all(np.isfinite([*mean, *std])) or min(std) <= 0:
+            raise ValueError(f"twist_mean/twist_std: expected {NUM_TWIST} finite numbers each (std > 0)")
+        twist = (mean, std)  # type: ignore[assignment]
     model = SlotModel(variant, config, TreeEnsemble.from_arrays(arrays, "action", meta["action_classes"]),
                       TreeEnsemble.from_arrays(arrays, "place", meta["place_classes"]), trees,
-                      None if points is None else points.astype(np.float64), labels, hand_std)
+                      None if points is None else points.astype(np.float64), labels, hand_std, twist)
     if model.reads_frames and (model.input_dim <= EMBEDDING_START or model.object_points is None
                                or model.object_points.shape[1] != model.input_dim - EMBEDDING_START + 1):
         raise ValueError(f"trees read {model.action.input_width} numbers and object points have "
@@ -425,12 +466,15 @@ def episode_features(joints: npt.NDArray[Any], twist: npt.NDArray[Any], images: 
 
 def fit_slot_model(features: Sequence[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]],
                    truths: Sequence[Slots], variant: str, config: SlotConfig = SlotConfig(),
-                   hand_std: float = 1.0) -> SlotModel:
+                   hand_std: float = 1.0, twist_stats: TwistStats | None = None) -> SlotModel:
     """Fit `variant` on the training episodes' (summary, grasp signature) features and their truths: for
     `reference` and `slots_image` their `episode_features`, for `slots` the `frame_features` of their standardised
-    frames with `hand_std` (which the model keeps, to compute the same features when it predicts)."""
+    frames with `hand_std` (which the model keeps, to compute the same features when it predicts; with
+    config.odometry also `twist_stats`)."""
     if variant not in SLOT_VARIANTS:
         raise ValueError(f"variant: expected one of {list(SLOT_VARIANTS)}, got {variant!r}")
+    if variant in FRAME_VARIANTS and config.odometry and twist_stats is None:
+        raise ValueError("config.odometry: give twist_stats (the standardizer's twist mean and std)")
     if len(features) != len(truths) or not features:
         raise ValueError(f"features and truths: {len(features)} episodes, {len(truths)} truths (need >= 1 each)")
     x = np.stack([f[0] for f in features])
@@ -448,13 +492,18 @@ def fit_slot_model(features: Sequence[tuple[npt.NDArray[np.float64], npt.NDArray
         names = sorted(set(labels))  # one centroid per object
         points = np.stack([points[[j for j, n in enumerate(labels) if n == name]].mean(0) for name in names])
         labels = tuple(names)
-    return SlotModel(variant, config, action, place, None, points.astype(np.float64), labels, float(hand_std))
+    return SlotModel(variant, config, action, place, None, points.astype(np.float64), labels, float(hand_std),
+                     twist_stats if variant in FRAME_VARIANTS and config.odometry else None)
 
 
-def frame_features(frames: npt.NDArray[Any], hand_std: float, signature: str = "closing"
-                   ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """(frame_summary, frame_grasp_signature) of one action's standardised frames (the `slots` inputs)."""
-    return frame_summary(frames), frame_grasp_signature(frames, hand_std, signature)
+def frame_features(frames: npt.NDArray[Any], hand_std: float, signature: str = "closing",
+                   twist_stats: TwistStats | None = None) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """(frame_summary, frame_grasp_signature) of one action's standardised frames (the `slots` inputs); with
+    `twist_stats`, the summary is followed by `frame_odometry`."""
+    summary = frame_summary(frames)
+    if twist_stats is not None:
+        summary = np.concatenate([summary, frame_odometry(frames, twist_stats)])
+    return summary, frame_grasp_signature(frames, hand_std, signature)
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from robocap_captioner import evaluate
-from robocap_captioner.heldout_layouts import combination
+from robocap_captioner.heldout_layouts import combination, parse_variant
 from robocap_data.dataset import load_dataset
 from robocap_testing.episodes import write_synthetic_dataset
 
@@ -57,3 +57,13 @@ def test_bad_heldout_splits_are_one_line_errors(data: tuple[Path, Path, Path], t
     assert info.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith(needle) and err.count("\n") == 1
+
+
+def test_variant_tokens() -> None:
+    assert parse_variant("slots") == ("slots", "closing", False)
+    assert parse_variant("slots:held") == ("slots", "held", False)
+    assert parse_variant("slots:held+odometry") == ("slots", "held", True)
+    assert parse_variant("implicit") == ("implicit", "closing", False)
+    for bad in ("slotz", "reference:held", "slots:middle", "slots:held+closing"):
+        with pytest.raises(ValueError):
+            parse_variant(bad)

@@ -21,6 +21,7 @@ from robocap_captioner.slot_classifier import (
     fit_slot_model,
     frame_features,
     frame_grasp_signature,
+    frame_odometry,
     frame_summary,
     grasp_signature,
     load_slot_model,
@@ -167,6 +168,32 @@ def test_held_signature_averages_the_holding_frames_and_keeps_one_centroid_per_o
                              SlotConfig(n_estimators=20, seed=3), HAND_STD)
     default.save(tmp_path / "closing")
     assert "object_signature" not in (tmp_path / "closing" / "slot_model.json").read_text()
+
+
+def test_odometry_dead_reckons_the_base_path_and_round_trips(tmp_path: Path) -> None:
+    """Driving 0.5 m/s straight for 10 frames, turning back in place, driving back: the farthest point is 1.5 m
+    ahead, the end near the start facing back; an odometry model saves its twist statistics and answers alike."""
+    stats = ((0.1, 0.0, 0.0), (0.5, 0.2, 1.0))
+    f = np.zeros((30, 22), np.float32)
+    f[:, 9] = (0.0 - 0.1) / 0.5
+    f[:10, 9] = (0.5 - 0.1) / 0.5
+    f[10:20, 11] = np.pi / (10 * 0.3)
+    f[20:, 9] = (0.5 - 0.1) / 0.5
+    odo = frame_odometry(f, stats)
+    np.testing.assert_allclose(odo[:2], [1.5, 0.0], atol=1e-6)
+    np.testing.assert_allclose(odo[3], 1.5, atol=1e-6)
+    np.testing.assert_allclose(odo[-3:], [0.0, 0.0, np.pi], atol=1e-5)
+    train, truths = _frame_set(2)
+    cfg = SlotConfig(n_estimators=10, seed=3, object_signature="held", odometry=True)
+    with pytest.raises(ValueError, match="twist_stats"):
+        fit_slot_model([frame_features(x, HAND_STD) for x in train], truths, "slots", cfg, HAND_STD)
+    feats = [frame_features(x, HAND_STD, "held", stats) for x in train]
+    model = fit_slot_model(feats, truths, "slots", cfg, HAND_STD, stats)
+    assert model.input_dim == 22 and model.twist_stats == stats
+    model.save(tmp_path / "m")
+    loaded = load_slot_model(tmp_path / "m")
+    probe, _ = _frame_set(9)
+    assert [loaded.caption_frames(x) for x in probe] == [model.caption_frames(x) for x in probe]
 
 
 def test_format_1_models_load_with_their_image_variant(tmp_path: Path) -> None:

@@ -46,6 +46,7 @@ from robocap_captioner.slot_classifier import (
     HAND_JOINT,
     SlotConfig,
     SlotModel,
+    TwistStats,
     episode_features,
     fit_slot_model,
     frame_features,
@@ -55,6 +56,7 @@ from robocap_data.dataset import Dataset, DatasetEpisode
 from robocap_data.language.tokens import normalize_caption
 from robocap_segmenter.bpe import BPEConfig
 from robocap_segmenter.frame_encoder import FrameEncoder, fit_frame_encoder
+from robocap_segmenter.frame_features import NUM_JOINTS, NUM_TWIST
 from robocap_segmenter.quantizer import choose_k_by_elbow, elbow_curve
 
 
@@ -211,15 +213,26 @@ def slot_features(variant: str, episodes: Sequence[DatasetEpisode], config: Slot
     if encoder is None:
         raise ValueError(f"variant {variant!r} reads standardised frames: give the frame encoder")
     hand_std = float(encoder.scaler.std[HAND_JOINT])
-    return [frame_features(encoder.features(*episode_arrays(ep)), hand_std, config.object_signature) for ep in episodes]
+    twist = twist_stats(encoder) if config.odometry else None
+    return [frame_features(encoder.features(*episode_arrays(ep)), hand_std, config.object_signature, twist)
+            for ep in episodes]
+
+
+def twist_stats(encoder: FrameEncoder) -> TwistStats:
+    """The standardizer's (mean, std) of the twist columns (what slots' odometry features un-standardise with)."""
+    cols = slice(NUM_JOINTS, NUM_JOINTS + NUM_TWIST)
+    mean, std = (tuple(float(v) for v in np.asarray(a, np.float64)[cols]) for a in (encoder.scaler.mean,
+                                                                                   encoder.scaler.std))
+    return mean, std  # type: ignore[return-value]
 
 
 def fit_slot_variant(variant: str, episodes: Sequence[DatasetEpisode], config: SlotConfig,
                      encoder: FrameEncoder | None = None) -> SlotModel:
     """`variant` fitted on `episodes` (for `slots`, on frames through `encoder`)."""
     hand_std = float(encoder.scaler.std[HAND_JOINT]) if encoder is not None else 1.0
+    twist = twist_stats(encoder) if encoder is not None and config.odometry else None
     return fit_slot_model(slot_features(variant, episodes, config, encoder), [truth_of(ep) for ep in episodes],
-                          variant, config, hand_std)
+                          variant, config, hand_std, twist)
 
 
 def run_slot_variant(dataset: Dataset, folds: Sequence[Fold], variant: str,
@@ -247,10 +260,11 @@ def run_slot_variant(dataset: Dataset, folds: Sequence[Fold], variant: str,
             ids = [*fit_ids, *f.test]
             features = dict(zip(ids, slot_features(variant, [eps[i] for i in ids], cfg, encoder), strict=True))
             hand_std = float(encoder.scaler.std[HAND_JOINT])
+            twist = twist_stats(encoder) if cfg.odometry else None
         else:
-            features, hand_std = shared, 1.0
+            features, hand_std, twist = shared, 1.0, None
         model = fit_slot_model([features[i] for i in fit_ids], [truth_of(eps[i]) for i in fit_ids], variant, cfg,
-                               hand_std)
+                               hand_std, twist)
         fold_caps = [template_caption(*model.predict_features(*features[i])) for i in f.test]
         m, _ = score_captions([normalize_caption(c) for c in fold_caps], [reference_tokens(eps[i]) for i in f.test],
                               [truth_of(eps[i]) for i in f.test])
