@@ -1,7 +1,7 @@
 """The robocap graph with a stock ROS 2 Jazzy: `ros2 launch robocap_captioner robocap.launch.py [name:=value ...]`.
 
     ros2 launch robocap_captioner robocap.launch.py                       # simulator + segmenter + captioner
-    ros2 launch robocap_captioner robocap.launch.py sim:=false            # beside a real robot (its own topics)
+    ros2 launch robocap_captioner robocap.launch.py sim:=false intake_poll_period_s:=0.1   # beside a real robot
     ros2 launch robocap_captioner robocap.launch.py namespace:=/robot2 seed:=3 num_actions:=10 speed_factor:=3.0
     ros2 launch robocap_captioner robocap.launch.py --show-args
 
@@ -33,6 +33,8 @@ ARGUMENTS = (
     ("speed_factor", "1.0", "Simulator: simulated seconds per wall second.", float),
     ("model", "", "Model bundle directory for segmenter and captioner (empty: the shipped default).", str),
     ("use_boundary_topic", "true", "Segmenter: close actions on the executive's boundary hints.", bool),
+    ("intake_poll_period_s", "0.0", "Segmenter: > 0 takes joint states and base velocities in batches (0.1 for a "
+                                    "real robot's 50-1000 Hz joint_states; 0: one executor wake-up each).", float),
     ("beam_size", "5", "Captioner: beam width of caption decoding (1 = greedy).", int),
 )
 
@@ -56,7 +58,8 @@ def generate_launch_description() -> LaunchDescription:
         Node(package="robocap_segmenter", executable="node", name="robocap_segmenter", namespace=namespace,
              output="screen",
              parameters=[params, {"model": _value("model", str),
-                                  "use_boundary_topic": _value("use_boundary_topic", bool)}]),
+                                  "use_boundary_topic": _value("use_boundary_topic", bool),
+                                  "intake_poll_period_s": _value("intake_poll_period_s", float)}]),
         Node(package="robocap_captioner", executable="node", name="robocap_captioner", namespace=namespace,
              output="screen",
              parameters=[params, {"model": _value("model", str), "beam_size": _value("beam_size", int)}]),

@@ -92,6 +92,8 @@ class SegmenterNodeConfig:
 
 
 _NO_IMAGE = np.zeros((0, 0, 3), dtype=np.uint8)
+JOINT_RATE_HINT_HZ = 20.0
+"""Joint states faster than this, handled one wake-up each, get a hint to set intake_poll_period_s."""
 
 
 class _TakenByTheNode(CallbackGroup):
@@ -143,6 +145,9 @@ class SegmenterNode(Node):
         self._frames = 0
         self._frame_cpu_s = 0.0
         self._process_cpu_start: float | None = None
+        self._joint_messages = 0
+        self._joint_rate_since: tuple[float, int] | None = None  # (wall s, joint states) of the last rate check
+        self._rate_hint_given = False
         self._lost_reported: Counter[str] = Counter()
         self._awaiting_caption: dict[int, float] = {}
         self._uncaptioned = 0
@@ -286,6 +291,7 @@ class SegmenterNode(Node):
 
     def _on_joints(self, msg: JointState) -> list[Frame]:
         frames = self._intake.joint_state(msg, self._source_ns)
+        self._joint_messages += 1
         self._check_joint_coverage(msg)
         return frames
 
@@ -403,8 +409,23 @@ class SegmenterNode(Node):
             f"{len(action.tokens)} tokens"
         )
 
+    def _check_joint_rate(self, now: float) -> None:
+        """Once: a hint to batch the intake when joint states come fast and each one wakes the executor."""
+        if self._polled or self._rate_hint_given:
+            return
+        if self._joint_rate_since is not None and now - self._joint_rate_since[0] >= 5.0:
+            rate = (self._joint_messages - self._joint_rate_since[1]) / (now - self._joint_rate_since[0])
+            if rate > JOINT_RATE_HINT_HZ:
+                self._rate_hint_given = True
+                self.get_logger().warning(
+                    f"joint states arrive at {rate:.0f} Hz and each wakes the executor (about 1 ms of CPU each): "
+                    "-p intake_poll_period_s:=0.1 takes them in batches (docs/OWN_ROBOT.md)")
+        if self._joint_rate_since is None or now - self._joint_rate_since[0] >= 5.0:
+            self._joint_rate_since = (now, self._joint_messages)
+
     def _check_health(self) -> None:
         now = time.monotonic()
+        self._check_joint_rate(now)
         if (self._last_frame_wall is not None and not self._stalled
                 and now - self._last_frame_wall > self.config.stall_timeout_s):
             self._stalled = True
