@@ -17,6 +17,7 @@ Writes JSON and a markdown table (beside --out).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import tempfile
@@ -128,7 +129,7 @@ def markdown(summary: dict[str, dict[str, Any]], seeds: Sequence[int], runs: Seq
               "A resampled stream forms a tick's frame only once every source has a later sample (the camera's "
               "next image), which is the difference. Segmenter CPU: the whole node process (rclpy executor, message "
               "conversion, intake, encoder, publishing) per frame formed, from its /diagnostics.", ""]
-    if not {"lockstep", "robot_like"} <= set(summary):
+    if "lockstep" not in summary or len(summary) < 2:
         return "\n".join(lines) + "\n"
     lines += ["Actions where the two modes' captions differ:", ""]
     lockstep = {(r["seed"], i): o for r in runs if r["mode"] == "lockstep" for i, o in enumerate(r["outcomes"])}
@@ -148,6 +149,57 @@ def markdown(summary: dict[str, dict[str, Any]], seeds: Sequence[int], runs: Seq
     return "\n".join(lines) + "\n"
 
 
+def lockstep_runs(accuracy_json: Path, seeds: Sequence[int]) -> list[dict[str, Any]]:
+    """bench_accuracy's hints pass (lockstep topics, hints on, x5) on `seeds`, as this benchmark's lockstep runs."""
+    data = json.loads(accuracy_json.read_text())
+    speed = float(data.get("config", {}).get("speed_factor", MODES["lockstep"]["speed_factor"]))
+    runs = []
+    for seed in seeds:
+        rows = sorted((r for r in data["rows"] if r["pass"] == "hints" and r["seed"] == seed),
+                      key=lambda r: r["index"])
+        if not rows:
+            continue
+        latency = [r["latency_wall_ms"] / 1000 for r in rows if r.get("latency_wall_ms") is not None]
+        runs.append({
+            "mode": "lockstep", "seed": seed, "speed_factor": speed, "from": str(accuracy_json),
+            "actions": len(rows), "captioned": sum(r["live"] is not None for r in rows),
+            "fully_right": sum(r["live_grade"] == "a" for r in rows),
+            # lockstep with hints: the ground truth goes out with the action's last frame, the closing frame
+            "latency_wall_s": latency, "latency_after_closing_frame_s": latency,
+            "outcomes": [{"truth": r["truth"], "caption": r["live"], "correct": r["live_grade"] == "a"}
+                         for r in rows]})
+    return runs
+
+
+def merged_runs(files: Sequence[Path], accuracy_json: Path | None) -> tuple[list[int], list[dict[str, Any]]]:
+    """The runs of earlier outputs of this benchmark (e.g. one per seed), plus lockstep runs from bench_accuracy
+    on the same seeds; every run is kept, also a seed run twice."""
+    runs: list[dict[str, Any]] = []
+    for path in files:
+        runs += [{**r, "from": str(path)} for r in json.loads(path.read_text())["runs"]]
+    seeds = sorted({int(r["seed"]) for r in runs})
+    if accuracy_json is not None:
+        runs = lockstep_runs(accuracy_json, seeds) + [r for r in runs if r["mode"] != "lockstep"]
+    return seeds, runs
+
+
+def per_seed_lines(runs: Sequence[dict[str, Any]]) -> list[str]:
+    """One line per run: what it captioned, its latencies and the segmenter's CPU."""
+    lines = ["Per run:", ""]
+    for r in runs:
+        lat = percentiles(r["latency_wall_s"], digits=4)
+        closing = percentiles(r.get("latency_after_closing_frame_s", []), digits=4)
+        cpu = r.get("segmenter_process_cpu_ms_per_frame")
+        extra = "" if closing["p95"] is None else f", after closing frame p95 {1000 * closing['p95']:.0f} ms"
+        extra += "" if cpu is None else f", segmenter {cpu:.1f} ms CPU/frame"
+        dropped = r.get("segmenter_dropped_frames")
+        extra += f", dropped frames {dropped}" if dropped else ""
+        p95 = "-" if lat["p95"] is None else f"{1000 * lat['p95']:.0f} ms"
+        lines.append(f"- {r['mode']} seed {r['seed']}: {r['fully_right']}/{r['actions']} fully right, "
+                     f"{r['captioned']} captioned; latency p95 {p95}{extra}")
+    return [*lines, ""]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bench_robot_like", description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", default=",".join(map(str, SEEDS)), help="simulator seeds, comma-separated")
@@ -156,7 +208,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="modes to run, comma-separated (default both; lockstep alone is bench_accuracy's hints "
                              "pass at the same speed)")
     parser.add_argument("--out", type=Path, default=Path("docs/results/bench/robot_like.json"))
+    parser.add_argument("--merge", type=Path, nargs="+", metavar="JSON",
+                        help="run nothing: pool earlier outputs of this benchmark (e.g. one per seed) into --out")
+    parser.add_argument("--lockstep-from", type=Path, metavar="ACCURACY_JSON",
+                        help="with --merge: lockstep rows from bench_accuracy's JSON (its hints pass) on the seeds")
     args = parser.parse_args(argv)
+    if args.merge:
+        missing = [str(p) for p in [*args.merge, *([args.lockstep_from] if args.lockstep_from else [])]
+                   if not p.is_file()]
+        if missing:
+            parser.error(f"--merge/--lockstep-from: no such file {', '.join(missing)}")
+        seeds, runs = merged_runs(args.merge, args.lockstep_from)
+        return _write(args.out, seeds, runs, sorted(dict.fromkeys(r["mode"] for r in runs)), 0,
+                      "bench_robot_like " + " ".join(sys.argv[1:] if argv is None else argv))
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     if not modes or any(m not in MODES for m in modes):
         parser.error(f"--modes: some of {','.join(MODES)}, got {args.modes!r}")
@@ -177,15 +241,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"{mode} seed {seed}: {run['fully_right']}/{run['actions']} fully right, "
                       f"{run['captioned']} captioned, {run['wall_s']:.0f} s", flush=True)
                 runs.append(run)
+    return _write(args.out, seeds, runs, modes, args.actions,
+                  "bench_robot_like " + " ".join(sys.argv[1:] if argv is None else argv))
+
+
+def _write(out: Path, seeds: Sequence[int], runs: Sequence[dict[str, Any]], modes: Sequence[str], actions: int,
+           command: str) -> int:
     summary = summarize(runs)
-    text = markdown(summary, seeds, runs)
+    text = markdown(summary, seeds, runs) + "\n" + "\n".join(per_seed_lines(runs))
     print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(args.out, {"benchmark": "bench_robot_like", "seeds": seeds, "actions_per_seed": args.actions,
-                                 "modes": modes, "summary": summary, "runs": runs,
-                                 "command": "bench_robot_like " + " ".join(sys.argv[1:] if argv is None else argv)})
-    atomic_write_text(args.out.with_suffix(".md"), text)
-    print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out, {"benchmark": "bench_robot_like", "seeds": list(seeds), "actions_per_seed": actions,
+                            "modes": list(modes), "summary": summary, "runs": list(runs), "command": command})
+    atomic_write_text(out.with_suffix(".md"), text)
+    print(f"wrote {out} and {out.with_suffix('.md')}")
     return 0
 
 
