@@ -116,8 +116,10 @@ bench-end-live: build
 	    $(if $(DATASET),--end-pose-dataset $(DATASET))
 
 # Live accuracy and latency on robot-like streams (50 Hz joints and odometry, 15 Hz 640x480 camera) vs lockstep
-# topics, same seeds. SEEDS=, ACTIONS= and MODES= (lockstep,robot_like) narrow it (default 2 seeds x 40 actions per
-# mode; robot-like runs at x2: 170-220 s per 10 actions on 2 cores on a loaded day, 2026-12-20).
+# topics, same seeds. SEEDS=, ACTIONS= and MODES= (lockstep,robot_like,robot_like_batched) narrow it (default 2 seeds
+# x 40 actions per mode; `python -m robocap_captioner.bench_robot_like --merge A.json B.json --lockstep-from
+# docs/results/bench/accuracy.json` pools runs made one seed at a time; robot-like runs at x2: 170-220 s per 10
+# actions on 2 cores on a loaded day, 2026-12-20).
 bench-robot-like: build
 	$(ENV)
 	python -m robocap_captioner.bench_robot_like $(if $(SEEDS),--seeds $(SEEDS)) $(if $(ACTIONS),--actions $(ACTIONS)) \
