@@ -3,7 +3,9 @@
     evaluate --heldout-train DIR --heldout-test DIR [--heldout-variants reference,slots,slots:held] [--out DIR]
 
 `slots:held` is `slots` with the `held` object signature (slot_classifier.OBJECT_SIGNATURES), `slots:held+odometry`
-also with the dead-reckoned base path among its action and place features (SlotConfig.odometry). Every variant trains
+also with the dead-reckoned base path among its action and place features (SlotConfig.odometry); `+whiten` compares
+object signatures by their within-object Mahalanobis distance (SlotConfig.object_whiten), `+view` adds the frame
+at the farthest point of that path (SlotConfig.place_view, needs odometry). Every variant trains
 on all episodes of the training dataset (as a learning-curve point of that size does:
 `learning_curve.train_and_caption`) and captions every test episode. The test dataset must share no layout seed
 with the training one (`robocap_sim.generate_dataset --layout-seeds`; episodes without a layout seed are in the
@@ -31,23 +33,34 @@ _KEYS: Final[tuple[str, ...]] = ("fully_correct", "action_accuracy", "object_acc
                                  "corpus_bleu4", "grade_a-c")
 
 
-def parse_variant(token: str) -> tuple[str, str, bool]:
-    """(variant, object signature, odometry) of a --heldout-variants entry: 'slots:held' -> ('slots', 'held',
-    False), 'slots:held+odometry' -> ('slots', 'held', True); ValueError for an unknown one."""
+SLOT_FLAGS: Final[dict[str, str]] = {"odometry": "odometry", "whiten": "object_whiten", "view": "place_view"}
+"""--heldout-variants option words of `slots` and the SlotConfig flag each sets."""
+
+
+def parse_variant(token: str) -> tuple[str, dict[str, Any]]:
+    """(variant, SlotConfig options) of a --heldout-variants entry: 'slots:held' -> ('slots', {'object_signature':
+    'held'}), 'slots:held+odometry+whiten+view' -> ('slots', {'object_signature': 'held', 'odometry': True,
+    'object_whiten': True, 'place_view': True}) (see SLOT_FLAGS); ValueError for an unknown one."""
     from robocap_captioner.seq2seq import VARIANTS
-    from robocap_captioner.slot_classifier import FRAME_VARIANTS, OBJECT_SIGNATURES, SLOT_VARIANTS
+    from robocap_captioner.slot_classifier import FRAME_VARIANTS, OBJECT_SIGNATURES, SLOT_VARIANTS, SlotConfig
 
     variant, _, options = token.partition(":")
     parts = [p for p in options.split("+") if p]
-    odometry = "odometry" in parts
-    signatures = [p for p in parts if p != "odometry"]
-    signature = signatures[0] if len(signatures) == 1 else "closing"
+    signatures = [p for p in parts if p not in SLOT_FLAGS]
     if variant not in (*VARIANTS, *SLOT_VARIANTS):
         raise ValueError(f"unknown variant {variant!r}; choose from {[*VARIANTS, *SLOT_VARIANTS]}")
-    if len(signatures) > 1 or signature not in OBJECT_SIGNATURES or (parts and variant not in FRAME_VARIANTS):
+    if len(signatures) > 1 or any(s not in OBJECT_SIGNATURES for s in signatures) or len(set(parts)) != len(parts) \
+            or (parts and variant not in FRAME_VARIANTS):
         raise ValueError(f"{token!r}: only {'/'.join(FRAME_VARIANTS)} takes options, an object signature "
-                         f"({', '.join(OBJECT_SIGNATURES)}) and/or odometry, e.g. slots:held+odometry")
-    return variant, signature, odometry
+                         f"({', '.join(OBJECT_SIGNATURES)}) and/or {', '.join(SLOT_FLAGS)}, e.g. "
+                         "slots:held+odometry")
+    found: dict[str, Any] = {"object_signature": signatures[0]} if signatures else {}
+    found.update({SLOT_FLAGS[p]: True for p in parts if p in SLOT_FLAGS})
+    try:
+        SlotConfig(**found)
+    except ValueError as e:
+        raise ValueError(f"{token!r}: {e}") from None
+    return variant, found
 
 
 def combination(ep: DatasetEpisode) -> Combination:
@@ -101,9 +114,9 @@ def heldout_evaluation(train: Dataset, test: Dataset, variants: Sequence[str],
     rows: dict[str, Any] = {}
     runs: list[tuple[str, list[str], float]] = []
     for token in variants:
-        variant, signature, odometry = parse_variant(token)
+        variant, options = parse_variant(token)
         for _, captions, seconds in train_and_caption(list(train.episodes), test_eps, [variant], config, config.seed,
-                                                      signature, odometry):
+                                                      options):
             runs.append((token, captions, seconds))
     for variant, captions, seconds in runs:
         _, grades = score_captions([normalize_caption(c) for c in captions],

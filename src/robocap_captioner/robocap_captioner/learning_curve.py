@@ -22,7 +22,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Final
 
@@ -78,12 +78,11 @@ def _score(captions: Sequence[str], test: Sequence[DatasetEpisode]) -> dict[str,
 
 
 def train_and_caption(chosen: Sequence[DatasetEpisode], test_eps: Sequence[DatasetEpisode], variants: Sequence[str],
-                      config: ExperimentConfig, seed: int,
-                      object_signature: str = "closing", odometry: bool = False
+                      config: ExperimentConfig, seed: int, slot_options: Mapping[str, Any] | None = None
                       ) -> list[tuple[str, list[str], float]]:
     """Train each of `variants` on the `chosen` episodes as a curve point does (module docstring) and caption every
-    test episode: (variant, captions, seconds) in the order seq2seq variants, then slot variants (`slots` with
-    `object_signature` and `odometry`, see slot_classifier.SlotConfig)."""
+    test episode: (variant, captions, seconds) in the order seq2seq variants, then slot variants (with the
+    SlotConfig fields `slot_options`, e.g. {"object_signature": "held", "odometry": True})."""
     out: list[tuple[str, list[str], float]] = []
     seq2seq = [v for v in variants if v in VARIANTS]
     if seq2seq:
@@ -103,7 +102,7 @@ def train_and_caption(chosen: Sequence[DatasetEpisode], test_eps: Sequence[Datas
             caps = [decode(model, e.inputs(variant), vocab, config.decode.beam_size, config.decode.length_penalty).text
                     for e in test_enc]
             out.append((variant, caps, shared + time.perf_counter() - t))
-    slot_config = SlotConfig(seed=seed, object_signature=object_signature, odometry=odometry)
+    slot_config = SlotConfig(**{**dict(slot_options or {}), "seed": seed})
     for variant in (v for v in variants if v in SLOT_VARIANTS):
         t = time.perf_counter()
         if variant in FRAME_VARIANTS:

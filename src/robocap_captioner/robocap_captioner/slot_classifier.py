@@ -71,6 +71,9 @@ ODOMETRY_PERIOD_S: Final[float] = 0.3
 """Frame period the odometry features integrate the twist over (the observation period)."""
 ODOMETRY_WIDTH: Final[int] = 17
 """Numbers `frame_odometry` adds: the farthest point (x, y, yaw), its distance and bearing, 4 poses in time."""
+OBJECT_SHRINKAGE: Final[float] = 0.25
+"""`object_whiten`: the pooled within-object covariance is shrunk this far towards its diagonal (0: none, 1: only
+the per-dimension variances); chosen on the tuning layouts 501-560 (0.1-0.5 gave the same object accuracy)."""
 TwistStats = tuple[tuple[float, float, float], tuple[float, float, float]]
 """(mean, std) of the standardizer's 3 twist columns, which turn standardised twist back into m/s and rad/s."""
 
@@ -91,9 +94,18 @@ class SlotConfig:
     odometry: bool = setting(False, "slots: add the base path dead-reckoned from the twist (in the start pose's "
                                     "frame: where the robot went, so where the place is) to the action and place "
                                     "features")
+    object_whiten: bool = setting(False, "slots: compare object signatures by the Mahalanobis distance of the "
+                                         "training objects' pooled within-object covariance (shrunk by "
+                                         "OBJECT_SHRINKAGE), so the width and each embedding dimension count by how "
+                                         "much they vary within one object, not by their units")
+    place_view: bool = setting(False, "slots: also add the whole frame (joints, twist, camera embedding) at the "
+                                      "farthest point of the dead-reckoned base path (what the robot saw where it "
+                                      "went) to the action and place features; needs odometry")
 
     def __post_init__(self) -> None:
         validate(self)
+        if self.place_view and not self.odometry:
+            raise ValueError("place_view: needs odometry (the farthest point of the dead-reckoned path)")
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -175,22 +187,59 @@ def frame_grasp_signature(frames: npt.NDArray[Any], hand_std: float,
     return np.concatenate([[hand.min() / GRIP_RESOLUTION], f[closing, EMBEDDING_START:]])
 
 
-def frame_odometry(frames: npt.NDArray[Any], twist: TwistStats) -> npt.NDArray[np.float64]:
-    """The base path dead-reckoned from standardised frames' twist (base frame vx, vy, wz, un-standardised with
-    `twist`), in the frame of the first pose: the farthest point from the start (x, y, yaw), its distance and
-    bearing, and the pose at 1/4, 1/2, 3/4 and the end of the action (ODOMETRY_WIDTH numbers)."""
-    f = _check_frames(frames)
+def _dead_reckon(f: npt.NDArray[np.float64], twist: TwistStats) -> npt.NDArray[np.float64]:
+    """[T, 3] (x, y, yaw) of the base after each frame, integrated from the un-standardised twist columns."""
     mean, std = (np.asarray(v, np.float64) for v in twist)
     tw = f[:, NUM_JOINTS:NUM_JOINTS + NUM_TWIST] * std + mean
     yaw = np.cumsum(tw[:, 2]) * ODOMETRY_PERIOD_S
     x = np.cumsum((tw[:, 0] * np.cos(yaw) - tw[:, 1] * np.sin(yaw)) * ODOMETRY_PERIOD_S)
     y = np.cumsum((tw[:, 0] * np.sin(yaw) + tw[:, 1] * np.cos(yaw)) * ODOMETRY_PERIOD_S)
-    path = np.stack([x, y, yaw], axis=1)
+    return np.stack([x, y, yaw], axis=1)
+
+
+def frame_place_view(frames: npt.NDArray[Any], twist: TwistStats) -> npt.NDArray[np.float64]:
+    """The standardised frame [D] (joints, twist, CAE embedding) at the farthest point from the start of the base
+    path dead-reckoned as in `frame_odometry` (the first such frame): what the robot saw where it went, which is
+    where the place is (chosen on the tuning layouts: it helps `bring`, whose path ends back at the user)."""
+    f = _check_frames(frames)
+    path = _dead_reckon(f, twist)
+    return f[int(np.argmax(np.hypot(path[:, 0], path[:, 1])))].copy()
+
+
+def frame_odometry(frames: npt.NDArray[Any], twist: TwistStats) -> npt.NDArray[np.float64]:
+    """The base path dead-reckoned from standardised frames' twist (base frame vx, vy, wz, un-standardised with
+    `twist`), in the frame of the first pose: the farthest point from the start (x, y, yaw), its distance and
+    bearing, and the pose at 1/4, 1/2, 3/4 and the end of the action (ODOMETRY_WIDTH numbers)."""
+    path = _dead_reckon(_check_frames(frames), twist)
+    x, y = path[:, 0], path[:, 1]
     dist = np.hypot(x, y)
     far = path[int(np.argmax(dist))]
     t = path.shape[0]
     poses = [path[min(t - 1, round(q * (t - 1)))] for q in (0.25, 0.5, 0.75, 1.0)]
     return np.concatenate([far, [dist.max(), math.atan2(far[1], far[0])], *poses])
+
+
+def within_class_whitening(points: npt.NDArray[Any], labels: Sequence[str],
+                           shrinkage: float = OBJECT_SHRINKAGE) -> npt.NDArray[np.float64]:
+    """[d, d] lower-triangular L with L L^T = S^-1, S the pooled within-class covariance of `points` [n, d] (each
+    point minus its label's mean, over n - classes degrees of freedom) shrunk by `shrinkage` towards its diagonal:
+    the Euclidean distance of `x @ L` is the Mahalanobis distance of `x`. Dimensions that vary within no class get
+    a small variance floor (1e-6 of the mean variance, or 1 when nothing varies), so L always exists."""
+    x = np.asarray(points, np.float64)
+    if x.ndim != 2 or x.shape[0] != len(labels) or x.shape[0] < 1 or not np.isfinite(x).all():
+        raise ValueError(f"points: expected finite [n, d] for {len(labels)} labels, got {list(x.shape)}")
+    if not 0.0 <= shrinkage <= 1.0:
+        raise ValueError(f"shrinkage: expected 0..1, got {shrinkage}")
+    names = sorted(set(labels))
+    index = np.asarray([names.index(v) for v in labels])
+    means = np.stack([x[index == k].mean(0) for k in range(len(names))])
+    resid = x - means[index]
+    dof = max(1, x.shape[0] - len(names))
+    cov = resid.T @ resid / dof
+    cov = (1.0 - shrinkage) * cov + shrinkage * np.diag(np.diag(cov))
+    mean_var = float(np.trace(cov)) / cov.shape[0]
+    cov = cov + (1e-6 * mean_var if mean_var > 0 else 1.0) * np.eye(cov.shape[0])
+    return np.linalg.cholesky(np.linalg.inv(cov))  # type: ignore[no-any-return]
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -311,6 +360,9 @@ class SlotModel:
     """slots: the frame encoder's standardizer std of the gripper column (see `frame_grasp_signature`)."""
     twist_stats: TwistStats | None = None
     """slots with config.odometry: the standardizer's twist (mean, std) (see `frame_odometry`)."""
+    object_transform: npt.NDArray[np.float64] | None = None
+    """slots with config.object_whiten: [d, d] `within_class_whitening` of the training signatures; object_points
+    are stored already multiplied by it, a signature is multiplied by it before the nearest point is looked up."""
 
     @property
     def reads_frames(self) -> bool:
@@ -321,7 +373,8 @@ class SlotModel:
     def input_dim(self) -> int:
         """Width of the frames it reads (0 for the episode variants)."""
         extra = ODOMETRY_WIDTH if self.config.odometry else 0
-        return (self.action.input_width - 1 - extra) // (len(_TIME_POINTS) + 4) if self.reads_frames else 0
+        per_column = len(_TIME_POINTS) + 4 + (1 if self.config.place_view else 0)
+        return (self.action.input_width - 1 - extra) // per_column if self.reads_frames else 0
 
     def predict(self, joints: npt.NDArray[Any], twist: npt.NDArray[Any], images: npt.NDArray[Any]) -> Slots:
         """(action, object | None, place) of one recorded episode (the episode variants)."""
@@ -340,7 +393,8 @@ class SlotModel:
         f = _check_frames(frames)
         if f.shape[1] != self.input_dim:
             raise ValueError(f"frames: expected [T, {self.input_dim}], got {list(f.shape)}")
-        return frame_features(f, self.hand_std, self.config.object_signature, self.twist_stats)
+        return frame_features(f, self.hand_std, self.config.object_signature, self.twist_stats,
+                              self.config.place_view)
 
     def predict_features(self, summary: npt.NDArray[np.float64], grasp: npt.NDArray[np.float64]) -> Slots:
         """(action, object | None, place) from an episode's (summary, grasp signature) features."""
@@ -364,7 +418,10 @@ class SlotModel:
                     obj = best[2]
                     chosen.append(best[0])
             elif self.object_points is not None and len(self.object_labels):
-                d = np.linalg.norm(self.object_points - np.asarray(grasp, np.float64)[None], axis=1)
+                g = np.asarray(grasp, np.float64)
+                if self.object_transform is not None:
+                    g = g @ self.object_transform
+                d = np.linalg.norm(self.object_points - g[None], axis=1)
                 obj = self.object_labels[int(np.argmin(d))]
         return (kind, obj, place), float(np.mean(np.log(np.maximum(chosen, 1e-12))))
 
@@ -389,6 +446,10 @@ class SlotModel:
             config["object_signature"] = self.config.object_signature
         if self.config.odometry:
             config["odometry"] = True
+        if self.config.object_whiten:
+            config["object_whiten"] = True
+        if self.config.place_view:
+            config["place_view"] = True
         meta: dict[str, Any] = {"format": SLOT_MODEL_FORMAT, "variant": self.variant, "config": config,
                                 "action_classes": list(self.action.classes), "place_classes": list(self.place.classes),
                                 "hand_std": self.hand_std}
@@ -398,6 +459,8 @@ class SlotModel:
         if self.object_points is not None:
             arrays["object_points"] = self.object_points
             meta["object_labels"] = list(self.object_labels)
+        if self.object_transform is not None:
+            arrays["object_transform"] = self.object_transform
         if self.twist_stats is not None:
             meta["twist_mean"], meta["twist_std"] = (list(v) for v in self.twist_stats)
         return {k: np.ascontiguousarray(v) for k, v in arrays.items()}, meta
@@ -438,9 +501,17 @@ def slot_model_from(arrays: dict[str, npt.NDArray[Any]], meta: dict[str, Any]) -
         if len(mean) != NUM_TWIST or len(std) != NUM_TWIST or not all(np.isfinite([*mean, *std])) or min(std) <= 0:
             raise ValueError(f"twist_mean/twist_std: expected {NUM_TWIST} finite numbers each (std > 0)")
         twist = (mean, std)  # type: ignore[assignment]
+    transform = arrays.get("object_transform")
+    if transform is not None and (not config.object_whiten or points is None
+                                  or transform.shape != (points.shape[1], points.shape[1])
+                                  or not np.isfinite(transform).all()):
+        raise ValueError(f"object_transform: {None if transform is None else list(transform.shape)} for "
+                         f"object_whiten={config.object_whiten} and object points "
+                         f"{None if points is None else list(points.shape)}")
     model = SlotModel(variant, config, TreeEnsemble.from_arrays(arrays, "action", meta["action_classes"]),
                       TreeEnsemble.from_arrays(arrays, "place", meta["place_classes"]), trees,
-                      None if points is None else points.astype(np.float64), labels, hand_std, twist)
+                      None if points is None else points.astype(np.float64), labels, hand_std, twist,
+                      None if transform is None else transform.astype(np.float64))
     if model.reads_frames and (model.input_dim <= EMBEDDING_START or model.object_points is None
                                or model.object_points.shape[1] != model.input_dim - EMBEDDING_START + 1):
         raise ValueError(f"trees read {model.action.input_width} numbers and object points have "
@@ -488,21 +559,30 @@ def fit_slot_model(features: Sequence[tuple[npt.NDArray[np.float64], npt.NDArray
     width = int(np.asarray(features[0][1]).size)
     points = np.stack([features[i][1] for i in with_object]) if with_object else np.zeros((0, width))
     labels = tuple(str(truths[i][1]) for i in with_object)
+    transform = None
+    if variant in FRAME_VARIANTS and config.object_whiten and labels:
+        transform = within_class_whitening(points, labels)
+        points = points @ transform
     if variant in FRAME_VARIANTS and config.object_signature == "held" and labels:
         names = sorted(set(labels))  # one centroid per object
         points = np.stack([points[[j for j, n in enumerate(labels) if n == name]].mean(0) for name in names])
         labels = tuple(names)
     return SlotModel(variant, config, action, place, None, points.astype(np.float64), labels, float(hand_std),
-                     twist_stats if variant in FRAME_VARIANTS and config.odometry else None)
+                     twist_stats if variant in FRAME_VARIANTS and config.odometry else None, transform)
 
 
 def frame_features(frames: npt.NDArray[Any], hand_std: float, signature: str = "closing",
-                   twist_stats: TwistStats | None = None) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+                   twist_stats: TwistStats | None = None,
+                   place_view: bool = False) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """(frame_summary, frame_grasp_signature) of one action's standardised frames (the `slots` inputs); with
-    `twist_stats`, the summary is followed by `frame_odometry`."""
+    `twist_stats`, the summary is followed by `frame_odometry`, and with `place_view` then by `frame_place_view`."""
     summary = frame_summary(frames)
+    if place_view and twist_stats is None:
+        raise ValueError("place_view: give twist_stats (the standardizer's twist mean and std)")
     if twist_stats is not None:
         summary = np.concatenate([summary, frame_odometry(frames, twist_stats)])
+        if place_view:
+            summary = np.concatenate([summary, frame_place_view(frames, twist_stats)])
     return summary, frame_grasp_signature(frames, hand_std, signature)
 
 

@@ -60,10 +60,13 @@ def test_bad_heldout_splits_are_one_line_errors(data: tuple[Path, Path, Path], t
 
 
 def test_variant_tokens() -> None:
-    assert parse_variant("slots") == ("slots", "closing", False)
-    assert parse_variant("slots:held") == ("slots", "held", False)
-    assert parse_variant("slots:held+odometry") == ("slots", "held", True)
-    assert parse_variant("implicit") == ("implicit", "closing", False)
-    for bad in ("slotz", "reference:held", "slots:middle", "slots:held+closing"):
+    assert parse_variant("slots") == ("slots", {})
+    assert parse_variant("slots:held") == ("slots", {"object_signature": "held"})
+    assert parse_variant("slots:held+odometry") == ("slots", {"object_signature": "held", "odometry": True})
+    assert parse_variant("slots:held+odometry+whiten+view") == \
+        ("slots", {"object_signature": "held", "odometry": True, "object_whiten": True, "place_view": True})
+    assert parse_variant("implicit") == ("implicit", {})
+    for bad in ("slotz", "reference:held", "slots:middle", "slots:held+closing", "slots:held+view",
+                "slots:odometry+odometry"):
         with pytest.raises(ValueError):
             parse_variant(bad)

@@ -214,8 +214,8 @@ def slot_features(variant: str, episodes: Sequence[DatasetEpisode], config: Slot
         raise ValueError(f"variant {variant!r} reads standardised frames: give the frame encoder")
     hand_std = float(encoder.scaler.std[HAND_JOINT])
     twist = twist_stats(encoder) if config.odometry else None
-    return [frame_features(encoder.features(*episode_arrays(ep)), hand_std, config.object_signature, twist)
-            for ep in episodes]
+    return [frame_features(encoder.features(*episode_arrays(ep)), hand_std, config.object_signature, twist,
+                           config.place_view) for ep in episodes]
 
 
 def twist_stats(encoder: FrameEncoder) -> TwistStats:
