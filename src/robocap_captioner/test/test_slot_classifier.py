@@ -22,11 +22,13 @@ from robocap_captioner.slot_classifier import (
     frame_features,
     frame_grasp_signature,
     frame_odometry,
+    frame_place_view,
     frame_summary,
     grasp_signature,
     load_slot_model,
     slot_model_from,
     template_caption,
+    within_class_whitening,
 )
 from robocap_data.dataset import load_dataset
 from robocap_data.domain import ActionKind, has_object
@@ -194,6 +196,99 @@ def test_odometry_dead_reckons_the_base_path_and_round_trips(tmp_path: Path) -> 
     loaded = load_slot_model(tmp_path / "m")
     probe, _ = _frame_set(9)
     assert [loaded.caption_frames(x) for x in probe] == [model.caption_frames(x) for x in probe]
+
+
+def _two_look_alikes(rng: np.random.Generator, n: int) -> tuple[np.ndarray, list[str]]:
+    """Signatures of two objects of one width (column 0) that differ only a little in column 1 (0.3, within-object
+    spread 0.03) while column 2 varies a lot within each object (std 1): Euclidean distance is ruled by column 2."""
+    labels = ["apple" if i % 2 else "blocks" for i in range(n)]
+    x = np.stack([[5.0 + rng.normal(0, 0.01), (0.3 if v == "blocks" else 0.0) + rng.normal(0, 0.03),
+                   rng.normal(0, 1.0)] for v in labels])
+    return x, labels
+
+
+def test_within_class_whitening_is_deterministic_and_separates_look_alikes(tmp_path: Path) -> None:
+    """L L^T is the inverse of the shrunk pooled within-object covariance; with it the nearest centroid tells
+    apart two objects that the Euclidean one (the `held` signature's) confuses; a whitened model round-trips."""
+    x, labels = _two_look_alikes(np.random.default_rng(0), 40)
+    w = within_class_whitening(x, labels, 0.25)
+    assert w.shape == (3, 3) and np.allclose(w, np.tril(w))
+    np.testing.assert_array_equal(w, within_class_whitening(x.copy(), list(labels), 0.25))
+    names = np.asarray(labels)
+    resid = x - np.stack([x[names == v].mean(0) for v in labels])
+    cov = resid.T @ resid / (len(x) - 2)
+    cov = 0.75 * cov + 0.25 * np.diag(np.diag(cov))
+    np.testing.assert_allclose(w @ w.T, np.linalg.inv(cov + 1e-6 * np.trace(cov) / 3 * np.eye(3)), rtol=1e-6)
+    np.testing.assert_allclose(within_class_whitening(np.ones((3, 2)), ["a", "b", "c"]), np.eye(2))  # no spread
+    with pytest.raises(ValueError, match="points"):
+        within_class_whitening(x[:, :2], labels[:-1])
+    with pytest.raises(ValueError, match="shrinkage"):
+        within_class_whitening(x, labels, 1.5)
+
+    probe, truth = _two_look_alikes(np.random.default_rng(1), 40)
+    summary = np.zeros(9 * 22 + 1)
+    feats = [(summary, g) for g in x]
+    truths = [("pick_up", v, "table") for v in labels]
+    right = {}
+    for whiten in (False, True):
+        cfg = SlotConfig(n_estimators=5, seed=3, object_signature="held", object_whiten=whiten)
+        model = fit_slot_model(feats, truths, "slots", cfg, HAND_STD)
+        assert model.object_points is not None and model.object_points.shape == (2, 3)
+        assert (model.object_transform is not None) == whiten
+        right[whiten] = sum(model.predict_features(summary, g)[1] == v for g, v in zip(probe, truth, strict=True))
+    assert right[False] < 30 <= 38 <= right[True]
+
+    train, ftruths = _frame_set(2)
+    cfg = SlotConfig(n_estimators=10, seed=3, object_signature="held", object_whiten=True)
+    model = fit_slot_model([frame_features(f, HAND_STD, "held") for f in train], ftruths, "slots", cfg, HAND_STD)
+    model.save(tmp_path / "w")
+    assert json.loads((tmp_path / "w" / "slot_model.json").read_text())["config"]["object_whiten"] is True
+    loaded = load_slot_model(tmp_path / "w")
+    assert loaded.object_transform is not None
+    np.testing.assert_array_equal(loaded.object_transform, model.object_transform)
+    frames, _ = _frame_set(9)
+    assert [loaded.caption_frames(f) for f in frames] == [model.caption_frames(f) for f in frames]
+    arrays, meta = model.artifact()
+    with pytest.raises(ValueError, match="object_transform"):
+        slot_model_from({**arrays, "object_transform": np.eye(4)}, meta)
+
+
+def test_place_view_is_the_frame_at_the_farthest_point_and_round_trips(tmp_path: Path) -> None:
+    """Out 1.5 m and back: the view is a frame at the farthest point (frames 9-19, turning there); a place_view
+    model reads 22-d frames, saves the choice and answers alike; place_view needs odometry."""
+    stats = ((0.1, 0.0, 0.0), (0.5, 0.2, 1.0))
+    f = np.zeros((30, 22), np.float32)
+    f[:, 9] = (0.0 - 0.1) / 0.5
+    f[:10, 9] = (0.5 - 0.1) / 0.5
+    f[10:20, 11] = np.pi / (10 * 0.3)
+    f[20:, 9] = (0.5 - 0.1) / 0.5
+    f[:, EMBEDDING_START] = np.arange(30)
+    view = frame_place_view(f, stats)
+    assert view.shape == (22,) and 9 <= view[EMBEDDING_START] <= 19
+    np.testing.assert_array_equal(view, f[int(view[EMBEDDING_START])])
+    np.testing.assert_array_equal(view, frame_place_view(f.copy(), stats))
+    with pytest.raises(ValueError, match="odometry"):
+        SlotConfig(place_view=True)
+    with pytest.raises(ValueError, match="twist_stats"):
+        frame_features(f, HAND_STD, "held", None, True)
+    train, truths = _frame_set(2)
+    cfg = SlotConfig(n_estimators=10, seed=3, object_signature="held", odometry=True, object_whiten=True,
+                     place_view=True)
+    feats = [frame_features(x, HAND_STD, "held", stats, True) for x in train]
+    assert feats[0][0].size == 9 * 22 + 1 + 17 + 22
+    model = fit_slot_model(feats, truths, "slots", cfg, HAND_STD, stats)
+    assert model.input_dim == 22
+    model.save(tmp_path / "v")
+    loaded = load_slot_model(tmp_path / "v")
+    assert loaded.config.place_view
+    probe, _ = _frame_set(9)
+    assert [loaded.caption_frames(x) for x in probe] == [model.caption_frames(x) for x in probe]
+    default = fit_slot_model([frame_features(x, HAND_STD) for x in train], truths, "slots",
+                             SlotConfig(n_estimators=10, seed=3), HAND_STD)
+    default.save(tmp_path / "d")
+    text = (tmp_path / "d" / "slot_model.json").read_text()
+    assert "object_whiten" not in text and "place_view" not in text and "object_transform" not in \
+        (tmp_path / "d" / "slot_model.safetensors").read_bytes().decode("latin-1")
 
 
 def test_format_1_models_load_with_their_image_variant(tmp_path: Path) -> None:
