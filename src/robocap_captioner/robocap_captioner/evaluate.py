@@ -306,7 +306,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
                         "writes heldout_layouts.json and heldout_layouts.md into --out")
     p.add_argument("--heldout-variants", metavar="V,W", default="reference,slots",
                    help="variants trained and scored on the held-out layouts (seq2seq ones too, e.g. implicit; "
-                        "slots:held is slots with the held object signature)")
+                        "slots:held is slots with the held object signature; options after it, joined by +: odometry, "
+                        "whiten, view, e.g. slots:held+odometry+whiten+view)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p, add_experiment_options(p, folds=True)
 

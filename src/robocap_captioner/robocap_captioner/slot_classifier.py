@@ -15,7 +15,10 @@ offline only (evaluation); one reads what a closed action carries and also capti
   the frame encoder's 10-d CAE embedding; `ClosedAction.features`): `frame_summary` for action and place,
   `frame_grasp_signature` (narrowest gripper opening and the CAE embedding of the frame before the gripper
   closes) for the object. It needs the frame encoder it was fitted with, so it ships in a model bundle beside it
-  (robocap_captioner.model_bundle).
+  (robocap_captioner.model_bundle). Options for homes unlike the training ones (issue 15's held-out layouts, chosen
+  on tuning layouts; off by default): SlotConfig.object_signature `held`, `odometry`, `object_whiten` (the object
+  signatures compared by their within-object Mahalanobis distance, `within_class_whitening`) and `place_view` (the
+  frame at the farthest point of the dead-reckoned base path, `frame_place_view`, among the action/place features).
 
 All are deterministic given the seed. A model's arrays and metadata (`SlotModel.artifact` / `slot_model_from`) are
 safetensors + JSON, no pickle (the trees as arrays); prediction runs from those arrays
