@@ -216,3 +216,20 @@ def test_train_writes_a_slots_bundle_whose_recipe_replays(tmp_path: Path) -> Non
     # The recorded recipe replays to the same bundle: the slot model file is bit-identical.
     assert train.main(["--dataset", str(data), "--out", str(tmp_path / "again"), "--quiet", *recipe]) == 0
     assert (tmp_path / "again" / SLOT_MODEL_FILE).read_bytes() == (tmp_path / "b" / SLOT_MODEL_FILE).read_bytes()
+
+
+def test_a_whiten_and_view_slots_bundle_captions_live_like_its_model(tmp_path: Path) -> None:
+    """The held-out-layout options (held, odometry, object_whiten, place_view) survive the bundle: ModelBundle.caption,
+    what the captioner node calls on a closed action's frames, answers as the fitted model."""
+    stats = ((0.1, 0.0, 0.0), (0.5, 0.2, 1.0))
+    frames, truths = grasp_frames(2)
+    cfg = SlotConfig(n_estimators=20, seed=3, object_signature="held", odometry=True, object_whiten=True,
+                     place_view=True)
+    model = fit_slot_model([frame_features(f, GRASP_HAND_STD, "held", stats, True) for f in frames], truths, "slots",
+                           cfg, GRASP_HAND_STD, stats)
+    save_slot_bundle(tmp_path / "b", model, fake_frame_encoder(), PROVENANCE, {"fully_correct": 100.0})
+    b = _load(tmp_path / "b")
+    assert b.input_dim == 22 and isinstance(b.model, SlotModel) and b.model.config == cfg
+    assert b.model.object_transform is not None
+    probe, _ = grasp_frames(9)
+    assert [b.caption(f).text for f in probe] == [model.caption_frames(f) for f in probe]
