@@ -43,6 +43,7 @@ from robocap_captioner.experiment import (
     train_variant,
 )
 from robocap_captioner.experiment.steps import episode_arrays, truth_of
+from robocap_captioner.heldout_layouts import parse_variant
 from robocap_captioner.seq2seq import VARIANTS
 from robocap_captioner.slot_classifier import FRAME_VARIANTS, SLOT_VARIANTS, SlotConfig, template_caption
 from robocap_data.dataset import Dataset, DatasetEpisode
@@ -124,7 +125,13 @@ def curve_point(pool: Dataset, test: Dataset, size: int, repeat: int, variants: 
     chosen = [pool.episodes[i] for i in ids]
     test_eps = list(test.episodes)
     out: list[dict[str, Any]] = []
-    for variant, captions, seconds in train_and_caption(chosen, test_eps, variants, config, seed):
+    plain = [v for v in variants if ":" not in v]
+    runs = train_and_caption(chosen, test_eps, plain, config, seed) if plain else []
+    for spec in (v for v in variants if ":" in v):  # a slot variant with SlotConfig options, named by its spec
+        variant, options = parse_variant(spec)
+        runs += [(spec, caps, sec) for _, caps, sec in train_and_caption(chosen, test_eps, [variant], config, seed,
+                                                                          options)]
+    for variant, captions, seconds in runs:
         m = _score(captions, test_eps)
         out.append({"variant": variant, "size": size, "repeat": repeat, "seed": seed, "train_episodes": ids,
                     "fully_correct": m["fully_correct"], "object_accuracy": m["object_accuracy"],
@@ -137,7 +144,7 @@ def curve_table(points: Sequence[dict[str, Any]]) -> tuple[list[int], dict[str, 
     """(sizes, variant -> size -> mean fully-right over repeats)."""
     sizes = sorted({int(p["size"]) for p in points})
     table: dict[str, dict[int, float]] = {}
-    for v in [v for v in ALL_VARIANTS if any(p["variant"] == v for p in points)]:
+    for v in _ordered({p["variant"] for p in points}):
         for s in sizes:
             vals = [float(p["fully_correct"]) for p in points if p["variant"] == v and p["size"] == s]
             if vals:
@@ -168,7 +175,7 @@ def plot_curve(points: Sequence[dict[str, Any]], path: Path, title: str) -> None
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for v, row in table.items():
         xs = [s for s in sizes if s in row]
-        style = "--" if v in SLOT_VARIANTS else "-"
+        style = "--" if v.partition(":")[0] in SLOT_VARIANTS else "-"
         ax.plot(xs, [row[s] for s in xs], style, marker="o", label=v)
     ax.set_xscale("log")
     ax.set_xticks(sizes)
@@ -185,7 +192,8 @@ def plot_curve(points: Sequence[dict[str, Any]], path: Path, title: str) -> None
 
 def write_curve(out: Path, points: Sequence[dict[str, Any]], info: dict[str, Any]) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    ordered = sorted(points, key=lambda p: (ALL_VARIANTS.index(p["variant"]), p["size"], p["repeat"]))
+    rank = {v: i for i, v in enumerate(_ordered({p["variant"] for p in points}))}
+    ordered = sorted(points, key=lambda p: (rank[p["variant"]], p["size"], p["repeat"]))
     atomic_write_json(out / "learning_curve.json", {"format": CURVE_FORMAT, **info, "points": ordered})
     plot_curve(ordered, out / "learning_curve.png",
                f"pool {info['pool']} (seed {info['pool_seed']}), test {info['test']} (seed {info['test_seed']}, "
@@ -212,11 +220,25 @@ def _int_list(text: str) -> tuple[int, ...]:
     return values
 
 
+def _ordered(names: set[str]) -> list[str]:
+    """Variants in ALL_VARIANTS' order, then variants with options (slots:held+...) by name."""
+    return [v for v in ALL_VARIANTS if v in names] + sorted(n for n in names if n not in ALL_VARIANTS)
+
+
 def _names(text: str) -> tuple[str, ...]:
     names = tuple(v.strip() for v in text.split(",") if v.strip())
-    bad = [n for n in names if n not in ALL_VARIANTS]
+    bad = []
+    for n in names:
+        if ":" in n:
+            try:
+                parse_variant(n)
+            except ValueError as exc:
+                bad.append(f"{n} ({exc})")
+        elif n not in ALL_VARIANTS:
+            bad.append(n)
     if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown variant(s) {bad}; choose from {list(ALL_VARIANTS)}")
+        raise argparse.ArgumentTypeError(f"unknown variant(s) {bad}; choose from {list(ALL_VARIANTS)}, or a slot "
+                                         "variant with options such as slots:held+odometry+whiten+view")
     return names
 
 

@@ -50,3 +50,12 @@ def test_runs_write_points_and_merge_into_one_curve(data: tuple[Path, Path], tmp
     assert exit_info.value.code == 2
     with pytest.raises(SystemExit):
         learning_curve.main(["--pool", pool, "--test", test, "--sizes", "12", "--out", str(tmp_path / "x")])
+
+
+def test_variants_take_slot_options_by_name_and_bad_ones_are_refused() -> None:
+    names = learning_curve._names("reference,slots:held+odometry+whiten+view,slots")
+    assert names == ("reference", "slots:held+odometry+whiten+view", "slots")
+    assert learning_curve._ordered(set(names)) == ["reference", "slots", "slots:held+odometry+whiten+view"]
+    for bad in ("slots:nonsense", "implicit:held", "nope"):
+        with pytest.raises(Exception, match="unknown variant"):
+            learning_curve._names(bad)
