@@ -172,15 +172,22 @@ def test_held_signature_averages_the_holding_frames_and_keeps_one_centroid_per_o
     assert "object_signature" not in (tmp_path / "closing" / "slot_model.json").read_text()
 
 
-def test_odometry_dead_reckons_the_base_path_and_round_trips(tmp_path: Path) -> None:
-    """Driving 0.5 m/s straight for 10 frames, turning back in place, driving back: the farthest point is 1.5 m
-    ahead, the end near the start facing back; an odometry model saves its twist statistics and answers alike."""
+def _out_and_back() -> tuple[tuple[tuple[float, ...], tuple[float, ...]], np.ndarray]:
+    """(twist statistics, 30 standardised frames): 0.5 m/s straight for 10 frames, turning back in place for 10,
+    driving back for 10."""
     stats = ((0.1, 0.0, 0.0), (0.5, 0.2, 1.0))
     f = np.zeros((30, 22), np.float32)
     f[:, 9] = (0.0 - 0.1) / 0.5
     f[:10, 9] = (0.5 - 0.1) / 0.5
     f[10:20, 11] = np.pi / (10 * 0.3)
     f[20:, 9] = (0.5 - 0.1) / 0.5
+    return stats, f
+
+
+def test_odometry_dead_reckons_the_base_path_and_round_trips(tmp_path: Path) -> None:
+    """Driving 0.5 m/s straight for 10 frames, turning back in place, driving back: the farthest point is 1.5 m
+    ahead, the end near the start facing back; an odometry model saves its twist statistics and answers alike."""
+    stats, f = _out_and_back()
     odo = frame_odometry(f, stats)
     np.testing.assert_allclose(odo[:2], [1.5, 0.0], atol=1e-6)
     np.testing.assert_allclose(odo[3], 1.5, atol=1e-6)
@@ -256,12 +263,7 @@ def test_within_class_whitening_is_deterministic_and_separates_look_alikes(tmp_p
 def test_place_view_is_the_frame_at_the_farthest_point_and_round_trips(tmp_path: Path) -> None:
     """Out 1.5 m and back: the view is a frame at the farthest point (frames 9-19, turning there); a place_view
     model reads 22-d frames, saves the choice and answers alike; place_view needs odometry."""
-    stats = ((0.1, 0.0, 0.0), (0.5, 0.2, 1.0))
-    f = np.zeros((30, 22), np.float32)
-    f[:, 9] = (0.0 - 0.1) / 0.5
-    f[:10, 9] = (0.5 - 0.1) / 0.5
-    f[10:20, 11] = np.pi / (10 * 0.3)
-    f[20:, 9] = (0.5 - 0.1) / 0.5
+    stats, f = _out_and_back()
     f[:, EMBEDDING_START] = np.arange(30)
     view = frame_place_view(f, stats)
     assert view.shape == (22,) and 9 <= view[EMBEDDING_START] <= 19
