@@ -172,7 +172,7 @@ def test_held_signature_averages_the_holding_frames_and_keeps_one_centroid_per_o
     assert "object_signature" not in (tmp_path / "closing" / "slot_model.json").read_text()
 
 
-def _out_and_back() -> tuple[tuple[tuple[float, ...], tuple[float, ...]], np.ndarray]:
+def _out_and_back() -> tuple[tuple[tuple[float, float, float], tuple[float, float, float]], np.ndarray]:
     """(twist statistics, 30 standardised frames): 0.5 m/s straight for 10 frames, turning back in place for 10,
     driving back for 10."""
     stats = ((0.1, 0.0, 0.0), (0.5, 0.2, 1.0))
