@@ -10,8 +10,10 @@ selected variants on the same split (`robocap_captioner.experiment.run_fold`); f
 `--workers` spawned processes with one torch thread each. The elbow curve is computed once, on fold 0's
 training frames (for the report; with `--k elbow` its choice is used for every fold). Then the default
 bundle (or `--bundle`) captions `--fresh` newly simulated episodes of another seed, which no model has seen.
-On the same folds, two non-neural rows (`robocap_captioner.slot_classifier`): the `reference` slot classifier
-every variant is read against, and `slots`, the variant beyond the paper (skip both with `--no-slot-rows`).
+On the same folds, the non-neural rows of `--slot-variants` (`robocap_captioner.slot_classifier`): the
+`reference` slot classifier every variant is read against, and `slots`, the variant beyond the paper, with and
+without its options; the frame-reading ones read each fold's frames through that fold's frame encoder (skip them
+with `--no-slot-rows`).
 The report folder gets report.md, results.json, folds/fold_NN.json and the PNG plots (`report.py`).
 `--heldout-train/--heldout-test` instead trains on one dataset and scores another whose home layouts it never saw,
 all episodes and unseen (action, object, place) combinations apart (`robocap_captioner.heldout_layouts`).
@@ -55,11 +57,10 @@ from robocap_captioner.experiment import (
     pool_results,
     read_experiment_config,
     run_fold,
-    run_slot_variant,
     with_k,
 )
 from robocap_captioner.seq2seq import VARIANTS
-from robocap_captioner.slot_classifier import SLOT_VARIANTS
+from robocap_captioner.slot_classifier import DEFAULT_SLOT_ROWS, SLOT_VARIANTS, parse_variant
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
 from robocap_msgs_py.config import OptionTable, to_dict
@@ -80,9 +81,11 @@ def _init_worker(dataset_path: str, threads: int) -> None:
     _WORKER_DATASET = load_dataset(dataset_path)
 
 
-def _fold_task(fold: dict[str, Any], config: dict[str, Any], k: int | None, with_elbow: bool) -> dict[str, Any]:
+def _fold_task(fold: dict[str, Any], config: dict[str, Any], k: int | None, with_elbow: bool,
+               slot_variants: list[str]) -> dict[str, Any]:
     f = Fold(int(fold["index"]), tuple(fold["train"]), tuple(fold["validation"]), tuple(fold["test"]))
-    result = run_fold(_WORKER_DATASET, f, read_experiment_config(config), k=k, with_elbow=with_elbow)
+    result = run_fold(_WORKER_DATASET, f, read_experiment_config(config), k=k, with_elbow=with_elbow,
+                      slot_variants=slot_variants)
     return result.to_dict()
 
 
@@ -96,8 +99,10 @@ def _fold_dict(f: Fold) -> dict[str, Any]:
 
 
 def run_cross_validation(dataset: Any, config: ExperimentConfig, workers: int, folds: Sequence[Fold] | None = None,
-                         progress: bool = True) -> tuple[list[FoldResult], ElbowResult | None, int]:
-    """Run the folds (all of `make_folds` by default) on `workers` processes (0 or 1: in this process).
+                         progress: bool = True, slot_variants: Sequence[str] = ()
+                         ) -> tuple[list[FoldResult], ElbowResult | None, int]:
+    """Run the folds (all of `make_folds` by default) on `workers` processes (0 or 1: in this process), with the
+    non-neural rows `slot_variants` on each fold (`run_fold`).
 
     Returns the fold results (by fold index), the elbow result (fold 0's training frames; None when fold 0
     is not run) and the k used.
@@ -118,7 +123,8 @@ def run_cross_validation(dataset: Any, config: ExperimentConfig, workers: int, f
             k = elbow.chosen_k
             bar.update(1)
         for f in folds:
-            r = run_fold(dataset, f, config, k=k, with_elbow=(configured_k is not None and f.index == 0))
+            r = run_fold(dataset, f, config, k=k, with_elbow=(configured_k is not None and f.index == 0),
+                         slot_variants=slot_variants)
             results.append(r)
             bar.update(1)
     else:
@@ -133,7 +139,8 @@ def run_cross_validation(dataset: Any, config: ExperimentConfig, workers: int, f
             # Fold 0 first: it also computes the elbow curve, so it is the longest.
             ordered = sorted(folds, key=lambda f: (f.index != 0, f.index))
             futures: list[Future[dict[str, Any]]] = [
-                pool.submit(_fold_task, _fold_dict(f), cfg, k, configured_k is not None and f.index == 0)
+                pool.submit(_fold_task, _fold_dict(f), cfg, k, configured_k is not None and f.index == 0,
+                            list(slot_variants))
                 for f in ordered]
             try:
                 for fut in as_completed(futures):
@@ -210,17 +217,21 @@ def fresh_markdown(sets: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _heldout_variants(text: str) -> tuple[str, ...]:
-    from robocap_captioner.heldout_layouts import parse_variant
-
+def _variant_specs(text: str, option: str, slot_only: bool = False) -> tuple[str, ...]:
+    """The comma-separated variant specs of `option` (`slot_classifier.parse_variant`); CliError naming it."""
     names = tuple(v.strip() for v in text.split(",") if v.strip())
     if not names:
-        raise CliError("--heldout-variants", f"no variant in {text!r}; e.g. reference,slots")
+        raise CliError(option, f"no variant in {text!r}; e.g. reference,slots")
+    if len(set(names)) != len(names):
+        raise CliError(option, f"a variant is named twice in {text!r}")
     for n in names:
         try:
-            parse_variant(n)
+            variant, _ = parse_variant(n)
         except ValueError as e:
-            raise CliError("--heldout-variants", str(e)) from None
+            raise CliError(option, str(e)) from None
+        if slot_only and variant not in SLOT_VARIANTS:
+            raise CliError(option, f"{n!r} is not a non-neural row; choose from {list(SLOT_VARIANTS)} (seq2seq "
+                                   "variants go in --variant)")
     return names
 
 
@@ -232,7 +243,7 @@ def _heldout_only(args: argparse.Namespace, config: ExperimentConfig) -> int:
         missing = "--heldout-test" if args.heldout_test is None else "--heldout-train"
         raise CliError(missing, "required with " + ("--heldout-train" if missing == "--heldout-test"
                                                      else "--heldout-test") + "; pass a dataset DIR")
-    variants = _heldout_variants(args.heldout_variants)
+    variants = _variant_specs(args.heldout_variants, "--heldout-variants")
     out = Path(args.out)
     problem = writable_directory_problem(out)
     if problem is not None:
@@ -290,8 +301,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
     p.add_argument("--fresh-seed", type=int_option(0), default=DEFAULT_FRESH_SEED, help="seed of the fresh set")
     p.add_argument("--fresh-dataset", metavar="DIR", default=None, help="use this dataset as the fresh set")
     p.add_argument("--no-fresh", action="store_true", help="skip the fresh-seed test set")
-    p.add_argument("--no-slot-rows", action="store_true",
-                   help="skip the non-neural rows (reference slot classifier and the slots variant)")
+    p.add_argument("--slot-variants", metavar="V,W", default=",".join(DEFAULT_SLOT_ROWS),
+                   help="non-neural rows fitted and scored on the same folds (the reference slot classifier and the "
+                        "slots variants beyond the paper, with options as in --heldout-variants)")
+    p.add_argument("--no-slot-rows", action="store_true", help="skip the non-neural rows (--slot-variants)")
     p.add_argument("--fresh-mode", choices=FRESH_MODES, default="isolated",
                    help="fresh episodes as recorded on their own (isolated, the paper's), as the live segmenter closes "
                         "them in continuous runs (stream: each action starts where the last left the robot), or both "
@@ -359,6 +372,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.fresh_mode != "isolated" and args.fresh_dataset is not None and args.fresh_mode != "both":
                 raise CliError("--fresh-dataset", "is an isolated set; with --fresh-mode stream leave it out")
             only = _only_folds(args.only_folds, n_folds)
+            slot_specs = () if args.no_slot_rows else _variant_specs(args.slot_variants, "--slot-variants", True)
             t = time.perf_counter()
             if args.dataset is not None:
                 dataset = load_dataset_dir(args.dataset)
@@ -375,14 +389,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             if only is not None:
                 folds = [f for f in folds if f.index in only]
             t = time.perf_counter()
-            results, elbow, k = run_cross_validation(dataset, config, args.workers, folds, progress)
+            results, elbow, k = run_cross_validation(dataset, config, args.workers, folds, progress, slot_specs)
             timing["cross_validation_s"] = time.perf_counter() - t
             pooled = {v: pool_results(dataset, results, v) for v in config.variants}
-            slot_rows: dict[str, Any] = {}
-            if not args.no_slot_rows:
-                t = time.perf_counter()
-                slot_rows = {v: run_slot_variant(dataset, folds, v, experiment=config) for v in SLOT_VARIANTS}
-                timing["slot_rows_s"] = time.perf_counter() - t
+            slot_rows = {v: pool_results(dataset, results, v) for v in slot_specs}
             fresh: dict[str, Any] | None = None
             fresh_ds: Any = None
             if not args.no_fresh:
@@ -405,11 +415,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(f"{e.option}: {e.message}")
     except KeyboardInterrupt:
         fail("interrupted", 130)
-    print(f"{'variant':9s} {'BLEU-2/3/4 (paper protocol)':>28s} {'BLEU-2/3/4 (corpus)':>22s} "
+    width = max([9, *(len(v) for v in (*slot_rows, *pooled))])
+    print(f"{'variant':{width}s} {'BLEU-2/3/4 (paper protocol)':>28s} {'BLEU-2/3/4 (corpus)':>22s} "
           f"{'action':>7s} {'object':>7s} {'place':>6s} {'full':>5s} {'a-c':>5s}")
     for v, p in {**slot_rows, **pooled}.items():
         m = p.metrics
-        print(f"{v:9s} {m['paper_bleu2']:10.1f}{m['paper_bleu3']:9.1f}{m['paper_bleu4']:9.1f} "
+        print(f"{v:{width}s} {m['paper_bleu2']:10.1f}{m['paper_bleu3']:9.1f}{m['paper_bleu4']:9.1f} "
               f"{m['corpus_bleu2']:8.1f}{m['corpus_bleu3']:7.1f}{m['corpus_bleu4']:7.1f} "
               f"{m['action_accuracy']:7.1f} {m['object_accuracy']:7.1f} {m['place_accuracy']:6.1f} "
               f"{m['fully_correct']:5.1f} {m['grade_a-c']:5.1f}")

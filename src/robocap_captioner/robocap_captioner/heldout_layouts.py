@@ -23,6 +23,7 @@ from typing import Any, Final
 
 from robocap_captioner.experiment import ExperimentConfig, reference_tokens, score_captions
 from robocap_captioner.experiment.steps import truth_of
+from robocap_captioner.slot_classifier import parse_variant
 from robocap_data.dataset import Dataset, DatasetEpisode, episodes_sha256
 from robocap_data.language.tokens import normalize_caption
 
@@ -31,36 +32,6 @@ DEFAULT_HELDOUT_VARIANTS: Final[tuple[str, ...]] = ("reference", "slots")
 Combination = tuple[str, str | None, str]
 _KEYS: Final[tuple[str, ...]] = ("fully_correct", "action_accuracy", "object_accuracy", "place_accuracy",
                                  "corpus_bleu4", "grade_a-c")
-
-
-SLOT_FLAGS: Final[dict[str, str]] = {"odometry": "odometry", "whiten": "object_whiten", "view": "place_view"}
-"""--heldout-variants option words of `slots` and the SlotConfig flag each sets."""
-
-
-def parse_variant(token: str) -> tuple[str, dict[str, Any]]:
-    """(variant, SlotConfig options) of a --heldout-variants entry: 'slots:held' -> ('slots', {'object_signature':
-    'held'}), 'slots:held+odometry+whiten+view' -> ('slots', {'object_signature': 'held', 'odometry': True,
-    'object_whiten': True, 'place_view': True}) (see SLOT_FLAGS); ValueError for an unknown one."""
-    from robocap_captioner.seq2seq import VARIANTS
-    from robocap_captioner.slot_classifier import FRAME_VARIANTS, OBJECT_SIGNATURES, SLOT_VARIANTS, SlotConfig
-
-    variant, _, options = token.partition(":")
-    parts = [p for p in options.split("+") if p]
-    signatures = [p for p in parts if p not in SLOT_FLAGS]
-    if variant not in (*VARIANTS, *SLOT_VARIANTS):
-        raise ValueError(f"unknown variant {variant!r}; choose from {[*VARIANTS, *SLOT_VARIANTS]}")
-    if len(signatures) > 1 or any(s not in OBJECT_SIGNATURES for s in signatures) or len(set(parts)) != len(parts) \
-            or (parts and variant not in FRAME_VARIANTS):
-        raise ValueError(f"{token!r}: only {'/'.join(FRAME_VARIANTS)} takes options, an object signature "
-                         f"({', '.join(OBJECT_SIGNATURES)}) and/or {', '.join(SLOT_FLAGS)}, e.g. "
-                         "slots:held+odometry")
-    found: dict[str, Any] = {"object_signature": signatures[0]} if signatures else {}
-    found.update({SLOT_FLAGS[p]: True for p in parts if p in SLOT_FLAGS})
-    try:
-        SlotConfig(**found)
-    except ValueError as e:
-        raise ValueError(f"{token!r}: {e}") from None
-    return variant, found
 
 
 def combination(ep: DatasetEpisode) -> Combination:

@@ -43,9 +43,8 @@ from robocap_captioner.experiment import (
     train_variant,
 )
 from robocap_captioner.experiment.steps import episode_arrays, truth_of
-from robocap_captioner.heldout_layouts import parse_variant
 from robocap_captioner.seq2seq import VARIANTS
-from robocap_captioner.slot_classifier import FRAME_VARIANTS, SLOT_VARIANTS, SlotConfig, template_caption
+from robocap_captioner.slot_classifier import FRAME_VARIANTS, SLOT_VARIANTS, SlotConfig, parse_variant, template_caption
 from robocap_data.dataset import Dataset, DatasetEpisode
 from robocap_data.language.tokens import normalize_caption
 from robocap_msgs_py.cli import OneLineParser, fail

@@ -36,9 +36,7 @@ from robocap_captioner.experiment import (
     PooledResult,
     pool_results,
     read_experiment_config,
-    run_slot_variant,
 )
-from robocap_captioner.slot_classifier import SLOT_VARIANTS
 from robocap_msgs_py.config import to_dict
 from robocap_msgs_py.files import atomic_save_figure, atomic_write_bytes, atomic_write_json
 
@@ -248,7 +246,13 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
                   "asked only for actions with an object. `slots` reads only what a closed action carries (the 22-d "
                   "standardised frames: joints, twist and the 10-d CAE embedding of a frame encoder fitted per fold "
                   "on the same episodes), so it also captions live from a model bundle; `slots_image` reads the "
-                  "camera's colours (offline only). The four paper variants are the reproduction, unchanged.", ""]
+                  "camera's colours (offline only). A row `slots:OPTIONS` is `slots` with those `SlotConfig` options"
+                  " (`held`: the object from all frames that hold it, by the nearest object centroid; `whiten`: "
+                  "compared by the training objects' within-object spread; `odometry`: the base path dead-reckoned "
+                  "from the twist; `view`: the frame at its farthest point), chosen on tuning layouts 501-560 "
+                  "(docs/results/eval/heldout_layouts), never on this dataset. The frame-reading rows read each "
+                  "fold's frames through that fold's frame encoder (fitted on its training episodes). The four paper "
+                  "variants are the reproduction, unchanged.", ""]
         rows = [[v, _f(allp[v].metrics["fully_correct"]), _f(allp[v].metrics["object_accuracy"]),
                  _f(allp[v].metrics["fully_correct"] - ref["fully_correct"])] for v in rows_order]
         lines += _table(["model", "fully correct", "object", "fully correct - reference (points)"], rows)
@@ -397,7 +401,8 @@ def write_report(out: str | os.PathLike[str], *, dataset: Any, config: Experimen
                  slot_rows: Mapping[str, PooledResult] | None = None) -> Path:
     """Write the report folder (see the module docstring); returns the path of report.md.
 
-    `slot_rows`: the non-neural rows on the same folds (`experiment.run_slot_variant`), shown before the variants.
+    `slot_rows`: the non-neural rows on the same folds (`run_fold`'s `slot_variants`, pooled), shown before
+    the variants.
     """
     slot_rows = dict(slot_rows or {})
     root = Path(out)
@@ -451,6 +456,7 @@ def write_report(out: str | os.PathLike[str], *, dataset: Any, config: Experimen
                 "mean_train_seconds": float(np.mean([fr.variants[v].train_seconds for fr in folds])),
                 "num_parameters": folds[0].variants[v].num_parameters}
             for v, p in pooled.items()},
+        "slot_row_order": list(slot_rows),
         "slot_rows": {v: {"metrics": p.metrics, "fold_metrics": list(p.fold_metrics), "episodes": list(p.episodes),
                           "captions": list(p.captions), "grades": list(p.grades)} for v, p in slot_rows.items()},
         "paper": {"bleu": PAPER_BLEU, "grades": PAPER_GRADES},
@@ -483,20 +489,15 @@ def rerender(out: str | os.PathLike[str], dataset_path: str | os.PathLike[str] |
              for p in sorted((root / "folds").glob("fold_*.json"))]
     if not folds:
         raise ValueError(f"{root / 'folds'}: no fold_*.json files")
-    pooled = {v: pool_results(dataset, folds, v) for v in results["variants"]}
+    config = read_experiment_config(results["config"])
+    pooled = {v: pool_results(dataset, folds, v) for v in config.variants if v in results["variants"]}
     elbow = ElbowResult.from_dict(results["elbow"]) if results.get("elbow") else None
     fresh = results.get("fresh")
     if fresh is not None and "num_episodes" not in fresh:
         fresh = {**fresh, "num_episodes": len(fresh["episodes"])}
-    slot_rows = {}
-    if results.get("slot_rows"):
-        from robocap_captioner.cross_validation import Fold
-
-        fold_splits = [Fold(fr.fold, fr.train, fr.validation, fr.test) for fr in folds]
-        config = read_experiment_config(results["config"])
-        slot_rows = {v: run_slot_variant(dataset, fold_splits, v, experiment=config) for v in results["slot_rows"]
-                     if v in SLOT_VARIANTS}
-    return write_report(root, dataset=dataset, config=read_experiment_config(results["config"]), folds=folds,
+    order = results.get("slot_row_order", sorted(results.get("slot_rows", {})))  # JSON objects are key-sorted
+    slot_rows = {v: pool_results(dataset, folds, v) for v in order if all(v in fr.slot_variants for fr in folds)}
+    return write_report(root, dataset=dataset, config=config, folds=folds,
                         pooled=pooled, elbow=elbow, fresh=fresh, timing=results.get("timing", {}),
                         slot_rows=slot_rows)
 

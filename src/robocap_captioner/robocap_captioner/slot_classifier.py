@@ -111,6 +111,42 @@ class SlotConfig:
             raise ValueError("place_view: needs odometry (the farthest point of the dead-reckoned path)")
 
 
+SLOT_FLAGS: Final[dict[str, str]] = {"odometry": "odometry", "whiten": "object_whiten", "view": "place_view"}
+"""Option words of a `slots` variant spec and the SlotConfig flag each sets."""
+
+
+BEST_SLOTS: Final[str] = "slots:held+odometry+whiten+view"
+"""The `slots` options chosen on the tuning layouts 501-560 (docs/results/eval/heldout_layouts), as a variant spec."""
+DEFAULT_SLOT_ROWS: Final[tuple[str, ...]] = ("reference", "slots_image", "slots", BEST_SLOTS)
+"""The non-neural rows of the report (`evaluate --slot-variants`)."""
+
+
+def parse_variant(token: str) -> tuple[str, dict[str, Any]]:
+    """(variant, SlotConfig options) of a variant spec (`--slot-variants`, `--heldout-variants`, `learning_curve
+    --variants`): 'slots:held' -> ('slots', {'object_signature': 'held'}), 'slots:held+odometry+whiten+view' ->
+    ('slots', {'object_signature': 'held', 'odometry': True, 'object_whiten': True, 'place_view': True}) (see
+    SLOT_FLAGS); a seq2seq variant ('implicit') takes no options. ValueError for an unknown one."""
+    from robocap_captioner.seq2seq import VARIANTS
+
+    variant, _, options = token.partition(":")
+    parts = [p for p in options.split("+") if p]
+    signatures = [p for p in parts if p not in SLOT_FLAGS]
+    if variant not in (*VARIANTS, *SLOT_VARIANTS):
+        raise ValueError(f"unknown variant {variant!r}; choose from {[*VARIANTS, *SLOT_VARIANTS]}")
+    if len(signatures) > 1 or any(s not in OBJECT_SIGNATURES for s in signatures) or len(set(parts)) != len(parts) \
+            or (parts and variant not in FRAME_VARIANTS):
+        raise ValueError(f"{token!r}: only {'/'.join(FRAME_VARIANTS)} takes options, an object signature "
+                         f"({', '.join(OBJECT_SIGNATURES)}) and/or {', '.join(SLOT_FLAGS)}, e.g. "
+                         "slots:held+odometry")
+    found: dict[str, Any] = {"object_signature": signatures[0]} if signatures else {}
+    found.update({SLOT_FLAGS[p]: True for p in parts if p in SLOT_FLAGS})
+    try:
+        SlotConfig(**found)
+    except ValueError as e:
+        raise ValueError(f"{token!r}: {e}") from None
+    return variant, found
+
+
 # ----------------------------------------------------------------------------------------------------------
 # Features
 

@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 
 from robocap_captioner import evaluate
-from robocap_captioner.heldout_layouts import combination, parse_variant
+from robocap_captioner.heldout_layouts import combination
+from robocap_captioner.slot_classifier import parse_variant
 from robocap_data.dataset import load_dataset
 from robocap_testing.episodes import write_synthetic_dataset
 

@@ -24,7 +24,9 @@ from robocap_captioner.experiment import (
     train_validation_split,
 )
 from robocap_captioner.model_bundle import check_bundle, load_bundle
+from robocap_captioner.report import rerender
 from robocap_captioner.seq2seq import VARIANTS, CaptionModel
+from robocap_captioner.slot_classifier import BEST_SLOTS, DEFAULT_SLOT_ROWS
 from robocap_captioner.training import CaptionExample, TrainConfig, _epoch_batches
 from robocap_data.dataset import load_dataset
 from robocap_msgs_py.config import replace_path, to_dict
@@ -183,10 +185,11 @@ def test_evaluate_cli_writes_the_whole_report(tiny: Path, tiny_fresh: Path, tmp_
     for heading in ("Table 1", "Table 2", "Semantic accuracy", "Diversity", "Table 3", "Fresh-seed test set"):
         assert heading in md
     assert "| hybrid |" in md and "23.4" in md  # the paper's hybrid BLEU-2 beside ours
-    assert set(results["slot_rows"]) == {"reference", "slots_image", "slots"}  # the non-neural rows, on the same folds
+    assert set(results["slot_rows"]) == set(DEFAULT_SLOT_ROWS)  # the non-neural rows, on the same folds
     assert sorted(results["slot_rows"]["reference"]["episodes"]) == list(range(10))
     assert "Read against the reference row" in md and "| reference |" in md
-    assert "| slots |" in md and "| slots_image |" in md
+    assert "| slots |" in md and "| slots_image |" in md and f"| {BEST_SLOTS} |" in md
+    assert rerender(out).read_text() == md  # the rows come back from folds/*.json
     assert "held-out BLEU-4" in md and 0.0 <= results["variants"]["hybrid"]["metrics"]["heldout_paper_bleu4"] <= 100
     assert not list(out.glob(".*tmp*"))  # atomic writes leave no temporaries
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from sklearn.ensemble import ExtraTreesClassifier
 
-from robocap_captioner.experiment import ExperimentConfig, make_folds, run_slot_variant
+from robocap_captioner.experiment import ExperimentConfig, FoldResult, make_folds, pool_results, run_fold
 from robocap_captioner.slot_classifier import (
     EMBEDDING_START,
     GRIP_RESOLUTION,
@@ -337,15 +337,25 @@ def test_the_template_is_graded_right_for_every_combination() -> None:
 
 def test_slot_rows_test_every_episode_once_on_the_report_folds(tmp_path: Path) -> None:
     ds = load_dataset(write_synthetic_dataset(tmp_path / "tiny", per_kind=2, seed=3))
-    folds = make_folds(ds, replace_path(ExperimentConfig(), {"folds.n_folds": 3}))
-    tiny = replace_path(ExperimentConfig(), {"folds.n_folds": 3, "encoder.cae.epochs": 1,
-                                             "encoder.cae.max_train_images": 32})
-    for variant in ("reference", "slots_image", "slots"):
-        pooled = run_slot_variant(ds, folds, variant, SlotConfig(n_estimators=10), tiny)
+    tiny = replace_path(ExperimentConfig(variants=("vanilla",)), {
+        "folds.n_folds": 3, "encoder.cae.epochs": 1, "encoder.cae.max_train_images": 32, "encoder.kmeans.k": 4,
+        "encoder.bpe.num_merges": 2, "captioner.hidden_size": 8, "captioner.word_embedding_dim": 8,
+        "train.max_epochs": 1, "decode.beam_size": 1})
+    folds = make_folds(ds, tiny)
+    specs = ("reference", "slots_image", "slots", "slots:held+odometry+whiten+view")
+    results = [run_fold(ds, f, tiny, slot_variants=specs) for f in folds]
+    for spec in specs:
+        pooled = pool_results(ds, results, spec)
         assert sorted(pooled.episodes) == list(range(10))
         assert len(pooled.fold_metrics) == 3 and 0.0 <= pooled.metrics["fully_correct"] <= 100.0
         assert pooled.metrics["parsed_rate"] == 100.0  # template captions always parse
-        assert run_slot_variant(ds, folds, variant, SlotConfig(n_estimators=10), tiny).captions == pooled.captions
+    again = run_fold(ds, folds[1], tiny, slot_variants=specs)
+    assert {s: again.slot_variants[s].captions for s in specs} == {s: results[1].slot_variants[s].captions
+                                                                    for s in specs}
+    back = FoldResult.from_dict(json.loads(json.dumps(results[0].to_dict())))
+    assert back.to_dict() == results[0].to_dict() and set(back.slot_variants) == set(specs)
+    with pytest.raises(ValueError, match="is not one of"):
+        run_fold(ds, folds[0], tiny, slot_variants=("implicit",))
 
 
 def test_heldout_references_are_another_style_that_the_strict_scorer_grades_right() -> None:

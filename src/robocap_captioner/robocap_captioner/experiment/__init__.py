@@ -25,6 +25,7 @@ from robocap_captioner.experiment.deployment import (
     train_validation_split,
 )
 from robocap_captioner.experiment.folds import (
+    caption_slot_variant,
     elbow_k,
     fit_slot_frame_encoder,
     fit_slot_variant,
@@ -32,7 +33,6 @@ from robocap_captioner.experiment.folds import (
     make_folds,
     pool_results,
     run_fold,
-    run_slot_variant,
 )
 from robocap_captioner.experiment.golden import GOLDEN_FRAMES, golden_caption, golden_input
 from robocap_captioner.experiment.records import (
@@ -59,9 +59,10 @@ from robocap_captioner.experiment.steps import (
 __all__ = [
     "FLAT_EXPERIMENT", "GOLDEN_FRAMES", "RESULT_FORMAT", "CaptionedSet", "ElbowResult", "EncodedEpisode",
     "ExperimentConfig", "FoldResult", "PooledResult", "TrainedEncoder", "TrainedModel", "Truth", "VariantResult",
-    "build_examples", "build_vocabulary", "caption_and_score", "decode", "elbow_k", "encode_episodes",
+    "build_examples", "build_vocabulary", "caption_and_score", "caption_slot_variant", "decode", "elbow_k",
+    "encode_episodes",
     "fit_deployment_encoder", "fit_fold_encoder", "fit_slot_frame_encoder", "fit_slot_variant", "fold_seed",
     "golden_caption", "golden_input", "make_folds", "pool_results", "read_experiment_config", "reference_tokens",
-    "run_fold", "run_slot_variant", "score_captions", "train_deployment_model", "train_validation_split",
+    "run_fold", "score_captions", "train_deployment_model", "train_validation_split",
     "train_variant", "with_k",
 ]

@@ -44,12 +44,14 @@ from robocap_captioner.experiment.steps import (
 from robocap_captioner.slot_classifier import (
     FRAME_VARIANTS,
     HAND_JOINT,
+    SLOT_VARIANTS,
     SlotConfig,
     SlotModel,
     TwistStats,
     episode_features,
     fit_slot_model,
     frame_features,
+    parse_variant,
     template_caption,
 )
 from robocap_data.dataset import Dataset, DatasetEpisode
@@ -96,15 +98,21 @@ def elbow_k(dataset: Dataset, fold: Fold, config: ExperimentConfig, progress: bo
 
 
 def run_fold(dataset: Dataset, fold: Fold, config: ExperimentConfig, *, k: int | None = None,
-             with_elbow: bool = False, progress: bool = False) -> FoldResult:
+             with_elbow: bool = False, progress: bool = False, slot_variants: Sequence[str] = ()) -> FoldResult:
     """Fit, train every variant of `config.variants`, decode and score one fold (see the module docstring).
 
     `k` overrides the configured k (the elbow's choice when that is None). `with_elbow` also computes the
-    elbow curve on this fold's training frames (reusing this fold's CAE and standardizer).
+    elbow curve on this fold's training frames (reusing this fold's CAE and standardizer). `slot_variants`: specs
+    of non-neural rows (`slot_classifier.parse_variant`, e.g. `reference`, `slots:held+odometry`) fitted on the
+    fold's training and validation episodes (no early stopping needs the validation split) and scored on its test
+    episodes; the frame-reading ones read the frames through this fold's frame encoder.
     """
     start = time.perf_counter()
     seed = fold_seed(config, fold.index)
     eps = dataset.episodes
+    for spec in slot_variants:
+        if parse_variant(spec)[0] not in SLOT_VARIANTS:
+            raise ValueError(f"slot variant: {spec!r} is not one of {list(SLOT_VARIANTS)} (with options)")
     for name, ids in (("train", fold.train), ("validation", fold.validation), ("test", fold.test)):
         if not ids:
             raise ValueError(f"fold {fold.index}: empty {name} split")
@@ -151,6 +159,16 @@ def run_fold(dataset: Dataset, fold: Fold, config: ExperimentConfig, *, k: int |
             history=history.to_dict(),
             attention=tuple(None if d.attention is None else np.round(d.attention, 4).tolist() for d in decoded),
             train_seconds=t1 - t0, decode_seconds=t2 - t1, num_parameters=model.num_parameters())
+    slot_results: dict[str, VariantResult] = {}
+    for spec in slot_variants:
+        t0 = time.perf_counter()
+        captions = caption_slot_variant(spec, [*train_eps, *val_eps], test_eps, encoder,
+                                        [e.features for e in (*train_enc, *val_enc)], [e.features for e in test_enc])
+        metrics, grades = score_captions([normalize_caption(c) for c in captions], references, truths)
+        slot_results[spec] = VariantResult(
+            variant=spec, captions=captions, grades=tuple(grades), metrics=metrics, history={},
+            attention=tuple(None for _ in captions), train_seconds=time.perf_counter() - t0, decode_seconds=0.0,
+            num_parameters=0)
     segmentation = tuple(
         {"cluster_ids": e.cluster_ids.tolist(), "tokens": e.tokens.tolist(),
          "token_lengths": [encoder.bpe.token_length(int(t)) for t in e.tokens]}
@@ -161,7 +179,7 @@ def run_fold(dataset: Dataset, fold: Fold, config: ExperimentConfig, *, k: int |
         word_vocab_size=len(vocab), mean_frames_per_episode=report.num_frames / max(1, report.num_episodes),
         mean_tokens_per_episode=report.mean_tokens_per_episode, cae_losses=report.cae_losses,
         segmentation=segmentation, variants=results, segmenter_seconds=segmenter_seconds,
-        total_seconds=time.perf_counter() - start, elbow=elbow)
+        total_seconds=time.perf_counter() - start, elbow=elbow, slot_variants=slot_results)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -169,12 +187,12 @@ def run_fold(dataset: Dataset, fold: Fold, config: ExperimentConfig, *, k: int |
 
 
 def pool_results(dataset: Dataset, folds: Sequence[FoldResult], variant: str) -> PooledResult:
-    """Pool one variant's test captions of all folds and score them together."""
+    """Pool one variant's (or slot row's) test captions of all folds and score them together."""
     episodes: list[int] = []
     captions: list[str] = []
     fold_metrics: list[dict[str, float]] = []
     for fr in sorted(folds, key=lambda f: f.fold):
-        vr = fr.variants.get(variant)
+        vr = fr.variants.get(variant, fr.slot_variants.get(variant))
         if vr is None:
             raise ValueError(f"fold {fr.fold}: has no result for variant {variant!r}")
         episodes.extend(fr.test)
@@ -235,45 +253,28 @@ def fit_slot_variant(variant: str, episodes: Sequence[DatasetEpisode], config: S
                           variant, config, hand_std, twist)
 
 
-def run_slot_variant(dataset: Dataset, folds: Sequence[Fold], variant: str,
-                     config: SlotConfig | None = None, experiment: ExperimentConfig | None = None) -> PooledResult:
-    """A slot classifier variant (`slot_classifier.SLOT_VARIANTS`) on the same folds, pooled like `pool_results`.
+def caption_slot_variant(spec: str, fit: Sequence[DatasetEpisode], test: Sequence[DatasetEpisode],
+                         encoder: FrameEncoder, fit_frames: Sequence[npt.NDArray[np.float32]],
+                         test_frames: Sequence[npt.NDArray[np.float32]]) -> tuple[str, ...]:
+    """The template captions of `test` by the slot variant `spec` (`slot_classifier.parse_variant`) fitted on `fit`.
 
-    Each fold fits on its training and validation episodes (no early stopping needs the validation split) and
-    captions its test episodes with the template; the captions are scored like the neural variants'. `slots` reads
-    frames through a frame encoder fitted on the same episodes per fold (`fit_slot_frame_encoder`, seed
-    `experiment.seed + fold`, the experiment's CAE).
-    """
-    cfg = config if config is not None else SlotConfig()
-    exp = experiment if experiment is not None else ExperimentConfig()
-    eps = dataset.episodes
-    needed = sorted({i for f in folds for i in (*f.train, *f.validation, *f.test)})
-    shared = ({} if variant in FRAME_VARIANTS else
-              dict(zip(needed, slot_features(variant, [eps[i] for i in needed], cfg), strict=True)))
-    episodes: list[int] = []
-    captions: list[str] = []
-    fold_metrics: list[dict[str, float]] = []
-    for f in sorted(folds, key=lambda f: f.index):
-        fit_ids = [*f.train, *f.validation]
-        if variant in FRAME_VARIANTS:
-            encoder = fit_slot_frame_encoder([eps[i] for i in fit_ids], exp, fold_seed(exp, f.index))
-            ids = [*fit_ids, *f.test]
-            features = dict(zip(ids, slot_features(variant, [eps[i] for i in ids], cfg, encoder), strict=True))
-            hand_std = float(encoder.scaler.std[HAND_JOINT])
-            twist = twist_stats(encoder) if cfg.odometry else None
-        else:
-            features, hand_std, twist = shared, 1.0, None
-        model = fit_slot_model([features[i] for i in fit_ids], [truth_of(eps[i]) for i in fit_ids], variant, cfg,
-                               hand_std, twist)
-        fold_caps = [template_caption(*model.predict_features(*features[i])) for i in f.test]
-        m, _ = score_captions([normalize_caption(c) for c in fold_caps], [reference_tokens(eps[i]) for i in f.test],
-                              [truth_of(eps[i]) for i in f.test])
-        fold_metrics.append(m)
-        episodes.extend(f.test)
-        captions.extend(fold_caps)
-    if len(set(episodes)) != len(episodes):
-        raise ValueError("folds: an episode is tested in more than one fold")
-    tested = [eps[i] for i in episodes]
-    metrics, grades = score_captions([normalize_caption(c) for c in captions],
-                                     [reference_tokens(ep) for ep in tested], [truth_of(ep) for ep in tested])
-    return PooledResult(variant, tuple(episodes), tuple(captions), tuple(grades), metrics, tuple(fold_metrics))
+    The frame-reading variants (`FRAME_VARIANTS`) read `fit_frames` / `test_frames`, the episodes' standardised
+    frames through `encoder` (whose standardizer also gives the gripper and twist scales); the others read the
+    episodes' raw arrays. ValueError for a spec that is not a slot variant."""
+    variant, options = parse_variant(spec)
+    if variant not in SLOT_VARIANTS:
+        raise ValueError(f"slot variant: {spec!r} is not one of {list(SLOT_VARIANTS)} (with options)")
+    cfg = SlotConfig(**options)
+    if variant in FRAME_VARIANTS:
+        if len(fit_frames) != len(fit) or len(test_frames) != len(test):
+            raise ValueError(f"{spec}: {len(fit_frames)}/{len(test_frames)} frame arrays for {len(fit)}/{len(test)} "
+                             "episodes")
+        hand_std = float(encoder.scaler.std[HAND_JOINT])
+        twist = twist_stats(encoder) if cfg.odometry else None
+        features = [frame_features(f, hand_std, cfg.object_signature, twist, cfg.place_view)
+                    for f in (*fit_frames, *test_frames)]
+    else:
+        hand_std, twist = 1.0, None
+        features = [episode_features(*episode_arrays(ep), cfg) for ep in (*fit, *test)]
+    model = fit_slot_model(features[:len(fit)], [truth_of(ep) for ep in fit], variant, cfg, hand_std, twist)
+    return tuple(template_caption(*model.predict_features(*x)) for x in features[len(fit):])

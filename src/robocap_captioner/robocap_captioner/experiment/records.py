@@ -88,6 +88,8 @@ class FoldResult:
     segmenter_seconds: float
     total_seconds: float
     elbow: ElbowResult | None = None
+    slot_variants: dict[str, VariantResult] = field(default_factory=dict)
+    """The non-neural rows on this fold (spec -> result; no history, attention or parameters)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -100,6 +102,7 @@ class FoldResult:
             "variants": {v: r.to_dict() for v, r in self.variants.items()},
             "segmenter_seconds": self.segmenter_seconds, "total_seconds": self.total_seconds,
             "elbow": None if self.elbow is None else self.elbow.to_dict(),
+            "slot_variants": {v: r.to_dict() for v, r in self.slot_variants.items()},
         }
 
     @staticmethod
@@ -116,7 +119,8 @@ class FoldResult:
             cae_losses=tuple(float(v) for v in d["cae_losses"]), segmentation=tuple(d["segmentation"]),
             variants={v: VariantResult.from_dict(r) for v, r in d["variants"].items()},
             segmenter_seconds=float(d["segmenter_seconds"]), total_seconds=float(d["total_seconds"]),
-            elbow=None if d.get("elbow") is None else ElbowResult.from_dict(d["elbow"]))
+            elbow=None if d.get("elbow") is None else ElbowResult.from_dict(d["elbow"]),
+            slot_variants={v: VariantResult.from_dict(r) for v, r in d.get("slot_variants", {}).items()})
 
 
 def _json_floats(metrics: Mapping[str, float]) -> dict[str, float | None]:
