@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end bench-end-live bench-robot-like bench-bag-round-trip params clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end bench-end-live bench-accuracy bench-robot-like bench-bag-round-trip params clean
 
 setup: $(VENV)/.installed
 
@@ -114,6 +114,14 @@ bench-end-live: build
 	$(ENV)
 	scripts/ros2run robocap_captioner bench_end_live --out docs/results/bench/end_live \
 	    $(if $(DATASET),--end-pose-dataset $(DATASET))
+
+# Live captions against offline ones on the same closed actions and against ground truth, with and without boundary
+# hints: 5 seeds no training used x 40 actions per pass at x5 (about 37 min on 2 cores). MODEL=DIR scores another
+# bundle, OUT=FILE.json writes elsewhere (default docs/results/bench/accuracy.json, the shipped bundle's figures).
+bench-accuracy: build
+	$(ENV)
+	python -m robocap_captioner.bench_accuracy $(if $(MODEL),--model $(MODEL)) \
+	    --out $(if $(OUT),$(OUT),docs/results/bench/accuracy.json)
 
 # Live accuracy and latency on robot-like streams (50 Hz joints and odometry, 15 Hz 640x480 camera) vs lockstep
 # topics, same seeds. SEEDS=, ACTIONS= and MODES= (lockstep,robot_like,robot_like_batched) narrow it (default 2 seeds

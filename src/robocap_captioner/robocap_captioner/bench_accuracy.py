@@ -131,7 +131,7 @@ class OfflineCaptioner:
         self.decode = decode
 
     def caption_action(self, action: ClosedAction) -> str:
-        inputs: npt.NDArray[np.generic] = (np.asarray(action.tokens, dtype=np.int64) if self.bundle.config.uses_tokens
+        inputs: npt.NDArray[np.generic] = (np.asarray(action.tokens, dtype=np.int64) if self.bundle.uses_tokens
                                            else action.features)
         return self._caption(inputs)
 
@@ -140,7 +140,7 @@ class OfflineCaptioner:
         encoder = self.bundle.frame_encoder
         features = encoder.features(np.stack([f.joints for f in frames]), np.stack([f.twist for f in frames]),
                                     np.stack([f.image for f in frames]))
-        if self.bundle.config.uses_tokens:
+        if self.bundle.uses_tokens:
             return self._caption(np.asarray(encoder.tokens(encoder.cluster_ids(features)), dtype=np.int64)), features
         return self._caption(features), features
 

@@ -60,7 +60,7 @@ from robocap_captioner.experiment import (
     with_k,
 )
 from robocap_captioner.seq2seq import VARIANTS
-from robocap_captioner.slot_classifier import DEFAULT_SLOT_ROWS, SLOT_VARIANTS, parse_variant
+from robocap_captioner.slot_classifier import DEFAULT_SLOT_ROWS, parse_variant, slot_spec
 from robocap_msgs_py.cli import OneLineParser as Parser
 from robocap_msgs_py.cli import fail, int_option
 from robocap_msgs_py.config import OptionTable, to_dict
@@ -226,12 +226,9 @@ def _variant_specs(text: str, option: str, slot_only: bool = False) -> tuple[str
         raise CliError(option, f"a variant is named twice in {text!r}")
     for n in names:
         try:
-            variant, _ = parse_variant(n)
+            (slot_spec if slot_only else parse_variant)(n)
         except ValueError as e:
-            raise CliError(option, str(e)) from None
-        if slot_only and variant not in SLOT_VARIANTS:
-            raise CliError(option, f"{n!r} is not a non-neural row; choose from {list(SLOT_VARIANTS)} (seq2seq "
-                                   "variants go in --variant)")
+            raise CliError(option, f"{e}" + ("; seq2seq variants go in --variant" if slot_only else "")) from None
     return names
 
 
@@ -301,9 +298,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
     p.add_argument("--fresh-seed", type=int_option(0), default=DEFAULT_FRESH_SEED, help="seed of the fresh set")
     p.add_argument("--fresh-dataset", metavar="DIR", default=None, help="use this dataset as the fresh set")
     p.add_argument("--no-fresh", action="store_true", help="skip the fresh-seed test set")
-    p.add_argument("--slot-variants", metavar="V,W", default=",".join(DEFAULT_SLOT_ROWS),
+    p.add_argument("--slot-variants", metavar="V,W", default=None,
                    help="non-neural rows fitted and scored on the same folds (the reference slot classifier and the "
-                        "slots variants beyond the paper, with options as in --heldout-variants)")
+                        "slots variants beyond the paper, with options as in --heldout-variants; default "
+                        f"{','.join(DEFAULT_SLOT_ROWS)})")
     p.add_argument("--no-slot-rows", action="store_true", help="skip the non-neural rows (--slot-variants)")
     p.add_argument("--fresh-mode", choices=FRESH_MODES, default="isolated",
                    help="fresh episodes as recorded on their own (isolated, the paper's), as the live segmenter closes "
@@ -372,7 +370,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.fresh_mode != "isolated" and args.fresh_dataset is not None and args.fresh_mode != "both":
                 raise CliError("--fresh-dataset", "is an isolated set; with --fresh-mode stream leave it out")
             only = _only_folds(args.only_folds, n_folds)
-            slot_specs = () if args.no_slot_rows else _variant_specs(args.slot_variants, "--slot-variants", True)
+            if args.no_slot_rows and args.slot_variants is not None:
+                raise CliError("--no-slot-rows", "contradicts --slot-variants; give one of them")
+            slot_specs = () if args.no_slot_rows else _variant_specs(
+                args.slot_variants if args.slot_variants is not None else ",".join(DEFAULT_SLOT_ROWS),
+                "--slot-variants", True)
             t = time.perf_counter()
             if args.dataset is not None:
                 dataset = load_dataset_dir(args.dataset)

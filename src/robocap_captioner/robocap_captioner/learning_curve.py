@@ -1,7 +1,8 @@
 """Learning curve: the fully-right rate against the number of training episodes, for every variant (issue 15).
 
     python -m robocap_captioner.learning_curve --pool DIR --test DIR --out DIR
-        [--sizes 10,25,50,100,250] [--repeats R] [--variants vanilla,...,reference,slots_image,slots]
+        [--sizes 10,25,50,100,250] [--repeats R]
+        [--variants vanilla,...,reference,slots_image,slots,slots:held+odometry+whiten+view]
     python -m robocap_captioner.learning_curve --merge DIR... --out DIR
 
 Each point (variant, size N, repeat r) draws N training episodes from the pool, N/5 of each action (seed r), and
@@ -44,7 +45,14 @@ from robocap_captioner.experiment import (
 )
 from robocap_captioner.experiment.steps import episode_arrays, truth_of
 from robocap_captioner.seq2seq import VARIANTS
-from robocap_captioner.slot_classifier import FRAME_VARIANTS, SLOT_VARIANTS, SlotConfig, parse_variant, template_caption
+from robocap_captioner.slot_classifier import (
+    DEFAULT_SLOT_ROWS,
+    FRAME_VARIANTS,
+    SLOT_VARIANTS,
+    SlotConfig,
+    parse_variant,
+    template_caption,
+)
 from robocap_data.dataset import Dataset, DatasetEpisode
 from robocap_data.language.tokens import normalize_caption
 from robocap_msgs_py.cli import OneLineParser, fail
@@ -52,7 +60,8 @@ from robocap_msgs_py.files import atomic_save_figure, atomic_write_json
 
 CURVE_FORMAT: Final[str] = "robocap-learning-curve/1"
 DEFAULT_SIZES: Final[tuple[int, ...]] = (10, 25, 50, 100, 250)
-ALL_VARIANTS: Final[tuple[str, ...]] = (*VARIANTS, *SLOT_VARIANTS)
+ALL_VARIANTS: Final[tuple[str, ...]] = (*VARIANTS, *DEFAULT_SLOT_ROWS)
+"""What `--variants` defaults to: the paper's four and the report's non-neural rows."""
 
 
 def draw_training_set(pool: Dataset, size: int, seed: int) -> list[int]:

@@ -218,6 +218,7 @@ def save_slot_bundle(
     provenance: Mapping[str, Any],
     metrics: Mapping[str, Any],
     layout: FrameLayout | None = None,
+    end_pose_model: Any = None,
 ) -> None:
     """Write a slot-classifier bundle (`slots`: it reads the frame encoder's standardised frames) at `path`
     atomically; arguments as `save_bundle`."""
@@ -244,6 +245,8 @@ def save_slot_bundle(
         "metrics": to_jsonable(metrics, where="metrics"),
         "library_versions": library_versions(("numpy", "scikit-learn", "safetensors")),
     }
+    if end_pose_model is not None:
+        sections[END_POSE_SECTION] = end_pose_model.to_dict()
     write_bundle(path, sections, {SLOT_MODEL_FILE: slot_bytes, **encoder_files},
                  layout if layout is not None else _default_layout(frame_encoder))
 

@@ -244,15 +244,15 @@ def render_markdown(*, dataset: Any, config: ExperimentConfig, folds: Sequence[F
                   "paper**: trees for action and place, the object from a grasp signature (narrowest gripper opening "
                   "and what the hand camera sees just before the gripper closes) by the nearest training episode, "
                   "asked only for actions with an object. `slots` reads only what a closed action carries (the 22-d "
-                  "standardised frames: joints, twist and the 10-d CAE embedding of a frame encoder fitted per fold "
-                  "on the same episodes), so it also captions live from a model bundle; `slots_image` reads the "
+                  "standardised frames: joints, twist and the 10-d CAE embedding; here through each fold's own frame "
+                  "encoder, fitted on its training episodes), so it also captions live from a model bundle; "
+                  "`slots_image` reads the "
                   "camera's colours (offline only). A row `slots:OPTIONS` is `slots` with those `SlotConfig` options"
                   " (`held`: the object from all frames that hold it, by the nearest object centroid; `whiten`: "
                   "compared by the training objects' within-object spread; `odometry`: the base path dead-reckoned "
                   "from the twist; `view`: the frame at its farthest point), chosen on tuning layouts 501-560 "
-                  "(docs/results/eval/heldout_layouts), never on this dataset. The frame-reading rows read each "
-                  "fold's frames through that fold's frame encoder (fitted on its training episodes). The four paper "
-                  "variants are the reproduction, unchanged.", ""]
+                  "(docs/results/eval/heldout_layouts), not on the default home's episodes. The four paper variants "
+                  "are the reproduction, unchanged.", ""]
         rows = [[v, _f(allp[v].metrics["fully_correct"]), _f(allp[v].metrics["object_accuracy"]),
                  _f(allp[v].metrics["fully_correct"] - ref["fully_correct"])] for v in rows_order]
         lines += _table(["model", "fully correct", "object", "fully correct - reference (points)"], rows)

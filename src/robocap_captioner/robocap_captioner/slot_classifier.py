@@ -147,6 +147,15 @@ def parse_variant(token: str) -> tuple[str, dict[str, Any]]:
     return variant, found
 
 
+def slot_spec(spec: str) -> tuple[str, SlotConfig]:
+    """(slot variant, its SlotConfig) of a non-neural row's spec (`parse_variant`); ValueError for a spec that is not
+    one of SLOT_VARIANTS (with options)."""
+    variant, options = parse_variant(spec)
+    if variant not in SLOT_VARIANTS:
+        raise ValueError(f"slot variant: {spec!r} is not one of {list(SLOT_VARIANTS)} (with options)")
+    return variant, SlotConfig(**options)
+
+
 # ----------------------------------------------------------------------------------------------------------
 # Features
 

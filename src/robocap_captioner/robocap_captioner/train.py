@@ -1,6 +1,6 @@
 """Train a deployable captioner and write it as a model bundle.
 
-    train --dataset DIR --out BUNDLE_DIR [--variant {vanilla,explicit,implicit,hybrid,slots,all}] [--seed S]
+    train --dataset DIR --out BUNDLE_DIR [--variant {vanilla,explicit,implicit,hybrid,all,slots[:OPTIONS]}] [--seed S]
     train --generate 50 --dataset-seed 0 --out BUNDLE_DIR ...
 
 (`ros2 run robocap_captioner train ...` once installed.) The episodes are split 45/5 (stratified by action:
@@ -11,7 +11,8 @@ provenance (dataset seed and manifest sha256, split, seeds, configs, training hi
 its validation metrics and, with `--fresh N`, the metrics on N freshly generated episodes (another seed,
 never seen). `--variant all` writes one bundle per seq2seq variant under BUNDLE_DIR/<variant>. `--variant slots`
 writes the slot classifier beyond the paper (robocap_captioner.slot_classifier, seed `--seed`) fitted on the same
-45 training episodes through the same frame encoder, and validated on the same 5.
+45 training episodes through the same frame encoder, and validated on the same 5; `--variant
+slots:held+odometry+whiten+view` sets its options (`slot_classifier.parse_variant`).
 
 Errors in the arguments print one line `error: --option: problem; fix` and exit 2.
 """
@@ -52,7 +53,7 @@ from robocap_captioner.experiment import (
     train_validation_split,
 )
 from robocap_captioner.seq2seq import VARIANTS
-from robocap_captioner.slot_classifier import FRAME_VARIANTS, SlotConfig
+from robocap_captioner.slot_classifier import BEST_SLOTS, FRAME_VARIANTS, SlotConfig, parse_variant
 from robocap_data.stream.boundaries import fit_end_pose
 from robocap_data.stream.end_pose import EndPoseModel
 from robocap_msgs_py.cli import OneLineParser as Parser
@@ -74,9 +75,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     add_dataset_options(p, bags=True)
     p.add_argument("--out", required=True, metavar="BUNDLE_DIR", help="bundle directory to write (replaced)")
-    p.add_argument("--variant", choices=[*VARIANTS, *FRAME_VARIANTS, "all"], default=DEFAULT_VARIANT,
-                   help="captioner variant ('slots': the slot classifier beyond the paper); 'all' writes "
-                        "BUNDLE_DIR/<variant> for each seq2seq variant")
+    p.add_argument("--variant", type=_variant_option, default=DEFAULT_VARIANT,
+                   help=f"captioner variant: {', '.join(VARIANTS)}, 'all' (BUNDLE_DIR/<variant> for each of them) or "
+                        "'slots' (the slot classifier beyond the paper), with options after a colon joined by + "
+                        f"(held, odometry, whiten, view; e.g. {BEST_SLOTS})")
     p.add_argument("--val-group", type=int_option(0), default=0,
                    help="which of the 10 stratified groups validates (the rest trains)")
     p.add_argument("--split-seed", type=int_option(0), default=0, help="seed of the stratified split")
@@ -88,10 +90,28 @@ def build_parser() -> tuple[argparse.ArgumentParser, OptionTable]:
     return p, add_experiment_options(p, folds=False)
 
 
+def _variant_option(text: str) -> str:
+    """argparse type of --variant: a seq2seq variant, 'all', or a frame-reading slot variant spec."""
+    if text in (*VARIANTS, "all"):
+        return text
+    try:
+        variant, _ = parse_variant(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if variant not in FRAME_VARIANTS:
+        raise argparse.ArgumentTypeError(f"{text!r}: a bundle captions closed actions, which carry frames, not camera "
+                                         f"images; choose {', '.join(VARIANTS)}, all or {'/'.join(FRAME_VARIANTS)}")
+    return text
+
+
+def _is_slot_variant(spec: str) -> bool:
+    return spec not in (*VARIANTS, "all")
+
+
 def experiment_config(table: OptionTable, args: argparse.Namespace) -> ExperimentConfig:
     """The ExperimentConfig of the options (a bad value exits 2 with one line naming its option)."""
     # A slot-classifier bundle trains no seq2seq variant; the config's variants are then unused.
-    variants = tuple(VARIANTS) if args.variant in ("all", *FRAME_VARIANTS) else (args.variant,)
+    variants = tuple(VARIANTS) if args.variant == "all" or _is_slot_variant(args.variant) else (args.variant,)
     return table.build(ExperimentConfig, args, ExperimentConfig(variants=variants))
 
 
@@ -143,8 +163,8 @@ def train_bundles(args: argparse.Namespace, config: ExperimentConfig, dataset: A
         end_pose = None
         if progress:
             print(f"no end-pose model ({exc}): the segmenter will close actions by stillness only")
-    if args.variant in FRAME_VARIANTS:
-        return [_train_slot_bundle(args, config, dataset, fresh, saving, train_ids, val_ids, fitted)]
+    if _is_slot_variant(args.variant):
+        return [_train_slot_bundle(args, config, dataset, fresh, saving, train_ids, val_ids, fitted, end_pose)]
     out: list[tuple[Path, str]] = []
     decoding = config.decode
     for variant in config.variants:
@@ -212,15 +232,17 @@ def _fresh_provenance(fresh: Any, scored: CaptionedSet) -> dict[str, Any]:
 
 def _train_slot_bundle(args: argparse.Namespace, config: ExperimentConfig, dataset: Any, fresh: Any | None,
                        saving: list[tuple[Path, bytes | None]] | None, train_ids: Sequence[int],
-                       val_ids: Sequence[int], fitted: Any) -> tuple[Path, str]:
-    """Fit the slot classifier `args.variant` on the training episodes through the fitted frame encoder, score it
-    on the validation (and fresh) episodes, and save it as a slot-classifier bundle."""
+                       val_ids: Sequence[int], fitted: Any, end_pose: EndPoseModel | None) -> tuple[Path, str]:
+    """Fit the slot classifier `args.variant` (a spec, `slot_classifier.parse_variant`) on the training episodes
+    through the fitted frame encoder, score it on the validation (and fresh) episodes, and save it as a
+    slot-classifier bundle (with the end-pose model, as the seq2seq bundles)."""
     from robocap_captioner.experiment import fit_slot_variant
     from robocap_captioner.model_bundle import bundle_layout, save_slot_bundle, template_vocabulary
 
     start = time.perf_counter()
-    slot_config = SlotConfig(seed=config.seed)
-    model = fit_slot_variant(args.variant, [dataset.episodes[i] for i in train_ids], slot_config, fitted.encoder)
+    variant, options = parse_variant(args.variant)
+    slot_config = SlotConfig(seed=config.seed, **options)
+    model = fit_slot_variant(variant, [dataset.episodes[i] for i in train_ids], slot_config, fitted.encoder)
     fit_seconds = time.perf_counter() - start
     vocab = template_vocabulary(model)
     val = caption_and_score(model, vocab, fitted.encoder, [dataset.episodes[i] for i in val_ids])
@@ -244,7 +266,7 @@ def _train_slot_bundle(args: argparse.Namespace, config: ExperimentConfig, datas
         manifest = path / "manifest.json"
         saving.append((path, manifest.read_bytes() if manifest.is_file() else None))
     save_slot_bundle(path, model, fitted.encoder, provenance, metrics,
-                     layout=bundle_layout(dataset.manifest.layout, fitted.encoder))
+                     layout=bundle_layout(dataset.manifest.layout, fitted.encoder), end_pose_model=end_pose)
     return path, "\n".join(lines)
 
 

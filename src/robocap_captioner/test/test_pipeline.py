@@ -216,7 +216,24 @@ def test_unknown_variant_is_one_clear_line(cli: object, tmp_path: Path, capsys: 
         cli(["--dataset", str(tmp_path), "--out", str(tmp_path / "o"), "--variant", "fancy"])  # type: ignore[operator]
     assert e.value.code == 2
     line = _error_line(capsys)
-    assert line.startswith("error: --variant: invalid choice: 'fancy'") and "--help" in line
+    expected = "error: --variant: unknown variant 'fancy'" if cli is train.main else "error: --variant: invalid choice"
+    assert line.startswith(expected) and "'fancy'" in line and "--help" in line, line
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    ("implicit", "is not one of ['reference', 'slots_image', 'slots']"), ("slots,slots", "named twice"),
+    (",", "no variant"), ("slots:nope", "only slots takes options")])
+def test_a_bad_slot_row_is_one_clear_line(value: str, message: str, tiny: Path, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(["--dataset", str(tiny), "--out", str(tmp_path / "o"), "--no-fresh", "--slot-variants", value])
+    assert e.value.code == 2
+    line = _error_line(capsys)
+    assert line.startswith("error: --slot-variants: ") and message in line, line
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(["--dataset", str(tiny), "--out", str(tmp_path / "o"), "--no-fresh", "--no-slot-rows",
+                       "--slot-variants", "reference"])
+    assert e.value.code == 2 and _error_line(capsys).startswith("error: --no-slot-rows: contradicts --slot-variants")
 
 
 def test_bad_numbers_are_reported_under_their_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -19,7 +19,14 @@ from robocap_captioner.model_bundle import (
     save_slot_bundle,
 )
 from robocap_captioner.seq2seq import CaptionModel
-from robocap_captioner.slot_classifier import SlotConfig, SlotModel, fit_slot_model, frame_features
+from robocap_captioner.slot_classifier import (
+    BEST_SLOTS,
+    SlotConfig,
+    SlotModel,
+    fit_slot_model,
+    frame_features,
+    parse_variant,
+)
 from robocap_data.bundle import MANIFEST_FILE
 from robocap_testing.captioner import (
     GRASP_HAND_STD,
@@ -191,22 +198,24 @@ def test_the_captioner_node_captions_closed_actions_with_a_slots_bundle(tmp_path
         rclpy.try_shutdown()
 
 
-def test_train_writes_a_slots_bundle_whose_recipe_replays(tmp_path: Path) -> None:
+@pytest.mark.parametrize("spec", ["slots", BEST_SLOTS])
+def test_train_writes_a_slots_bundle_whose_recipe_replays(tmp_path: Path, spec: str) -> None:
     from robocap_captioner import train, verify_bundle
     from robocap_data.dataset import load_dataset
     from robocap_testing.captioner import TINY_OPTIONS
     from robocap_testing.episodes import write_synthetic_dataset
 
     data = write_synthetic_dataset(tmp_path / "tiny", per_kind=2, seed=3)
-    argv = ["--dataset", str(data), "--out", str(tmp_path / "b"), "--variant", "slots", "--quiet", *TINY_OPTIONS]
+    argv = ["--dataset", str(data), "--out", str(tmp_path / "b"), "--variant", spec, "--quiet", *TINY_OPTIONS]
     assert train.main(argv) == 0
     b = load_bundle(tmp_path / "b")
     assert b.variant == "slots" and b.input_dim == b.frame_encoder.frame_dim
     prov = b.provenance
-    assert prov["slot_variant"] == "slots" and len(prov["split"]["validation"]) == 1
+    assert prov["slot_variant"] == spec and len(prov["split"]["validation"]) == 1
+    assert isinstance(b.model, SlotModel) and b.model.config == SlotConfig(seed=0, **parse_variant(spec)[1])
     assert "val_fully_correct" in b.metrics
     recipe = verify_bundle.recipe_arguments(prov)
-    assert recipe[:2] == ["--variant", "slots"]
+    assert recipe[:2] == ["--variant", spec]
     ds = load_dataset(data)
     from robocap_captioner.experiment.steps import episode_arrays
 
@@ -233,3 +242,15 @@ def test_a_whiten_and_view_slots_bundle_captions_live_like_its_model(tmp_path: P
     assert b.model.object_transform is not None
     probe, _ = grasp_frames(9)
     assert [b.caption(f).text for f in probe] == [model.caption_frames(f) for f in probe]
+
+
+def test_train_refuses_a_variant_a_bundle_cannot_serve(capsys: pytest.CaptureFixture[str]) -> None:
+    from robocap_captioner import train
+
+    for bad, message in (("slots_image", "camera images"), ("slots:nope", "only slots takes options"),
+                         ("implicit:held", "only slots takes options")):
+        with pytest.raises(SystemExit) as exc:
+            train.main(["--dataset", "x", "--out", "y", "--variant", bad])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert "--variant" in err and message in err, err

@@ -11,10 +11,13 @@ For one fold (40/5/5 episodes, `cross_validation.stratified_folds`):
    (20 references per action -> 800 training pairs);
 4. train each variant (vanilla / explicit / implicit / hybrid) with early stopping on the validation loss;
 5. caption the test episodes (beam search) and score them: the paper's best-reference BLEU, sacrebleu
-   multi-reference corpus BLEU, semantic slot accuracy, the automatic a-e grade, diversity.
+   multi-reference corpus BLEU, semantic slot accuracy, the automatic a-e grade, diversity;
+6. the non-neural rows of `slot_variants` (reference, slots, ...): fitted on the training and validation episodes
+   (the frame-reading ones on their frames through this fold's frame encoder), scored on the test episodes alike.
 
-Seeds: fold f uses frame-encoder seed `seed + f` and the same trainer seed `seed + f` for every variant, so a
-FoldResult is a deterministic function of (dataset, fold, config) on a given machine and torch thread count.
+Seeds: fold f uses frame-encoder seed `seed + f` and the same trainer seed `seed + f` for every variant (the slot
+rows' trees: SlotConfig's seed), so a FoldResult is a deterministic function of (dataset, fold, config,
+slot_variants) on a given machine and torch thread count.
 No ROS here; `evaluate.py` runs the folds in parallel and `report.py` writes the report.
 """
 
@@ -44,14 +47,13 @@ from robocap_captioner.experiment.steps import (
 from robocap_captioner.slot_classifier import (
     FRAME_VARIANTS,
     HAND_JOINT,
-    SLOT_VARIANTS,
     SlotConfig,
     SlotModel,
     TwistStats,
     episode_features,
     fit_slot_model,
     frame_features,
-    parse_variant,
+    slot_spec,
     template_caption,
 )
 from robocap_data.dataset import Dataset, DatasetEpisode
@@ -111,8 +113,7 @@ def run_fold(dataset: Dataset, fold: Fold, config: ExperimentConfig, *, k: int |
     seed = fold_seed(config, fold.index)
     eps = dataset.episodes
     for spec in slot_variants:
-        if parse_variant(spec)[0] not in SLOT_VARIANTS:
-            raise ValueError(f"slot variant: {spec!r} is not one of {list(SLOT_VARIANTS)} (with options)")
+        slot_spec(spec)  # ValueError before any fitting
     for name, ids in (("train", fold.train), ("validation", fold.validation), ("test", fold.test)):
         if not ids:
             raise ValueError(f"fold {fold.index}: empty {name} split")
@@ -201,7 +202,7 @@ def pool_results(dataset: Dataset, folds: Sequence[FoldResult], variant: str) ->
     if len(set(episodes)) != len(episodes):
         raise ValueError("folds: an episode is tested in more than one fold")
     eps = [dataset.episodes[i] for i in episodes]
-    metrics, grades = score_captions([c.split() for c in captions], [reference_tokens(ep) for ep in eps],
+    metrics, grades = score_captions([normalize_caption(c) for c in captions], [reference_tokens(ep) for ep in eps],
                                      [truth_of(ep) for ep in eps])
     return PooledResult(variant, tuple(episodes), tuple(captions), tuple(grades), metrics, tuple(fold_metrics))
 
@@ -212,9 +213,10 @@ def pool_results(dataset: Dataset, folds: Sequence[FoldResult], variant: str) ->
 
 
 def fit_slot_frame_encoder(episodes: Sequence[DatasetEpisode], config: ExperimentConfig, seed: int) -> FrameEncoder:
-    """The frame encoder the `slots` row reads frames through: the experiment's CAE and standardizer fitted on
-    `episodes` with `seed`. `slots` reads only the standardised frames, so K-means and BPE are fitted at their
-    smallest (k = 2, no merges) to save time; the CAE and standardizer do not depend on them."""
+    """A frame encoder for a `slots` model fitted outside the folds (`learning_curve`): the experiment's CAE and
+    standardizer fitted on `episodes` with `seed`. `slots` reads only the standardised frames, so K-means and BPE
+    are fitted at their smallest (k = 2, no merges) to save time; the CAE and standardizer do not depend on them.
+    (In the folds, the slot rows read frames through the fold's own frame encoder, `run_fold`.)"""
     n = sum(ep.frames for ep in episodes)
     encoder, _ = fit_frame_encoder([episode_arrays(ep) for ep in episodes], config.cae_config(seed),
                                    replace(config.kmeans_config(seed, min(2, n)), n_init=1), BPEConfig(num_merges=0),
@@ -222,18 +224,33 @@ def fit_slot_frame_encoder(episodes: Sequence[DatasetEpisode], config: Experimen
     return encoder
 
 
-def slot_features(variant: str, episodes: Sequence[DatasetEpisode], config: SlotConfig,
-                  encoder: FrameEncoder | None = None) -> list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]]:
-    """The (summary, grasp signature) inputs of `variant` for each episode: `episode_features` for the episode
-    variants, the `frame_features` of the encoder's standardised frames for `slots` (which needs `encoder`)."""
+def _slot_scales(variant: str, config: SlotConfig, encoder: FrameEncoder | None) -> tuple[float, TwistStats | None]:
+    """(gripper std, twist statistics) a slot model of `variant` un-standardises frames with: the encoder's for the
+    frame-reading variants (ValueError without one), (1.0, None) for the others."""
     if variant not in FRAME_VARIANTS:
-        return [episode_features(*episode_arrays(ep), config) for ep in episodes]
+        return 1.0, None
     if encoder is None:
         raise ValueError(f"variant {variant!r} reads standardised frames: give the frame encoder")
-    hand_std = float(encoder.scaler.std[HAND_JOINT])
-    twist = twist_stats(encoder) if config.odometry else None
-    return [frame_features(encoder.features(*episode_arrays(ep)), hand_std, config.object_signature, twist,
-                           config.place_view) for ep in episodes]
+    return float(encoder.scaler.std[HAND_JOINT]), twist_stats(encoder) if config.odometry else None
+
+
+Features = list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]]
+
+
+def slot_features(variant: str, episodes: Sequence[DatasetEpisode], config: SlotConfig,
+                  encoder: FrameEncoder | None = None,
+                  frames: Sequence[npt.NDArray[np.float32]] | None = None) -> Features:
+    """The (summary, grasp signature) inputs of `variant` for each episode: `episode_features` for the episode
+    variants; for `slots` (which needs `encoder`), the `frame_features` of the episodes' standardised frames through
+    it, or of `frames` when given (those frames, already encoded, one array per episode)."""
+    hand_std, twist = _slot_scales(variant, config, encoder)
+    if variant not in FRAME_VARIANTS:
+        return [episode_features(*episode_arrays(ep), config) for ep in episodes]
+    assert encoder is not None  # (_slot_scales)
+    if frames is not None and len(frames) != len(episodes):
+        raise ValueError(f"frames: {len(frames)} arrays for {len(episodes)} episodes")
+    encoded = frames if frames is not None else [encoder.features(*episode_arrays(ep)) for ep in episodes]
+    return [frame_features(f, hand_std, config.object_signature, twist, config.place_view) for f in encoded]
 
 
 def twist_stats(encoder: FrameEncoder) -> TwistStats:
@@ -245,36 +262,23 @@ def twist_stats(encoder: FrameEncoder) -> TwistStats:
 
 
 def fit_slot_variant(variant: str, episodes: Sequence[DatasetEpisode], config: SlotConfig,
-                     encoder: FrameEncoder | None = None) -> SlotModel:
-    """`variant` fitted on `episodes` (for `slots`, on frames through `encoder`)."""
-    hand_std = float(encoder.scaler.std[HAND_JOINT]) if encoder is not None else 1.0
-    twist = twist_stats(encoder) if encoder is not None and config.odometry else None
-    return fit_slot_model(slot_features(variant, episodes, config, encoder), [truth_of(ep) for ep in episodes],
-                          variant, config, hand_std, twist)
+                     encoder: FrameEncoder | None = None, features: Features | None = None) -> SlotModel:
+    """`variant` fitted on `episodes` (for `slots`, on frames through `encoder`); `features`: their
+    `slot_features`, when already computed."""
+    hand_std, twist = _slot_scales(variant, config, encoder)
+    return fit_slot_model(features if features is not None else slot_features(variant, episodes, config, encoder),
+                          [truth_of(ep) for ep in episodes], variant, config, hand_std, twist)
 
 
 def caption_slot_variant(spec: str, fit: Sequence[DatasetEpisode], test: Sequence[DatasetEpisode],
                          encoder: FrameEncoder, fit_frames: Sequence[npt.NDArray[np.float32]],
                          test_frames: Sequence[npt.NDArray[np.float32]]) -> tuple[str, ...]:
-    """The template captions of `test` by the slot variant `spec` (`slot_classifier.parse_variant`) fitted on `fit`.
+    """The template captions of `test` by the slot variant `spec` (`slot_classifier.slot_spec`) fitted on `fit`.
 
     The frame-reading variants (`FRAME_VARIANTS`) read `fit_frames` / `test_frames`, the episodes' standardised
     frames through `encoder` (whose standardizer also gives the gripper and twist scales); the others read the
     episodes' raw arrays. ValueError for a spec that is not a slot variant."""
-    variant, options = parse_variant(spec)
-    if variant not in SLOT_VARIANTS:
-        raise ValueError(f"slot variant: {spec!r} is not one of {list(SLOT_VARIANTS)} (with options)")
-    cfg = SlotConfig(**options)
-    if variant in FRAME_VARIANTS:
-        if len(fit_frames) != len(fit) or len(test_frames) != len(test):
-            raise ValueError(f"{spec}: {len(fit_frames)}/{len(test_frames)} frame arrays for {len(fit)}/{len(test)} "
-                             "episodes")
-        hand_std = float(encoder.scaler.std[HAND_JOINT])
-        twist = twist_stats(encoder) if cfg.odometry else None
-        features = [frame_features(f, hand_std, cfg.object_signature, twist, cfg.place_view)
-                    for f in (*fit_frames, *test_frames)]
-    else:
-        hand_std, twist = 1.0, None
-        features = [episode_features(*episode_arrays(ep), cfg) for ep in (*fit, *test)]
-    model = fit_slot_model(features[:len(fit)], [truth_of(ep) for ep in fit], variant, cfg, hand_std, twist)
+    variant, cfg = slot_spec(spec)
+    features = slot_features(variant, [*fit, *test], cfg, encoder, [*fit_frames, *test_frames])
+    model = fit_slot_variant(variant, fit, cfg, encoder, features[:len(fit)])
     return tuple(template_caption(*model.predict_features(*x)) for x in features[len(fit):])
