@@ -63,7 +63,8 @@ from robocap_msgs_py.files import writable_directory_problem
 from robocap_msgs_py.provenance import cpu_model, git_commit
 
 DEFAULT_VARIANT: Final[str] = "implicit"
-"""The variant shipped as the default bundle (the best fully-correct rate in the 10-fold evaluation)."""
+"""The variant of the shipped default bundle: of the paper's four, the best in the 10-fold evaluation; at the
+shipped budget it also beats the slots variant live (src/robocap_captioner/models/README.md)."""
 
 
 # ----------------------------------------------------------------------------------------------------------

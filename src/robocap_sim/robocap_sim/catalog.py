@@ -2,7 +2,8 @@
 
 `DEFAULT_HOME` is the one home of the paper (the module constants PLACES, OBJECTS, ... are its parts);
 `home_layout(layout_seed)` draws a held-out variant of it: furniture moved, resized and a little higher or lower,
-objects of each kind in another shade and size (no textures). Pure Python and numpy.
+objects of each kind in another shade, size and surface texture (stripes, checks or dots over their colour).
+Pure Python and numpy.
 
 The words people use for them are data of robocap_data (language/home_vocabulary.yaml), keyed by the same names;
 a test checks that both name the same objects and places.
@@ -32,6 +33,23 @@ class Place:
     color_rgba: tuple[float, float, float, float]
 
 
+TEXTURE_PATTERNS: Final[tuple[str, ...]] = ("stripes", "checker", "dots")
+TEXTURE_SIZE: Final[int] = 64
+"""Side of a texture image (texels); pybullet wraps it once over each face of a primitive."""
+
+
+@dataclass(frozen=True)
+class Texture:
+    """A surface pattern over an object's colour: the pattern's dark texels are (1 - contrast) as bright."""
+
+    pattern: str
+    """One of TEXTURE_PATTERNS."""
+    period: int
+    """Texels per repeat of the pattern, in [2, TEXTURE_SIZE]."""
+    contrast: float
+    """In (0, 1): how much darker the dark texels are."""
+
+
 @dataclass(frozen=True)
 class GraspableObject:
     """A small object the robot can pick up, built from one pybullet primitive."""
@@ -43,6 +61,8 @@ class GraspableObject:
     """box: half extents (x, y, z); sphere: (radius,); cylinder: (radius, height). Metres."""
     color_rgba: tuple[float, float, float, float]
     mass: float
+    texture: Texture | None = None
+    """None: plain colour (every object of the default home)."""
 
 
 PLACES: Final[tuple[Place, ...]] = (
@@ -89,6 +109,10 @@ HUE_SHIFT: Final[float] = 0.05
 """Largest hue change of an object's colour (fraction of the colour circle: 0.05 = 18 degrees)."""
 SATURATION_SCALE: Final[tuple[float, float]] = (0.75, 1.1)
 VALUE_SCALE: Final[tuple[float, float]] = (0.75, 1.05)
+TEXTURE_CHANCE: Final[float] = 0.75
+"""Share of a drawn layout's objects that get a texture (the rest stay plain)."""
+TEXTURE_PERIODS: Final[tuple[int, ...]] = (8, 16, 32)
+TEXTURE_CONTRAST: Final[tuple[float, float]] = (0.2, 0.5)
 MAX_GRIP_WIDTH: Final[float] = 0.15
 """Widest horizontal extent an object may have (m): the open hand (0.22 m) must pass it with 6 cm to spare."""
 
@@ -189,6 +213,11 @@ def validate_home(home: HomeLayout) -> None:
                                   f"{obj.mass}")
         if not all(0.0 <= c <= 1.0 for c in obj.color_rgba):
             raise HomeLayoutError(f"{where}: color_rgba {obj.color_rgba} must lie in [0, 1]")
+        t = obj.texture
+        if t is not None and (t.pattern not in TEXTURE_PATTERNS or not 2 <= t.period <= TEXTURE_SIZE
+                              or not 0.0 < t.contrast < 1.0):
+            raise HomeLayoutError(f"{where}: texture {t} must have a pattern in {list(TEXTURE_PATTERNS)}, a period in "
+                                  f"[2, {TEXTURE_SIZE}] and a contrast in (0, 1)")
         if _footprint(obj) > MAX_GRIP_WIDTH:
             raise HomeLayoutError(f"{where}: {_footprint(obj):.3f} m wide, more than the hand's {MAX_GRIP_WIDTH} m")
 
@@ -221,6 +250,38 @@ def _draw(rng: np.random.Generator, layout_seed: int) -> HomeLayout:
     return HomeLayout(tuple(places), tuple(objects), USER_XY, layout_seed)
 
 
+def _with_textures(home: HomeLayout, layout_seed: int) -> HomeLayout:
+    """The home with its objects' textures drawn, from a stream of their own (the geometry and colours of a layout
+    seed are those drawn before there were textures)."""
+    rng = np.random.default_rng([layout_seed, 1])
+    objects = []
+    for obj in home.objects:
+        textured = float(rng.uniform()) < TEXTURE_CHANCE
+        pattern = TEXTURE_PATTERNS[int(rng.integers(len(TEXTURE_PATTERNS)))]
+        period = TEXTURE_PERIODS[int(rng.integers(len(TEXTURE_PERIODS)))]
+        contrast = round(float(rng.uniform(*TEXTURE_CONTRAST)), 4)
+        objects.append(replace(obj, texture=Texture(pattern, period, contrast)) if textured else obj)
+    return replace(home, objects=tuple(objects))
+
+
+def texture_image(texture: Texture) -> np.ndarray:
+    """The texture as a [TEXTURE_SIZE, TEXTURE_SIZE, 3] uint8 grey image (255 on the bright texels), which the
+    renderer multiplies with the object's colour."""
+    y, x = np.mgrid[0:TEXTURE_SIZE, 0:TEXTURE_SIZE]
+    half = texture.period / 2
+    if texture.pattern == "stripes":
+        dark = (x % texture.period) < half
+    elif texture.pattern == "checker":
+        dark = ((x // half) + (y // half)) % 2 == 1
+    elif texture.pattern == "dots":
+        cx, cy = x % texture.period - half, y % texture.period - half
+        dark = cx * cx + cy * cy < (0.35 * texture.period) ** 2
+    else:
+        raise ValueError(f"texture pattern {texture.pattern!r}: expected one of {list(TEXTURE_PATTERNS)}")
+    grey = np.where(dark, round(255 * (1.0 - texture.contrast)), 255).astype(np.uint8)
+    return np.repeat(grey[:, :, None], 3, axis=2)
+
+
 def home_layout(layout_seed: int | None) -> HomeLayout:
     """The home of a layout seed: DEFAULT_HOME for None or DEFAULT_HOME_SEED (-1); else a valid layout drawn with
     numpy's default_rng(layout_seed) (redrawn until valid; the same seed always gives the same home)."""
@@ -238,7 +299,7 @@ def home_layout(layout_seed: int | None) -> HomeLayout:
     rng = np.random.default_rng(seed)
     problem: HomeLayoutError | None = None
     for _ in range(100):
-        home = _draw(rng, seed)
+        home = _with_textures(_draw(rng, seed), seed)
         try:
             validate_home(home)
         except HomeLayoutError as e:

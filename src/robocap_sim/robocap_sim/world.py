@@ -5,15 +5,30 @@ Objects rest in a *reachable band* of each place: the strip of the surface along
 hand can come down on any object without touching another one.
 """
 
+import hashlib
 import math
+import os
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Final
 
+import cv2
 import numpy as np
 from pybullet_utils import bullet_client
 
 from robocap_msgs_py.arrays import FloatArray
-from robocap_sim.catalog import DEFAULT_HOME, PLACES, USER_XY, WALL_INNER, GraspableObject, HomeLayout, Place
+from robocap_sim.catalog import (
+    DEFAULT_HOME,
+    PLACES,
+    USER_XY,
+    WALL_INNER,
+    GraspableObject,
+    HomeLayout,
+    Place,
+    Texture,
+    texture_image,
+)
 
 BAND_DEPTH: Final[float] = 0.22
 """Deepest an object's centre may lie inside a place's approach edge (m)."""
@@ -105,6 +120,24 @@ def upright_half_height(obj: GraspableObject) -> float:
     if obj.shape == "sphere":
         return obj.dimensions[0]
     return obj.dimensions[1] / 2
+
+
+def texture_file(texture: Texture) -> Path:
+    """A PNG of the texture (pybullet loads textures from files), written once per pattern into a folder of this
+    user's temporary directory (atomically: temp + os.replace, so parallel generators never read half a file)."""
+    image = texture_image(texture)
+    name = hashlib.sha256(image.tobytes()).hexdigest()[:16]
+    folder = Path(tempfile.gettempdir()) / f"robocap-textures-{os.getuid()}"
+    path = folder / f"{name}.png"
+    if not path.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".png")
+        os.close(fd)
+        if not cv2.imwrite(tmp, image):
+            os.unlink(tmp)
+            raise OSError(f"{tmp}: OpenCV could not write the texture {texture}")
+        os.replace(tmp, path)
+    return path
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
@@ -216,6 +249,8 @@ class World:
             raise ValueError(f"catalog object {obj.name!r}: shape {obj.shape!r} is not box, sphere or cylinder")
         body = int(p.createMultiBody(baseMass=obj.mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                                      basePosition=(0.0, 0.0, -5.0)))
+        if obj.texture is not None:  # the renderer multiplies the grey texture with the colour
+            p.changeVisualShape(body, -1, textureUniqueId=p.loadTexture(str(texture_file(obj.texture))))
         # sleeping lets resting objects cost nothing per step; anything touching them wakes them up
         p.changeDynamics(body, -1, lateralFriction=0.9, spinningFriction=0.002, rollingFriction=0.002,
                          linearDamping=0.05, angularDamping=0.2,

@@ -15,11 +15,15 @@ from robocap_sim.catalog import (
     OBJECTS,
     PLACE_BY_NAME,
     PLACES,
+    TEXTURE_PATTERNS,
+    TEXTURE_SIZE,
     USER_XY,
     WALL_INNER,
     HomeLayout,
     HomeLayoutError,
+    Texture,
     home_layout,
+    texture_image,
     validate_home,
 )
 from robocap_sim.config import SimConfig
@@ -93,6 +97,54 @@ def test_invalid_homes_name_what_is_wrong() -> None:
         validate_home(HomeLayout(PLACES, big, USER_XY))
     with pytest.raises(HomeLayoutError, match="user_xy"):
         validate_home(HomeLayout(PLACES, OBJECTS, (0.5, 0.0)))
+
+
+def test_drawn_homes_texture_most_objects_and_the_default_home_none() -> None:
+    assert all(o.texture is None for o in DEFAULT_HOME.objects)
+    textures = [o.texture for seed in SEEDS for o in home_layout(seed).objects]
+    textured = [t for t in textures if t is not None]
+    assert 0.65 <= len(textured) / len(textures) <= 0.85  # TEXTURE_CHANCE 0.75
+    assert {t.pattern for t in textured} == set(TEXTURE_PATTERNS) and len(set(textured)) > 100
+    assert home_layout(7).objects == home_layout(7).objects  # the same seed, the same textures
+
+
+@pytest.mark.parametrize("pattern", TEXTURE_PATTERNS)
+def test_a_texture_is_grey_with_its_contrast(pattern: str) -> None:
+    image = texture_image(Texture(pattern, 16, 0.4))
+    assert image.shape == (TEXTURE_SIZE, TEXTURE_SIZE, 3) and image.dtype == np.uint8
+    assert (image[:, :, 0] == image[:, :, 1]).all() and (image[:, :, 1] == image[:, :, 2]).all()
+    assert set(np.unique(image).tolist()) == {153, 255}  # round(255 * 0.6) on the dark texels
+    with pytest.raises(HomeLayoutError, match="object 'cup': texture"):
+        validate_home(HomeLayout(PLACES, tuple(dataclasses.replace(o, texture=Texture(pattern, 16, 1.5))
+                                                if o.name == "cup" else o for o in OBJECTS), USER_XY))
+
+
+def test_a_textured_object_looks_different_to_the_camera() -> None:
+    """The renderer multiplies the texture with the colour: the same scene, the cup textured or plain."""
+    import pybullet
+    from pybullet_utils import bullet_client
+
+    from robocap_sim.world import World
+
+    def cup_pixels(home: HomeLayout) -> npt.NDArray[np.uint8]:
+        client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        try:
+            world = World(client, np.random.default_rng(0), home=home)
+            cup = world.object_ids["cup"]
+            client.resetBasePositionAndOrientation(cup, (1.0, 1.0, 0.5), (0.0, 0.0, 0.0, 1.0))  # open floor
+            view = client.computeViewMatrix((1.25, 1.0, 0.55), (1.0, 1.0, 0.5), (0.0, 0.0, 1.0))
+            projection = client.computeProjectionMatrixFOV(60.0, 4 / 3, 0.01, 5.0)
+            rgb = client.getCameraImage(160, 120, view, projection, renderer=client.ER_TINY_RENDERER)[2]
+            return np.asarray(rgb, dtype=np.uint8).reshape(120, 160, 4)[:, :, :3]
+        finally:
+            client.disconnect()
+
+    textured = tuple(dataclasses.replace(o, texture=Texture("stripes", 8, 0.5)) if o.name == "cup" else o
+                     for o in OBJECTS)
+    plain, striped = cup_pixels(DEFAULT_HOME), cup_pixels(HomeLayout(PLACES, textured, USER_XY))
+    centre = (slice(45, 75), slice(70, 95))  # inside the cup
+    flat, stripes = (float(im[centre].astype(np.float64).mean(axis=2).std()) for im in (plain, striped))
+    assert 3 * flat < stripes, (flat, stripes)  # one shaded colour vs dark and light rings
 
 
 # --------------------------------------------------------------------------------------------- episodes
