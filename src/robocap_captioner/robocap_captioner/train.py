@@ -53,7 +53,7 @@ from robocap_captioner.experiment import (
     train_validation_split,
 )
 from robocap_captioner.seq2seq import VARIANTS
-from robocap_captioner.slot_classifier import BEST_SLOTS, FRAME_VARIANTS, SlotConfig, parse_variant
+from robocap_captioner.slot_classifier import BEST_SLOTS, FRAME_VARIANTS, parse_variant, slot_spec
 from robocap_data.stream.boundaries import fit_end_pose
 from robocap_data.stream.end_pose import EndPoseModel
 from robocap_msgs_py.cli import OneLineParser as Parser
@@ -241,8 +241,8 @@ def _train_slot_bundle(args: argparse.Namespace, config: ExperimentConfig, datas
     from robocap_captioner.model_bundle import bundle_layout, save_slot_bundle, template_vocabulary
 
     start = time.perf_counter()
-    variant, options = parse_variant(args.variant)
-    slot_config = SlotConfig(seed=config.seed, **options)
+    variant, spec_config = slot_spec(args.variant)
+    slot_config = replace(spec_config, seed=config.seed)
     model = fit_slot_variant(variant, [dataset.episodes[i] for i in train_ids], slot_config, fitted.encoder)
     fit_seconds = time.perf_counter() - start
     vocab = template_vocabulary(model)

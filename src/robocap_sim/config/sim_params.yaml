@@ -62,6 +62,6 @@
     # hold_time_s (3 s), so that stillness alone separates actions [s]; in [0, 600]; live
     idle_between_actions_s: 4.0
     # Home layout: -1 the default home of the paper; a seed >= 0 a drawn variant
-    # (furniture moved and resized, objects in other shades and sizes; robocap_sim.catalog.home_layout); in
-    # [-1, 2147483647]; start-up only
+    # (furniture moved and resized, objects in other shades, sizes and textures; robocap_sim.catalog.home_layout);
+    # in [-1, 2147483647]; start-up only
     layout_seed: -1

@@ -49,7 +49,7 @@ class SimConfig:
                                    "observed)", unit="s", range=(0.0, 10.0), ros=False)
     walls: bool = setting(True, "Build low walls around the home (background for the camera)", ros=False)
     layout_seed: int = setting(-1, "Home layout: -1 the default home of the paper; a seed >= 0 a drawn variant "
-                                   "(furniture moved and resized, objects in other shades and sizes; "
+                                   "(furniture moved and resized, objects in other shades, sizes and textures; "
                                    "robocap_sim.catalog.home_layout)", range=(-1, 2**31 - 1))
 
     def __post_init__(self) -> None:
