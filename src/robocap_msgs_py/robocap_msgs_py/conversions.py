@@ -7,7 +7,7 @@ robocap_msgs_py.wire.)
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -19,6 +19,16 @@ from sensor_msgs.msg import CompressedImage, Image, JointState
 from std_msgs.msg import Header
 
 from robocap_msgs_py.frame_layout import IMAGE_CHANNELS, IMAGE_ENCODING, IMAGE_HEIGHT, IMAGE_WIDTH, JOINT_NAMES
+
+if TYPE_CHECKING:  # (serialized imports MessageRejected from here)
+    from robocap_msgs_py.serialized import (
+        CompressedImageRecord,
+        HeaderRecord,
+        ImageRecord,
+        JointStateRecord,
+        OdometryRecord,
+        TwistRecord,
+    )
 
 _NS_PER_S = 1_000_000_000
 
@@ -48,7 +58,7 @@ def seconds_to_ns(seconds: float) -> int:
     return round(seconds * _NS_PER_S)
 
 
-def _check_stamp(header: Header) -> None:
+def _check_stamp(header: "Header | HeaderRecord") -> None:
     if header.stamp.sec == 0 and header.stamp.nanosec == 0:
         raise MessageRejected("zero_stamp", "header.stamp is 0; stamp each message with its acquisition time")
 
@@ -90,7 +100,7 @@ MAX_COMPRESSED_BYTES = 64 << 20
 COMPRESSED_FORMATS = ("jpeg", "jpg", "png")
 
 
-def check_image(msg: Image) -> None:
+def check_image(msg: "Image | ImageRecord") -> None:
     """Raise MessageRejected unless `msg` is a stamped image of a supported encoding whose sizes add up (cheap: the
     pixels are converted only when a frame uses the image, by `image_to_rgb`)."""
     _check_stamp(msg.header)
@@ -119,7 +129,8 @@ def _to_size(rgb: Any, height: int, width: int) -> npt.NDArray[np.uint8]:
     return np.ascontiguousarray(rgb, dtype=np.uint8)
 
 
-def image_to_rgb(msg: Image, height: int = IMAGE_HEIGHT, width: int = IMAGE_WIDTH) -> npt.NDArray[np.uint8]:
+def image_to_rgb(msg: "Image | ImageRecord", height: int = IMAGE_HEIGHT,
+                 width: int = IMAGE_WIDTH) -> npt.NDArray[np.uint8]:
     """Any rgb8/bgr8/mono8/rgba8/bgra8 Image, of any size, as a [height, width, 3] uint8 RGB array (resized with
     area averaging; another aspect ratio is stretched). An image already of that size and rgb8 is passed through
     unchanged."""
@@ -134,7 +145,7 @@ def image_to_rgb(msg: Image, height: int = IMAGE_HEIGHT, width: int = IMAGE_WIDT
     return small if code is None else np.ascontiguousarray(cv2.cvtColor(small, code))
 
 
-def check_compressed_image(msg: CompressedImage) -> None:
+def check_compressed_image(msg: "CompressedImage | CompressedImageRecord") -> None:
     """Raise MessageRejected unless `msg` is a stamped jpeg/png CompressedImage of a plausible size (decoded only
     when a frame uses it, by `compressed_image_to_rgb`)."""
     _check_stamp(msg.header)
@@ -185,7 +196,7 @@ def _jpeg_reduction(data: bytes | memoryview, height: int, width: int) -> int:
     return cv2.IMREAD_COLOR
 
 
-def compressed_image_to_rgb(msg: CompressedImage, height: int = IMAGE_HEIGHT,
+def compressed_image_to_rgb(msg: "CompressedImage | CompressedImageRecord", height: int = IMAGE_HEIGHT,
                             width: int = IMAGE_WIDTH) -> npt.NDArray[np.uint8]:
     """A jpeg/png CompressedImage (decoded by OpenCV) as a [height, width, 3] uint8 RGB array. A large JPEG is
     decoded at a reduced scale first (`_jpeg_reduction`), then resized as a raw image is."""
@@ -271,35 +282,65 @@ def joint_state_to_array(
     return positions
 
 
-def joint_state_positions(msg: JointState, names: Sequence[str] = JOINT_NAMES,
+class JointPicker:
+    """The model joints `names` picked by name (after renaming the message's joints with `rename`, robot name ->
+    model name) out of JointStates that may carry any joints in any order, or only some of the model's (a robot
+    that splits its joints over several messages). Which message joint gives which model joint is worked out once
+    per distinct list of names and then reused: a robot sends the same list in every message."""
+
+    MAX_LISTS = 64
+    """Distinct name lists remembered (a robot that splits its joints sends a handful)."""
+
+    def __init__(self, names: Sequence[str] = JOINT_NAMES, rename: Mapping[str, str] | None = None) -> None:
+        self.names = tuple(names)
+        self.rename = dict(rename or {})
+        self._picks: dict[tuple[str, ...], tuple[tuple[int, str], ...] | MessageRejected] = {}
+
+    def _pick(self, joints: tuple[str, ...]) -> tuple[tuple[int, str], ...] | MessageRejected:
+        """(message index, model name) of each model joint the list has, or why the list is refused."""
+        wanted = set(self.names)
+        found: dict[str, int] = {}
+        seen: set[str] = set()
+        for i, raw in enumerate(joints):
+            if raw in seen:
+                return MessageRejected("joint_duplicate", f"joint '{cap_text(raw)}' appears twice")
+            seen.add(raw)
+            name = self.rename.get(raw, raw)
+            if name in wanted:
+                if name in found:
+                    return MessageRejected("joint_duplicate", f"two joints map onto '{name}'")
+                found[name] = i
+        if not found:
+            return MessageRejected("joint_missing", f"none of the model's joints {list(self.names)}; got "
+                                                    f"{cap_text(str(list(joints)), 200)}")
+        return tuple((i, name) for name, i in found.items())
+
+    def positions(self, msg: "JointState | JointStateRecord") -> dict[str, float]:
+        """The positions of those model joints that `msg` has, by model name. MessageRejected if it has none of
+        them, names a joint twice, has not one position per name, or a position is not finite."""
+        _check_stamp(msg.header)
+        joints = msg.name if isinstance(msg.name, tuple) else tuple(msg.name)
+        position = msg.position
+        if len(position) != len(joints):
+            raise MessageRejected("joint_lengths", f"{len(joints)} names but {len(position)} positions")
+        pick = self._picks.get(joints)
+        if pick is None:
+            if len(self._picks) >= self.MAX_LISTS:
+                self._picks.clear()
+            pick = self._picks[joints] = self._pick(joints)
+        if isinstance(pick, MessageRejected):
+            raise MessageRejected(pick.reason, pick.detail)
+        found = {name: float(position[i]) for i, name in pick}
+        bad = [n for n, v in found.items() if not math.isfinite(v)]
+        if bad:
+            raise MessageRejected("joint_not_finite", f"non-finite position for {bad}")
+        return found
+
+
+def joint_state_positions(msg: "JointState | JointStateRecord", names: Sequence[str] = JOINT_NAMES,
                           rename: Mapping[str, str] | None = None) -> dict[str, float]:
-    """The positions of those of `names` that `msg` has (after renaming the message's joints with `rename`, robot
-    name -> model name): a JointState may carry any joints in any order, or only some of the model's (a robot that
-    splits its joints over several messages). MessageRejected if it has none of `names`."""
-    _check_stamp(msg.header)
-    if len(msg.position) != len(msg.name):
-        raise MessageRejected(
-            "joint_lengths", f"{len(msg.name)} names but {len(msg.position)} positions"
-        )
-    wanted = set(names)
-    found: dict[str, float] = {}
-    seen: set[str] = set()
-    for i, raw in enumerate(msg.name):
-        if raw in seen:
-            raise MessageRejected("joint_duplicate", f"joint '{cap_text(raw)}' appears twice")
-        seen.add(raw)
-        name = rename.get(raw, raw) if rename else raw
-        if name in wanted:
-            if name in found:
-                raise MessageRejected("joint_duplicate", f"two joints map onto '{name}'")
-            found[name] = float(msg.position[i])
-    if not found:
-        raise MessageRejected("joint_missing", f"none of the model's joints {list(names)}; got "
-                                               f"{cap_text(str(list(msg.name)), 200)}")
-    bad = [n for n, v in found.items() if not math.isfinite(v)]
-    if bad:
-        raise MessageRejected("joint_not_finite", f"non-finite position for {bad}")
-    return found
+    """The positions of those of `names` that `msg` has (JointPicker, for one message)."""
+    return JointPicker(names, rename).positions(msg)
 
 
 def array_to_joint_state(
@@ -317,7 +358,7 @@ def array_to_joint_state(
 
 # --- Twist ---------------------------------------------------------------------------------------------------
 
-def twist_to_array(msg: Twist) -> npt.NDArray[np.float64]:
+def twist_to_array(msg: "Twist | TwistRecord") -> npt.NDArray[np.float64]:
     """(linear.x, linear.y, angular.z) of a planar base; all six components must be finite."""
     values = (msg.linear.x, msg.linear.y, msg.linear.z, msg.angular.x, msg.angular.y, msg.angular.z)
     if not all(math.isfinite(v) for v in values):
@@ -325,7 +366,7 @@ def twist_to_array(msg: Twist) -> npt.NDArray[np.float64]:
     return np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=np.float64)
 
 
-def odometry_to_array(msg: Odometry) -> npt.NDArray[np.float64]:
+def odometry_to_array(msg: "Odometry | OdometryRecord") -> npt.NDArray[np.float64]:
     """The (vx, vy, wz) of a nav_msgs/Odometry's twist (child frame: the base), stamped; all finite."""
     _check_stamp(msg.header)
     linear, angular = msg.twist.twist.linear, msg.twist.twist.angular

@@ -3,12 +3,18 @@
 
     python -m robocap_segmenter.bench_intake [--seconds 60] [--json docs/results/bench/intake.json]
 
-Feeds what the segmenter node's callbacks do (robocap_data.stream.intake.SensorIntake, as the node), without DDS:
-50 Hz JointStates with 14 joints in shuffled order (validated and picked by name), 50 Hz Odometry, a 15 Hz camera
-(raw bgr8 640x480: checked at arrival, converted for the frame that uses it; or CompressedImage jpeg, of pure noise
-(the worst case for a decoder) and of a camera-like scene), through the Resampler, and per frame the bundle's frame
-features and cluster id. CPU time of the whole process (OpenCV may use worker threads) per frame, over the run.
-Prints a table, writes JSON.
+Feeds what the segmenter node's callbacks do, without DDS: the serialized messages as the node takes them (raw) from
+its subscriptions, read by robocap_msgs_py.serialized, into robocap_data.stream.intake.SensorIntake, as the node:
+50 Hz JointStates with 14 joints (validated and picked by name), 50 Hz Odometry, a 15 Hz camera (raw bgr8 640x480:
+checked at arrival, converted for the frame that uses it; or CompressedImage jpeg, of pure noise (the worst case for
+a decoder) and of a camera-like scene), through the Resampler, and per frame the bundle's frame features and cluster
+id. The joint names come in one fixed order, as robot drivers publish them (joint_state_broadcaster,
+joint_state_publisher), or shuffled in every message (the simulator's robot-like mode, the worst case: every
+message's names are decoded and matched afresh). CPU time of the whole process (OpenCV may use worker threads) per
+frame, over the run. Prints a table, writes JSON.
+
+What this leaves out, the node adds: rclpy's executor (about 1 ms a wake-up here) and Fast DDS's own threads; the
+node reports its whole process on /diagnostics (process_cpu_ms_per_frame), and bench_robot_like records that.
 """
 
 import argparse
@@ -20,6 +26,7 @@ import cv2
 import numpy as np
 import torch
 from nav_msgs.msg import Odometry
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import CompressedImage, Image, JointState
 
 from robocap_data.bundle import default_bundle_path, open_bundle
@@ -27,6 +34,7 @@ from robocap_data.stream.intake import SensorIntake
 from robocap_msgs_py.conversions import ns_to_stamp
 from robocap_msgs_py.files import atomic_write_json
 from robocap_msgs_py.frame_layout import JOINT_NAMES, FrameLayout
+from robocap_msgs_py.serialized import JointStateReader, read_compressed_image, read_image, read_odometry
 from robocap_segmenter.frame_encoder import FrameEncoder
 
 T0 = 1_700_000_000_000_000_000
@@ -46,15 +54,18 @@ def _scene(rng: np.random.Generator) -> np.ndarray:
 
 
 def _messages(seconds: float, compressed: bool, rng: np.random.Generator,
-              scene: bool = False) -> list[tuple[int, Any]]:
+              scene: bool = False, shuffle: bool = False) -> list[tuple[int, Any]]:
     out: list[tuple[int, Any]] = []
     extra = ["wheel_l", "wheel_r", "head_cam", "finger_l", "finger_r"]
+    order = [*JOINT_NAMES, *extra]
+    rng.shuffle(order)
     for i in range(int(seconds * 50)):
         stamp = T0 + i * 20_000_000
         msg = JointState()
         msg.header.stamp = ns_to_stamp(stamp)
-        names = [*JOINT_NAMES, *extra]
-        rng.shuffle(names)
+        names = list(order)
+        if shuffle:
+            rng.shuffle(names)
         msg.name = names
         msg.position = [float(v) for v in rng.normal(size=len(names))]
         out.append((stamp, msg))
@@ -79,23 +90,33 @@ def _messages(seconds: float, compressed: bool, rng: np.random.Generator,
 
 def _run(encoder: FrameEncoder, layout: FrameLayout, messages: list[tuple[int, Any]]) -> dict[str, float]:
     intake = SensorIntake(layout)
+    joints = JointStateReader()
+    serialized = [(type(msg), serialize_message(msg)) for _, msg in messages]
     frames = 0
     started = time.process_time()
-    for _, msg in messages:
-        if isinstance(msg, JointState):
-            got = intake.joint_state(msg)
-        elif isinstance(msg, Odometry):
-            got = intake.odometry(msg)
-        elif isinstance(msg, CompressedImage):
-            got = intake.compressed_image(msg)
+    for kind, data in serialized:  # as the node's callbacks (SegmenterNode._on_joints, ...)
+        if kind is JointState:
+            got = intake.joint_state(joints.read(data))
+        elif kind is Odometry:
+            got = intake.odometry(read_odometry(data))
+        elif kind is CompressedImage:
+            got = intake.compressed_image(read_compressed_image(data))
         else:
-            got = intake.image(msg)
+            got = intake.image(read_image(data))
         for frame in got:
             features = encoder.features(frame.joints[None], frame.twist[None], frame.image[None])
             encoder.cluster_ids(features)
             frames += 1
     cpu = time.process_time() - started
     return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
+
+
+def _loop_seconds() -> float:
+    """Seconds a 10-million-step Python loop takes: this machine's speed now (about 1 s on a normal day here, up to
+    3.4 s on a slow one), recorded with the figures."""
+    started = time.perf_counter()
+    exec("total = 0\nfor i in range(10_000_000):\n    total += i", {})  # (module-level names, as `python -c`)
+    return time.perf_counter() - started
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -110,21 +131,27 @@ def main(argv: list[str] | None = None) -> int:
     layout = bundle.layout
     rng = np.random.default_rng(0)
     results = {}
-    cases = (("bgr8_640x480_15hz", False, False), ("jpeg_640x480_15hz", True, False),
-             ("jpeg_scene_640x480_15hz", True, True))
-    for name, compressed, scene in cases:
-        messages = _messages(args.seconds, compressed, rng, scene)
+    loop = _loop_seconds()
+    cases = (("bgr8_640x480_15hz", False, False, False), ("bgr8_640x480_15hz_shuffled", False, False, True),
+             ("jpeg_640x480_15hz", True, False, False), ("jpeg_scene_640x480_15hz", True, True, False),
+             ("jpeg_scene_640x480_15hz_shuffled", True, True, True))
+    for name, compressed, scene, shuffle in cases:
+        messages = _messages(args.seconds, compressed, rng, scene, shuffle)
         results[name] = _run(encoder, layout, messages)
         images = [m for _, m in messages if isinstance(m, CompressedImage | Image)]
         results[name]["image_bytes"] = len(images[0].data)
-    print(f"{'case':<24} {'frames':>7} {'messages':>9} {'image bytes':>12} {'cpu ms/frame':>13}")
+    print(f"{'case':<34} {'frames':>7} {'messages':>9} {'image bytes':>12} {'cpu ms/frame':>13}")
     for name, r in results.items():
-        print(f"{name:<24} {r['frames']:>7} {r['messages']:>9} {r['image_bytes']:>12} {r['cpu_ms_per_frame']:>13.3f}")
+        print(f"{name:<34} {r['frames']:>7} {r['messages']:>9} {r['image_bytes']:>12} {r['cpu_ms_per_frame']:>13.3f}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.json, {"benchmark": "bench_intake", "seconds": args.seconds, "results": results,
-                                  "note": "process CPU of the node's intake work without DDS (message validation, "
-                                          "resampling, one image conversion and the frame encoder per frame); "
-                                          "jpeg = pure noise (worst case), jpeg_scene = camera-like picture"})
+                                  "note": "process CPU of the node's intake work without DDS (reading the serialized "
+                                          "messages, validation, resampling, one image conversion and the frame "
+                                          "encoder per frame); jpeg = pure noise (worst case), jpeg_scene = "
+                                          "camera-like picture; joint names in one fixed order, or _shuffled in "
+                                          "every message",
+                                  "loop_10m_s": loop})
+    print(f"10M-step loop: {loop:.2f} s (about 1 s on a normal day)")
     print(f"wrote {args.json}")
     return 0
 

@@ -30,6 +30,7 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from sensor_msgs.msg import CompressedImage, Image, JointState
 from std_msgs.msg import Header, String
 
@@ -47,6 +48,14 @@ from robocap_msgs_py.diagnostics import RejectionCounter, cap, diagnostic_array
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import LiveParameters
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_LISTENER_QOS, SENSOR_QOS
+from robocap_msgs_py.serialized import (
+    JointStateReader,
+    JointStateRecord,
+    read_compressed_image,
+    read_image,
+    read_odometry,
+    read_twist,
+)
 from robocap_msgs_py.wire import CaptionDetail, ClosedAction, FrameTokens
 from robocap_segmenter.frame_encoder import FRAME_ENCODER_FILE, FrameEncoder
 
@@ -167,10 +176,16 @@ class SegmenterNode(Node):
             durability=SENSOR_QOS.durability)
         high_rate_group = _TakenByTheNode() if polled else None
         self._polled: list[tuple[Subscription, Callable[..., None]]] = []
+        self._poll_timer: Timer | None = None
+
+        # Sensor streams are taken raw (serialized) and read by robocap_msgs_py.serialized: rclpy's conversion
+        # into Python messages cost more than everything the segmenter does with them.
+        self._joint_reader = JointStateReader()
 
         def high_rate(msg_type: Any, name: str, handler: Callable[[Any], list[Frame]]) -> None:
             callback = self._guard(topic(name), handler)
-            sub = self.create_subscription(msg_type, name, callback, high_rate_qos, callback_group=high_rate_group)
+            sub = self.create_subscription(msg_type, name, callback, high_rate_qos, callback_group=high_rate_group,
+                                           raw=True)
             if polled:
                 self._polled.append((sub, callback))
 
@@ -187,17 +202,19 @@ class SegmenterNode(Node):
         if resample.image_transport == "compressed":
             self.create_subscription(CompressedImage, topics.HAND_CAMERA_COMPRESSED,
                                      self._after_polled(self._guard(topic(topics.HAND_CAMERA_COMPRESSED),
-                                                                    self._on_compressed)), SENSOR_QOS)
+                                                                    self._on_compressed)), SENSOR_QOS, raw=True)
         else:
             self.create_subscription(Image, topics.HAND_CAMERA_IMAGE,
                                      self._after_polled(self._guard(topic(topics.HAND_CAMERA_IMAGE), self._on_image)),
-                                     SENSOR_QOS)
+                                     SENSOR_QOS, raw=True)
         if self.config.use_boundary_topic:
             self.create_subscription(Header, topics.ACTION_BOUNDARY,
                                      self._after_polled(self._guard(topic(topics.ACTION_BOUNDARY), self._on_boundary)),
                                      EVENT_LISTENER_QOS)
         if polled:
-            self.create_timer(self.config.intake_poll_period_s, self._take_polled)
+            # (restarted by every image and hint that takes the queues: it fires only when they stop coming, so
+            # that a frame never waits for more than one period, and costs no wake-up while the camera streams)
+            self._poll_timer = self.create_timer(self.config.intake_poll_period_s, self._take_polled)
         self.create_subscription(String, topics.CAPTION_DETAIL,
                                  self._guard(topic(topics.CAPTION_DETAIL), self._on_caption_detail), EVENT_LISTENER_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
@@ -264,6 +281,8 @@ class SegmenterNode(Node):
 
         def after(msg: MsgT, info: Any) -> None:
             self._take_polled()
+            if self._poll_timer is not None:
+                self._poll_timer.reset()
             two_arguments(msg, info)
 
         return cast("Callable[[MsgT], None]", after)
@@ -289,13 +308,14 @@ class SegmenterNode(Node):
             f"{cap(''.join(traceback.format_exception(exc)), 2000)}",
                 throttle_duration_sec=self.config.warn_throttle_s)
 
-    def _on_joints(self, msg: JointState) -> list[Frame]:
+    def _on_joints(self, data: bytes) -> list[Frame]:
+        msg = self._joint_reader.read(data)
         frames = self._intake.joint_state(msg, self._source_ns)
         self._joint_messages += 1
         self._check_joint_coverage(msg)
         return frames
 
-    def _check_joint_coverage(self, msg: JointState) -> None:
+    def _check_joint_coverage(self, msg: JointState | JointStateRecord) -> None:
         """One error line when the robot's joint states turn out never to name a model joint (no frame can be
         formed without it), one info line when they do after all."""
         missing = self._assembler.missing_joints()
@@ -312,18 +332,18 @@ class SegmenterNode(Node):
             f"if the robot calls it otherwise, rename it with -p joint_map:='[\"ITS_NAME:={missing[0]}\"]'"
             + (f" (its other joints: {cap(str(others[:12]), 300)})" if others else ""))
 
-    def _on_twist(self, msg: Twist) -> list[Frame]:
+    def _on_twist(self, data: bytes) -> list[Frame]:
         # placed by its DDS source timestamp: the executor may hand it over after the next joint state
-        return self._intake.twist(msg, self._source_ns)
+        return self._intake.twist(read_twist(data), self._source_ns)
 
-    def _on_odometry(self, msg: Odometry) -> list[Frame]:
-        return self._intake.odometry(msg)
+    def _on_odometry(self, data: bytes) -> list[Frame]:
+        return self._intake.odometry(read_odometry(data))
 
-    def _on_image(self, msg: Image) -> list[Frame]:
-        return self._intake.image(msg)
+    def _on_image(self, data: bytes) -> list[Frame]:
+        return self._intake.image(read_image(data))
 
-    def _on_compressed(self, msg: CompressedImage) -> list[Frame]:
-        return self._intake.compressed_image(msg)
+    def _on_compressed(self, data: bytes) -> list[Frame]:
+        return self._intake.compressed_image(read_compressed_image(data))
 
     def _on_boundary(self, msg: Header) -> list[Frame]:
         for segment in self._segmenter.boundary(stamp_to_ns(msg.stamp), msg.frame_id):

@@ -334,6 +334,8 @@ class Resampler(Generic[ImageT]):
         return bool(self._twists.stamps) and self._twists.stamps[-1] >= tick
 
     def _decide(self, force_until: int | None = None) -> list[Frame]:
+        if force_until is None and self._next_tick is not None and self._cannot_decide(self._next_tick):
+            return []  # (the usual case for a 50-1000 Hz joint state between two ticks: no bisecting)
         out: list[Frame] = []
         while self._next_tick is not None:
             tick, nominal = self._place(self._next_tick)
@@ -353,6 +355,15 @@ class Resampler(Generic[ImageT]):
             self._next_tick = nominal + self._period_ns
             self._trim(tick)
         return out
+
+    def _cannot_decide(self, nominal: int) -> bool:
+        """True only if `_decide` would decide nothing now: the tick placed from `nominal` is at least nominal -
+        snap_s (see _place), so it is not ready while the newest image is older than that minus snap_s, and not
+        timed out while the newest stamp is within reorder_window_s of it."""
+        earliest = nominal - self._snap_ns
+        images = self._images.stamps
+        return (not images or images[-1] < earliest - self._snap_ns) and \
+            (self._newest is None or self._newest - earliest <= self._wait_ns)
 
     def _joint_value(self, series: _Series, tick: int) -> float | None:
         near = series.first_after(tick - self._snap_ns)
