@@ -15,10 +15,11 @@
     # No frame for this long (wall time) while frames were flowing: the sensor stream is reported stalled [s]; in
     # (0, 3600]; start-up only
     stall_timeout_s: 2.0
-    # 0: every joint state and base velocity is handled as it arrives (one executor wake-up each). > 0: they are
-    # queued (intake_queue_depth) and taken in one batch before each image, each boundary hint and every this many
-    # seconds; the executor's cost per message (about 1 ms in Python) then goes with the camera's rate, not with a
-    # 50-1000 Hz joint_states [s]; in [0, 1]; start-up only
+    # 0: every joint state, base velocity and image is handled as it arrives (one executor wake-up each). > 0: they
+    # are queued (intake_queue_depth; images: 50) and taken every this many seconds and before each boundary hint,
+    # in one batch handled in publication order; the executor's cost per wake-up (about 1 ms in Python) then goes
+    # with this period, not with a 50-1000 Hz joint_states, and a frame is formed up to one period later [s]; in
+    # [0, 1]; start-up only
     intake_poll_period_s: 0.0
     # With intake_poll_period_s > 0: joint states (and base velocities) queued between two batches; more are dropped
     # by DDS, oldest first; in [1, 10000]; start-up only

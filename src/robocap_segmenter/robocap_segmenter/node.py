@@ -30,7 +30,6 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
-from rclpy.timer import Timer
 from sensor_msgs.msg import CompressedImage, Image, JointState
 from std_msgs.msg import Header, String
 
@@ -79,10 +78,11 @@ class SegmenterNodeConfig:
                                           "stream is reported stalled", unit="s", range=(0.0, 3600.0),
                                      open=(True, False))
     intake_poll_period_s: float = setting(
-        0.0, "0: every joint state and base velocity is handled as it arrives (one executor wake-up each). > 0: they "
-             "are queued (intake_queue_depth) and taken in one batch before each image, each boundary hint and "
-             "every this many seconds; the executor's cost per message (about 1 ms in Python) then goes with the "
-             "camera's rate, not with a 50-1000 Hz joint_states", unit="s", range=(0.0, 1.0))
+        0.0, "0: every joint state, base velocity and image is handled as it arrives (one executor wake-up each). "
+             "> 0: they are queued (intake_queue_depth; images: 50) and taken every this many seconds and before "
+             "each boundary hint, in one batch handled in publication order; the executor's cost per wake-up (about "
+             "1 ms in Python) then goes with this period, not with a 50-1000 Hz joint_states, and a frame is formed "
+             "up to one period later", unit="s", range=(0.0, 1.0))
     intake_queue_depth: int = setting(200, "With intake_poll_period_s > 0: joint states (and base velocities) queued "
                                            "between two batches; more are dropped by DDS, oldest first",
                                       range=(1, 10000))
@@ -176,16 +176,15 @@ class SegmenterNode(Node):
             durability=SENSOR_QOS.durability)
         high_rate_group = _TakenByTheNode() if polled else None
         self._polled: list[tuple[Subscription, Callable[..., None]]] = []
-        self._poll_timer: Timer | None = None
 
         # Sensor streams are taken raw (serialized) and read by robocap_msgs_py.serialized: rclpy's conversion
         # into Python messages cost more than everything the segmenter does with them.
         self._joint_reader = JointStateReader()
 
-        def high_rate(msg_type: Any, name: str, handler: Callable[[Any], list[Frame]]) -> None:
+        def high_rate(msg_type: Any, name: str, handler: Callable[[Any], list[Frame]],
+                      qos: QoSProfile = high_rate_qos) -> None:
             callback = self._guard(topic(name), handler)
-            sub = self.create_subscription(msg_type, name, callback, high_rate_qos, callback_group=high_rate_group,
-                                           raw=True)
+            sub = self.create_subscription(msg_type, name, callback, qos, callback_group=high_rate_group, raw=True)
             if polled:
                 self._polled.append((sub, callback))
 
@@ -199,22 +198,18 @@ class SegmenterNode(Node):
             high_rate(Odometry, topics.ODOMETRY, self._on_odometry)
         else:
             high_rate(Twist, topics.BASE_VELOCITY, self._on_twist)
+        # (the camera too: with a period set, the poll timer is the only wake-up the streams cause; the image
+        # queue keeps SENSOR_QOS's depth, since a deep queue of 640x480 images would hold hundreds of MB)
         if resample.image_transport == "compressed":
-            self.create_subscription(CompressedImage, topics.HAND_CAMERA_COMPRESSED,
-                                     self._after_polled(self._guard(topic(topics.HAND_CAMERA_COMPRESSED),
-                                                                    self._on_compressed)), SENSOR_QOS, raw=True)
+            high_rate(CompressedImage, topics.HAND_CAMERA_COMPRESSED, self._on_compressed, SENSOR_QOS)
         else:
-            self.create_subscription(Image, topics.HAND_CAMERA_IMAGE,
-                                     self._after_polled(self._guard(topic(topics.HAND_CAMERA_IMAGE), self._on_image)),
-                                     SENSOR_QOS, raw=True)
+            high_rate(Image, topics.HAND_CAMERA_IMAGE, self._on_image, SENSOR_QOS)
         if self.config.use_boundary_topic:
             self.create_subscription(Header, topics.ACTION_BOUNDARY,
                                      self._after_polled(self._guard(topic(topics.ACTION_BOUNDARY), self._on_boundary)),
                                      EVENT_LISTENER_QOS)
         if polled:
-            # (restarted by every image and hint that takes the queues: it fires only when they stop coming, so
-            # that a frame never waits for more than one period, and costs no wake-up while the camera streams)
-            self._poll_timer = self.create_timer(self.config.intake_poll_period_s, self._take_polled)
+            self.create_timer(self.config.intake_poll_period_s, self._take_polled)
         self.create_subscription(String, topics.CAPTION_DETAIL,
                                  self._guard(topic(topics.CAPTION_DETAIL), self._on_caption_detail), EVENT_LISTENER_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
@@ -281,16 +276,17 @@ class SegmenterNode(Node):
 
         def after(msg: MsgT, info: Any) -> None:
             self._take_polled()
-            if self._poll_timer is not None:
-                self._poll_timer.reset()
             two_arguments(msg, info)
 
         return cast("Callable[[MsgT], None]", after)
 
     def _take_polled(self) -> None:
-        """Every queued message of the polled subscriptions, each source in arrival order, joint states first (a
-        Twist is placed by the joint state published before it)."""
-        for sub, callback in self._polled:
+        """Every queued message of the polled subscriptions, handled in the order they were published (their DDS
+        source timestamps; each source keeps its own order), as one wake-up per message would have handled them:
+        a tick's frame then waits for the camera's image as it does then, rather than timing out behind a batch of
+        later joint states."""
+        batch: list[tuple[int, int, Callable[..., None], object, object]] = []
+        for index, (sub, callback) in enumerate(self._polled):
             for _ in range(self.config.intake_queue_depth):
                 try:
                     with sub.handle:
@@ -299,7 +295,10 @@ class SegmenterNode(Node):
                     return
                 if taken is None:
                     break
-                callback(*taken)
+                batch.append((_source_timestamp(taken[1]) or 0, index, callback, *taken))
+        batch.sort(key=lambda entry: entry[:2])  # (stable: a source's messages stay in their order)
+        for _, _, callback, msg, info in batch:
+            callback(msg, info)
 
     def _callback_error(self, topic: str, exc: Exception) -> None:
         self._counter.reject(topic, "callback_error", f"{type(exc).__name__}: {exc}")
