@@ -290,11 +290,14 @@ class JointPicker:
 
     MAX_LISTS = 64
     """Distinct name lists remembered (a robot that splits its joints sends a handful)."""
+    MAX_REMEMBERED_NAMES = 256
+    """Longer lists, and refused ones, are worked out each time: what anyone on the graph can make the picker hold
+    stays small."""
 
     def __init__(self, names: Sequence[str] = JOINT_NAMES, rename: Mapping[str, str] | None = None) -> None:
         self.names = tuple(names)
         self.rename = dict(rename or {})
-        self._picks: dict[tuple[str, ...], tuple[tuple[int, str], ...] | MessageRejected] = {}
+        self._picks: dict[tuple[str, ...], tuple[tuple[int, str], ...]] = {}
 
     def _pick(self, joints: tuple[str, ...]) -> tuple[tuple[int, str], ...] | MessageRejected:
         """(message index, model name) of each model joint the list has, or why the list is refused."""
@@ -325,11 +328,14 @@ class JointPicker:
             raise MessageRejected("joint_lengths", f"{len(joints)} names but {len(position)} positions")
         pick = self._picks.get(joints)
         if pick is None:
-            if len(self._picks) >= self.MAX_LISTS:
-                self._picks.clear()
-            pick = self._picks[joints] = self._pick(joints)
-        if isinstance(pick, MessageRejected):
-            raise MessageRejected(pick.reason, pick.detail)
+            worked_out = self._pick(joints)
+            if isinstance(worked_out, MessageRejected):
+                raise worked_out
+            pick = worked_out
+            if len(joints) <= self.MAX_REMEMBERED_NAMES:
+                if len(self._picks) >= self.MAX_LISTS:
+                    self._picks.clear()
+                self._picks[joints] = pick
         found = {name: float(position[i]) for i, name in pick}
         bad = [n for n, v in found.items() if not math.isfinite(v)]
         if bad:

@@ -111,8 +111,12 @@ def _string(data: bytes | memoryview, offset: int, order: str) -> tuple[str, int
     if length > len(data) - offset:
         raise MessageRejected("malformed", f"a string of {length} bytes at byte {offset} runs past the "
                                            f"{len(data)}-byte message")
-    text = bytes(data[offset:offset + max(length - 1, 0)]).decode("utf-8", errors="strict")  # (minus its NUL)
-    return text, offset + length
+    return _text(data[offset:offset + length]), offset + length
+
+
+def _text(raw: bytes | memoryview) -> str:
+    """A CDR string's bytes as rclpy's conversion reads them: up to the first NUL, bad UTF-8 replaced."""
+    return bytes(raw).partition(b"\0")[0].decode("utf-8", errors="replace")
 
 
 def _header(data: bytes | memoryview, order: str) -> tuple[HeaderRecord, int]:
@@ -136,7 +140,7 @@ def _reading(kind: str, read: Any, data: bytes | memoryview, msg_type: Any) -> A
         return read(data, _byte_order(data))
     except _NotPlainCdr:
         return _deserialized(kind, data, msg_type)
-    except (struct.error, UnicodeDecodeError, IndexError) as exc:
+    except (struct.error, IndexError) as exc:
         raise MessageRejected("malformed", f"serialized {kind} of {len(data)} bytes: {exc}") from None
 
 
@@ -165,7 +169,7 @@ def _names(data: bytes | memoryview, offset: int, order: str) -> tuple[tuple[str
             raise MessageRejected("malformed", f"a name of {length} bytes at byte {offset + 4} runs past the "
                                                f"{len(data)}-byte message")
         spans.append((offset, offset + 4 + length))
-        names.append(str(data[offset + 4:offset + 3 + length], "utf-8") if length else "")  # (minus its NUL)
+        names.append(_text(data[offset + 4:offset + 4 + length]))
         offset += 4 + length
     return tuple(names), spans, offset
 
@@ -218,7 +222,7 @@ class JointStateReader:
             return JointStateRecord(header, names, _positions(data, after, order))
         except _NotPlainCdr:
             return _deserialized("JointState", data, JointState)
-        except (struct.error, UnicodeDecodeError, IndexError) as exc:
+        except (struct.error, IndexError) as exc:
             raise MessageRejected("malformed", f"serialized JointState of {len(data)} bytes: {exc}") from None
 
 

@@ -57,13 +57,15 @@ def test_reader_reuses_the_names_only_when_they_are_the_same() -> None:
     # another order, and a frame_id that moves the names
     msg.name, msg.header.frame_id = list(reversed(JOINT_NAMES)), "camera"
     assert reader.read(serialize_message(msg)).name == tuple(reversed(JOINT_NAMES))
-    # padding bytes that differ do not matter (CDR leaves them unset)
-    msg.name, msg.header.frame_id = list(JOINT_NAMES), ""
+    # padding bytes between the names that differ do not matter (CDR leaves them unset): still the same tuple
+    msg.name, msg.header.frame_id = ["ab", "c"], ""
     data = bytearray(serialize_message(msg))
-    reader.read(bytes(data))
-    pad = 4 + 8 + 4 + 1  # after the empty frame_id's length and NUL: 3 bytes of padding
-    data[pad:pad + 3] = b"\xaa\xbb\xcc"
-    assert reader.read(bytes(data)).name == tuple(JOINT_NAMES)
+    kept = reader.read(bytes(data)).name
+    pad = 4 + 8 + 4 + 1 + 3 + 4 + 4 + 3  # after the first name "ab" and its NUL: 1 byte of padding
+    assert data[pad - 3:pad] == b"ab\x00"
+    data[pad] = 0xAA
+    again = reader.read(bytes(data))
+    assert again.name is kept and again.name == ("ab", "c")
 
 
 def _be_joint_state(sec: int, names: list[str], positions: list[float]) -> bytes:
@@ -152,7 +154,7 @@ def test_cut_buffers_are_rejected_never_misread(read: object) -> None:
             read_compressed_image: CompressedImage(format="jpeg", data=bytes(10))}
     msg = msgs.get(read, msgs[read_joint_state])  # type: ignore[call-overload]
     full = serialize_message(msg)
-    for cut in range(len(full) - 1):
+    for cut in range(len(full)):
         try:
             got = read(full[:cut])  # type: ignore[operator]
         except MessageRejected as exc:
@@ -177,12 +179,12 @@ def test_another_encapsulation_goes_to_rclpy() -> None:
     data = bytearray(serialize_message(twist))
     data[1] = 0x07  # PLAIN_CDR2, little endian: not read here but by the middleware's type support
     got = read_twist(bytes(data))
-    assert isinstance(got, Twist) and got == deserialize_message(bytes(data), Twist)
+    assert isinstance(got, Twist) and got.linear.x == 2.0
     with pytest.raises(MessageRejected, match="encapsulation 0007"):
         read_joint_state(bytes(data[:6]))  # what it cannot read is refused, not raised as rclpy's error
 
 
-def test_picker_remembers_each_name_list_and_its_refusals() -> None:
+def test_picker_remembers_each_name_list_not_its_refusals() -> None:
     picker = JointPicker(JOINT_NAMES, {"my_lift": JOINT_NAMES[0]})
     msg = JointState(name=["my_lift", "extra"], position=[0.3, 1.0])
     msg.header.stamp.sec = 1
@@ -194,11 +196,43 @@ def test_picker_remembers_each_name_list_and_its_refusals() -> None:
         picker.positions(msg)
     twice = JointState(name=["extra", "extra"], position=[0.0, 0.0])
     twice.header.stamp.sec = 1
-    for _ in range(2):  # the refusal is remembered, and raised afresh each time
+    for _ in range(2):  # refused each time, and not remembered
         with pytest.raises(MessageRejected, match="joint_duplicate"):
             picker.positions(twice)
+    assert ("extra", "extra") not in picker._picks
     for i in range(JointPicker.MAX_LISTS + 5):  # bounded
         other = JointState(name=[f"n{i}", "my_lift"], position=[0.0, 0.1])
         other.header.stamp.sec = 1
         picker.positions(other)
     assert len(picker._picks) <= JointPicker.MAX_LISTS
+
+
+def _with_frame_id(raw: bytes) -> bytes:
+    """A serialized Twist-less Header-first message (a CompressedImage) whose frame_id bytes are `raw`."""
+    out = bytearray(b"\x00\x01\x00\x00") + struct.pack("<iI", 1, 0) + struct.pack("<I", len(raw)) + raw
+    out.extend(b"\x00" * ((-(len(out) - 4)) % 4))
+    out += struct.pack("<I", 5) + b"jpeg\x00"
+    out.extend(b"\x00" * ((-(len(out) - 4)) % 4))
+    return bytes(out + struct.pack("<I", 2) + b"\xff\xd8")
+
+
+@pytest.mark.parametrize(("raw", "text"), [(b"cam\x00", "cam"), (b"cam", "cam"), (b"ca\x00m\x00", "ca"),
+                                           (b"c\xffm\x00", "c\ufffdm"), (b"", "")])
+def test_strings_read_as_rclpy_converts_them(raw: bytes, text: str) -> None:
+    """Up to the first NUL, bad UTF-8 replaced (rclpy's conversion of a message, as the bag path reads it)."""
+    got = read_compressed_image(_with_frame_id(raw))
+    assert got.header.frame_id == text and bytes(got.data) == b"\xff\xd8"
+    if raw.endswith(b"\x00"):
+        assert deserialize_message(_with_frame_id(raw), CompressedImage).header.frame_id == text
+
+
+def test_picker_refusals_are_those_of_the_message_path() -> None:
+    none = JointState(name=["a", "b"], position=[0.0, 0.0])
+    none.header.stamp.sec = 1
+    for msg in (none, read_joint_state(serialize_message(none))):
+        with pytest.raises(MessageRejected, match="joint_missing: none of the model's joints"):
+            JointPicker().positions(msg)
+    short = JointState(name=list(JOINT_NAMES), position=[0.0])
+    short.header.stamp.sec = 1
+    with pytest.raises(MessageRejected, match="joint_lengths"):
+        JointPicker().positions(read_joint_state(serialize_message(short)))

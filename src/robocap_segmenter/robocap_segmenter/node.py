@@ -10,6 +10,7 @@ is reported too.
 """
 
 import dataclasses
+import heapq
 import sys
 import time
 import traceback
@@ -281,13 +282,14 @@ class SegmenterNode(Node):
         return cast("Callable[[MsgT], None]", after)
 
     def _take_polled(self) -> None:
-        """Every queued message of the polled subscriptions, handled in the order they were published (their DDS
-        source timestamps; each source keeps its own order), as one wake-up per message would have handled them:
-        a tick's frame then waits for the camera's image as it does then, rather than timing out behind a batch of
+        """Every queued message of the polled subscriptions, handled as one wake-up per message would have handled
+        them: the sources interleaved by publication time (DDS source timestamps), each in its own arrival order.
+        A tick's frame then waits for the camera's image as it does then, rather than timing out behind a batch of
         later joint states."""
-        batch: list[tuple[int, int, Callable[..., None], object, object]] = []
-        for index, (sub, callback) in enumerate(self._polled):
-            for _ in range(self.config.intake_queue_depth):
+        queues: list[list[tuple[int, Callable[..., None], object, object]]] = []
+        for sub, callback in self._polled:
+            queue: list[tuple[int, Callable[..., None], object, object]] = []
+            for _ in range(max(sub.qos_profile.depth, 1)):
                 try:
                     with sub.handle:
                         taken = sub.handle.take_message(sub.msg_type, sub.raw)
@@ -295,9 +297,10 @@ class SegmenterNode(Node):
                     return
                 if taken is None:
                     break
-                batch.append((_source_timestamp(taken[1]) or 0, index, callback, *taken))
-        batch.sort(key=lambda entry: entry[:2])  # (stable: a source's messages stay in their order)
-        for _, _, callback, msg, info in batch:
+                queue.append((_source_timestamp(taken[1]) or 0, callback, *taken))
+            queues.append(queue)
+        # (merging keeps each queue's order even where its timestamps go back: another host's clock, a restart)
+        for _, callback, msg, info in heapq.merge(*queues, key=lambda entry: entry[0]):
             callback(msg, info)
 
     def _callback_error(self, topic: str, exc: Exception) -> None:
