@@ -153,24 +153,16 @@ def _deserialized(kind: str, data: bytes | memoryview, msg_type: Any) -> Any:
                                            f"{bytes(data[:2]).hex()}: {type(exc).__name__}: {exc}") from None
 
 
-_U32 = {order: struct.Struct(order + "I").unpack_from for order in _LE.values()}
-
-
 def _names(data: bytes | memoryview, offset: int, order: str) -> tuple[tuple[str, ...], list[tuple[int, int]], int]:
     """The joint names from `offset` (their count): the names, the bytes of each (its length and text), and the
     offset after them."""
     count, offset = _count(data, offset, order, 4, "name")  # (a name takes at least its 4-byte length)
-    u32 = _U32[order]
     names, spans = [], []
     for _ in range(count):
-        offset += (-(offset - _HEADER)) % 4
-        (length,) = u32(data, offset)
-        if length > len(data) - offset - 4:
-            raise MessageRejected("malformed", f"a name of {length} bytes at byte {offset + 4} runs past the "
-                                               f"{len(data)}-byte message")
-        spans.append((offset, offset + 4 + length))
-        names.append(_text(data[offset + 4:offset + 4 + length]))
-        offset += 4 + length
+        start = _align(offset, 4)
+        name, offset = _string(data, start, order)
+        names.append(name)
+        spans.append((start, offset))
     return tuple(names), spans, offset
 
 
@@ -193,7 +185,7 @@ def read_joint_state(data: bytes | memoryview) -> JointStateRecord | JointState:
 class JointStateReader:
     """read_joint_state for one stream: a robot sends the same joint names in every message, so the names of the
     last message are checked in place and reused, the very same tuple, rather than decoded again (decoding 14
-    names was 3/4 of the cost). The check: the bytes from the name count to the positions are those of the last
+    names was most of the cost). The check: the bytes from the name count to the positions are those of the last
     message; if not (CDR leaves padding bytes unset, so they may differ), each name's length and bytes."""
 
     def __init__(self) -> None:
@@ -206,24 +198,21 @@ class JointStateReader:
 
     def read(self, data: bytes | memoryview) -> JointStateRecord | JointState:
         """As read_joint_state."""
-        try:
-            order = _byte_order(data)
-            header, offset = _header(data, order)
-            offset = _align(offset, 4)
-            if offset == self._names_at and order == self._order:
-                region, last = bytes(data[offset:self._after]), self._region
-                if region == last or (region[:4] == last[:4] and all(
-                        region[a - offset:b - offset] == last[a - offset:b - offset] for a, b in self._spans)):
-                    self._region = region
-                    return JointStateRecord(header, self._names, _positions(data, self._after, order))
-            names, self._spans, after = _names(data, offset, order)
-            self._names_at, self._after, self._order, self._names = offset, after, order, names
-            self._region = bytes(data[offset:after])
-            return JointStateRecord(header, names, _positions(data, after, order))
-        except _NotPlainCdr:
-            return _deserialized("JointState", data, JointState)
-        except (struct.error, IndexError) as exc:
-            raise MessageRejected("malformed", f"serialized JointState of {len(data)} bytes: {exc}") from None
+        return _reading("JointState", self._read, data, JointState)
+
+    def _read(self, data: bytes | memoryview, order: str) -> JointStateRecord:
+        header, offset = _header(data, order)
+        offset = _align(offset, 4)
+        if offset == self._names_at and order == self._order:
+            region, last = bytes(data[offset:self._after]), self._region
+            if region == last or (region[:4] == last[:4] and all(
+                    region[a - offset:b - offset] == last[a - offset:b - offset] for a, b in self._spans)):
+                self._region = region
+                return JointStateRecord(header, self._names, _positions(data, self._after, order))
+        names, self._spans, after = _names(data, offset, order)
+        self._names_at, self._after, self._order, self._names = offset, after, order, names
+        self._region = bytes(data[offset:after])
+        return JointStateRecord(header, names, _positions(data, after, order))
 
 
 def _twist_at(data: bytes | memoryview, offset: int, order: str) -> TwistRecord:

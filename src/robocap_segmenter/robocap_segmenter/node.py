@@ -268,8 +268,8 @@ class SegmenterNode(Node):
         return cast("Callable[[MsgT], None]", callback)
 
     def _after_polled(self, callback: Callable[[MsgT], None]) -> Callable[[MsgT], None]:
-        """`callback`, run after the queued high-rate messages were taken (an image or a hint may decide a frame
-        that needs the joint states published just before it)."""
+        """`callback`, run after the queued high-rate messages were taken (a boundary hint may decide a frame that
+        needs the messages published just before it)."""
         if not self._polled:
             return callback
 
