@@ -12,6 +12,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-sklearn</exec_depend>
   <exec_depend>python3-torch</exec_depend>
   <test_depend>python3-pytest</test_depend>

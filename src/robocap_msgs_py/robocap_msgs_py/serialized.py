@@ -85,6 +85,7 @@ class CompressedImageRecord(NamedTuple):
 
 
 _HEADER = 4  # the encapsulation (2 bytes kind, 2 bytes options) before the payload; alignment counts from its end
+_STAMP_END = _HEADER + 8  # a std_msgs/Header starts with its stamp (int32 sec, uint32 nanosec)
 _LE = {0x00: ">", 0x01: "<"}  # CDR_BE, CDR_LE (the second byte of the encapsulation kind)
 
 
@@ -121,7 +122,7 @@ def _text(raw: bytes | memoryview) -> str:
 
 def _header(data: bytes | memoryview, order: str) -> tuple[HeaderRecord, int]:
     sec, nanosec = struct.unpack_from(order + "iI", data, _HEADER)
-    frame_id, offset = _string(data, _HEADER + 8, order)
+    frame_id, offset = _string(data, _STAMP_END, order)
     return HeaderRecord(Stamp(sec, nanosec), frame_id), offset
 
 
@@ -183,10 +184,11 @@ def read_joint_state(data: bytes | memoryview) -> JointStateRecord | JointState:
 
 
 class JointStateReader:
-    """read_joint_state for one stream: a robot sends the same joint names in every message, so the names of the
-    last message are checked in place and reused, the very same tuple, rather than decoded again (decoding 14
-    names was most of the cost). The check: the bytes from the name count to the positions are those of the last
-    message; if not (CDR leaves padding bytes unset, so they may differ), each name's length and bytes."""
+    """read_joint_state for one stream: a robot sends the same frame id and joint names in every message, so those
+    of the last message are checked in place and reused, the very same tuple, rather than decoded again (decoding 14
+    names was most of the cost). The check: the bytes from the frame id to the positions are those of the last
+    message (then only the stamp and the positions are read); if not (CDR leaves padding bytes unset, so they may
+    differ), the bytes from the name count on, else each name's length and bytes."""
 
     def __init__(self) -> None:
         self._names_at = -1
@@ -195,12 +197,18 @@ class JointStateReader:
         self._names: tuple[str, ...] = ()
         self._after = 0
         self._order = ""
+        self._lead = b""  # the bytes from the frame id's length to the positions' count, of the last message
+        self._frame_id = ""
 
     def read(self, data: bytes | memoryview) -> JointStateRecord | JointState:
         """As read_joint_state."""
         return _reading("JointState", self._read, data, JointState)
 
     def _read(self, data: bytes | memoryview, order: str) -> JointStateRecord:
+        if self._lead and order == self._order and data[_STAMP_END:self._after] == self._lead:
+            sec, nanosec = struct.unpack_from(order + "iI", data, _HEADER)
+            return JointStateRecord(HeaderRecord(Stamp(sec, nanosec), self._frame_id), self._names,
+                                    _positions(data, self._after, order))
         header, offset = _header(data, order)
         offset = _align(offset, 4)
         if offset == self._names_at and order == self._order:
@@ -208,11 +216,16 @@ class JointStateReader:
             if region == last or (region[:4] == last[:4] and all(
                     region[a - offset:b - offset] == last[a - offset:b - offset] for a, b in self._spans)):
                 self._region = region
+                self._remember_lead(data, header)
                 return JointStateRecord(header, self._names, _positions(data, self._after, order))
         names, self._spans, after = _names(data, offset, order)
         self._names_at, self._after, self._order, self._names = offset, after, order, names
         self._region = bytes(data[offset:after])
+        self._remember_lead(data, header)
         return JointStateRecord(header, names, _positions(data, after, order))
+
+    def _remember_lead(self, data: bytes | memoryview, header: HeaderRecord) -> None:
+        self._lead, self._frame_id = bytes(data[_STAMP_END:self._after]), header.frame_id
 
 
 def _twist_at(data: bytes | memoryview, offset: int, order: str) -> TwistRecord:

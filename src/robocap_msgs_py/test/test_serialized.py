@@ -51,6 +51,15 @@ def test_reader_reuses_the_names_only_when_they_are_the_same() -> None:
     msg.position = [0.2] * len(JOINT_NAMES)
     second = reader.read(serialize_message(msg))
     assert second.name is first.name and second.position == (0.2,) * len(JOINT_NAMES)
+    # a new stamp and another frame id of the same length: both read, the names still the same tuple
+    msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id = 9, 5, "arm1"
+    first = reader.read(serialize_message(msg))
+    msg.header.stamp.sec, msg.header.frame_id = 10, "arm2"
+    got = reader.read(serialize_message(msg))
+    assert got.header == ((10, 5), "arm2") and got.name is first.name
+    msg.header.stamp.sec = 11
+    assert reader.read(serialize_message(msg)).header == ((11, 5), "arm2")
+    msg.header.frame_id = ""
     # same lengths, other bytes: one letter differs
     msg.name = [JOINT_NAMES[0][:-1] + "X", *JOINT_NAMES[1:]]
     assert reader.read(serialize_message(msg)).name == tuple(msg.name)

@@ -1,7 +1,7 @@
 """Benchmark: the segmenter's CPU per frame on a robot's streams (issue 14's budget: <= 2 ms per frame with
 640x480 bgr8 at 15 Hz, <= 4 ms with CompressedImage jpeg).
 
-    python -m robocap_segmenter.bench_intake [--seconds 60] [--json docs/results/bench/intake.json]
+    python -m robocap_segmenter.bench_intake [--seconds 60] [--repeat 3] [--json docs/results/bench/intake.json]
 
 Feeds what the segmenter node's callbacks do, without DDS: the serialized messages as the node takes them (raw) from
 its subscriptions, read by robocap_msgs_py.serialized, into robocap_data.stream.intake.SensorIntake, as the node:
@@ -11,7 +11,9 @@ a decoder) and of a camera-like scene), through the Resampler, and per frame the
 id. The joint names come in one fixed order, as robot drivers publish them (joint_state_broadcaster,
 joint_state_publisher), or shuffled in every message (the simulator's robot-like mode, the worst case: every
 message's names are decoded and matched afresh). CPU time of the whole process (OpenCV may use worker threads) per
-frame, over the run. Prints a table, writes JSON.
+frame, over the run; each case runs `--repeat` times after a warm-up run, and the table gives the fastest run (the
+machine's speed drifts from minute to minute here: the slower runs measure the machine) and the median. Prints a
+table, writes JSON.
 
 What this leaves out, the node adds: rclpy's executor (about 1 ms a wake-up here) and Fast DDS's own threads; the
 node reports its whole process on /diagnostics (process_cpu_ms_per_frame), and bench_robot_like records that.
@@ -122,8 +124,12 @@ def _loop_seconds() -> float:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bench_intake", description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="message time to simulate per case")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each case (the table shows the fastest and "
+                                                              "the median; the JSON has every run)")
     parser.add_argument("--json", type=Path, default=Path("docs/results/bench/intake.json"))
     args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error(f"--repeat: at least 1, got {args.repeat}")
     torch.set_num_threads(1)  # as the node
     cv2.setNumThreads(1)
     bundle = open_bundle(default_bundle_path(), {"variant": str})
@@ -135,23 +141,34 @@ def main(argv: list[str] | None = None) -> int:
     cases = (("bgr8_640x480_15hz", False, False, False), ("bgr8_640x480_15hz_shuffled", False, False, True),
              ("jpeg_640x480_15hz", True, False, False), ("jpeg_scene_640x480_15hz", True, True, False),
              ("jpeg_scene_640x480_15hz_shuffled", True, True, True))
+    # (a warm-up run first: torch's and OpenCV's first calls set up kernels and caches, which the first case
+    # would otherwise pay for)
+    _run(encoder, layout, _messages(min(args.seconds, 10.0), False, np.random.default_rng(1)))
     for name, compressed, scene, shuffle in cases:
         messages = _messages(args.seconds, compressed, rng, scene, shuffle)
-        results[name] = _run(encoder, layout, messages)
+        runs = [_run(encoder, layout, messages) for _ in range(args.repeat)]
+        per_frame = [r["cpu_ms_per_frame"] for r in runs]
+        results[name] = {**runs[0], "cpu_s": [r["cpu_s"] for r in runs], "cpu_ms_per_frame": min(per_frame),
+                         "cpu_ms_per_frame_median": float(np.median(per_frame)), "cpu_ms_per_frame_runs": per_frame}
         images = [m for _, m in messages if isinstance(m, CompressedImage | Image)]
         results[name]["image_bytes"] = len(images[0].data)
-    print(f"{'case':<34} {'frames':>7} {'messages':>9} {'image bytes':>12} {'cpu ms/frame':>13}")
+    loop_after = _loop_seconds()
+    print(f"{'case':<34} {'frames':>7} {'messages':>9} {'image bytes':>12} {'cpu ms/frame':>13} {'median':>8}")
     for name, r in results.items():
-        print(f"{name:<34} {r['frames']:>7} {r['messages']:>9} {r['image_bytes']:>12} {r['cpu_ms_per_frame']:>13.3f}")
+        print(f"{name:<34} {r['frames']:>7} {r['messages']:>9} {r['image_bytes']:>12} {r['cpu_ms_per_frame']:>13.3f} "
+              f"{r['cpu_ms_per_frame_median']:>8.3f}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(args.json, {"benchmark": "bench_intake", "seconds": args.seconds, "results": results,
+    atomic_write_json(args.json, {"benchmark": "bench_intake", "seconds": args.seconds, "repeat": args.repeat,
+                                  "results": results,
                                   "note": "process CPU of the node's intake work without DDS (reading the serialized "
                                           "messages, validation, resampling, one image conversion and the frame "
-                                          "encoder per frame); jpeg = pure noise (worst case), jpeg_scene = "
+                                          "encoder per frame); cpu_ms_per_frame = the fastest of `repeat` runs, "
+                                          "after a warm-up run; jpeg = pure noise (worst case), jpeg_scene = "
                                           "camera-like picture; joint names in one fixed order, or _shuffled in "
                                           "every message",
-                                  "loop_10m_s": loop})
-    print(f"10M-step loop: {loop:.2f} s (about 1 s on a normal day)")
+                                  "loop_10m_s": loop, "loop_10m_s_after": loop_after})
+    print(f"fastest of {args.repeat} runs per case; 10M-step loop: {loop:.2f} s before, {loop_after:.2f} s after "
+          "(about 1 s on a normal day)")
     print(f"wrote {args.json}")
     return 0
 

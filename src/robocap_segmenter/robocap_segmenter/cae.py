@@ -25,6 +25,7 @@ import contextlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 import torch
@@ -122,6 +123,19 @@ class ConvAutoencoder(nn.Module):
             x = F.avg_pool2d(x, self.config.input_downsample)
         return self.encoder_conv(x).flatten(1)
 
+    def trunk_of_image(self, image: npt.NDArray[np.uint8]) -> torch.Tensor:
+        """``trunk(images_to_tensor(image[None]))`` of one uint8 [120,160,3] image, bit for bit, with the scaling
+        and the 2x2 average pool done by OpenCV (a third of torch's time for one live frame: its 2x2 area resize of
+        float32 adds a + b, then c, then d, and scales by 1/4, as torch's avg_pool2d does; test_segmenter_cae
+        checks the two equal on random images)."""
+        if self.config.input_downsample != 2:
+            return self.trunk(images_to_tensor(image[None]))
+        scaled = cv2.LUT(image, _UNIT_SCALE)
+        pooled = cv2.resize(scaled, (IMAGE_WIDTH // 2, IMAGE_HEIGHT // 2), interpolation=cv2.INTER_AREA)
+        # (the strides torch's pool gives a channels-last input: [1, 3, 60, 80] over a [1, 60, 80, 3] buffer)
+        x = torch.from_numpy(pooled.reshape(1, *pooled.shape)).permute(0, 3, 1, 2)
+        return self.encoder_conv(x).flatten(1)
+
     def encode(self, x: torch.Tensor) -> torch.Tensor:
         """[N,3,120,160] float in [0,1] -> embedding [N, embedding_dim] (differentiable, used in training)."""
         return self.encoder_fc(self.trunk(x))
@@ -166,12 +180,19 @@ def check_images(images: npt.ArrayLike, name: str = "images") -> npt.NDArray[np.
     return a
 
 
+_UNIT_SCALE = np.arange(256, dtype=np.float32) / np.float32(255.0)
+"""uint8 -> float32 in [0, 1]: the values images_to_tensor gives (float32 division by 255), as a lookup table."""
+
+
 def images_to_tensor(images: npt.NDArray[np.uint8]) -> torch.Tensor:
     """uint8 [N, H, W, 3] -> float32 [N, 3, H, W] in [0, 1], laid out channels-last in memory. Always a private copy:
     the input may be a read-only message buffer (torch warns about those) or a view with negative strides (which
     torch refuses). Converted by numpy in one pass (4x faster than torch's permute + float for one live frame), to
     the very strides and values torch's conversion gave, so the convolutions see the same input bit for bit."""
-    pixels = np.ascontiguousarray(images, dtype=np.uint8).transpose(0, 3, 1, 2)
+    pixels = np.ascontiguousarray(images, dtype=np.uint8)
+    # Canonical strides on size-1 axes too: ``image[None]`` has a batch stride of 0, which torch took for another
+    # memory layout, and its convolutions then gave other bits than for the same image inside a batch.
+    pixels = pixels.reshape(-1).reshape(pixels.shape).transpose(0, 3, 1, 2)
     return torch.from_numpy(pixels.astype(np.float32, order="K")).div_(255.0)
 
 
@@ -287,7 +308,7 @@ def embed_images(model: ConvAutoencoder, images: npt.ArrayLike) -> npt.NDArray[n
     try:
         with torch.inference_mode():
             for i in range(data.shape[0]):
-                feats = model.trunk(images_to_tensor(data[i:i + 1])).numpy()
+                feats = model.trunk_of_image(np.ascontiguousarray(data[i])).numpy()
                 out[i:i + 1] = _project_exact(model, feats)
     finally:
         if was_training:

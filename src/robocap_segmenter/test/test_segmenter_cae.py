@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from robocap_msgs_py.config import from_dict, to_dict
+from robocap_msgs_py.frame_layout import IMAGE_HEIGHT, IMAGE_WIDTH
 from robocap_segmenter.cae import (
     CAEConfig,
     ConvAutoencoder,
@@ -87,6 +88,34 @@ def test_images_become_the_tensor_torchs_own_conversion_gives_bit_for_bit() -> N
     got = images_to_tensor(frozen)
     got[0, 0, 0, 0] = 2.0  # a private copy: writable, the buffer unchanged
     assert frozen[0, 0, 0, 0] == images[0, 0, 0, 0]
+
+
+def test_one_image_through_the_trunk_gives_torchs_own_bits() -> None:
+    """trunk_of_image (OpenCV's scaling and 2x2 area pool) against torch's avg_pool2d path: the same bits, on
+    random pixels (every uint8 value, every rounding case of the sums) and on shapes."""
+    model = ConvAutoencoder(CAEConfig())
+    rng = np.random.default_rng(6)
+    images = [rng.integers(0, 256, (IMAGE_HEIGHT, IMAGE_WIDTH, 3), dtype=np.uint8) for _ in range(40)]
+    images += list(coloured_shapes(5, seed=6)[0])
+    with torch.inference_mode():
+        for image in images:
+            x = images_to_tensor(np.stack([image]))  # (a real batch of one: image[None]'s strides differ, below)
+            pooled = torch.nn.functional.avg_pool2d(x, 2)
+            assert torch.equal(model.trunk_of_image(image), model.encoder_conv(pooled).flatten(1))
+            assert torch.equal(model.trunk_of_image(image), model.trunk(x))
+        other = ConvAutoencoder(TINY)  # another pool factor: torch's own path
+        assert torch.equal(other.trunk_of_image(images[0]), other.trunk(images_to_tensor(np.stack([images[0]]))))
+
+
+def test_a_live_frame_embeds_as_its_episode_does_whatever_its_strides() -> None:
+    """The live node embeds ``frame.image[None]`` (a batch axis of stride 0): torch once took that for another
+    memory layout and its convolutions gave other bits than for the same image inside an episode."""
+    model = ConvAutoencoder(CAEConfig())
+    images, _ = coloured_shapes(4, seed=8)
+    full = embed_images(model, images)
+    for i in range(4):
+        for one in (images[i][None], np.stack([images[i]]), images[i:i + 1], images[i][None, ::1, ::-1][:, :, ::-1]):
+            np.testing.assert_array_equal(embed_images(model, one), full[i:i + 1])
 
 
 def test_embeddings_follow_the_weights_when_they_change() -> None:

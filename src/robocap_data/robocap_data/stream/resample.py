@@ -228,7 +228,8 @@ class Resampler(Generic[ImageT]):
         if unknown:
             raise ValueError(f"not model joints: {unknown}")
         self._check_stamp(stamp_ns, joints=True)
-        duplicate = [n for n in positions if self._joints[n].has(stamp_ns)]
+        newer = self._newest_joint is None or stamp_ns > self._newest_joint  # (then no joint has this stamp yet)
+        duplicate = [] if newer else [n for n in positions if self._joints[n].has(stamp_ns)]
         if duplicate:
             raise MessageRejected("duplicate_stamp", f"a JointState with stamp {stamp_ns} ns for {duplicate} was "
                                                      "already received")
