@@ -16,10 +16,10 @@
     # (0, 3600]; start-up only
     stall_timeout_s: 2.0
     # 0: every joint state, base velocity and image is handled as it arrives (one executor wake-up each). > 0: they
-    # are queued (intake_queue_depth; images: 50) and taken every this many seconds and before each boundary hint,
-    # in one batch handled in publication order; the executor's cost per wake-up (about 1 ms in Python) then goes
-    # with this period, not with a 50-1000 Hz joint_states, and a frame is formed up to one period later [s]; in
-    # [0, 1]; start-up only
+    # are queued (intake_queue_depth; images: 50) and taken by the node's intake thread every this many seconds
+    # (wall time) and before each boundary hint, in one batch handled in publication order: no executor wake-up
+    # (about 1 ms of CPU each in Python) per message, and a frame is formed up to one period later [s]; in [0, 1];
+    # start-up only
     intake_poll_period_s: 0.0
     # With intake_poll_period_s > 0: joint states (and base velocities) queued between two batches; more are dropped
     # by DDS, oldest first; in [1, 10000]; start-up only

@@ -12,6 +12,7 @@ is reported too.
 import dataclasses
 import heapq
 import sys
+import threading
 import time
 import traceback
 from collections import Counter
@@ -80,10 +81,10 @@ class SegmenterNodeConfig:
                                      open=(True, False))
     intake_poll_period_s: float = setting(
         0.0, "0: every joint state, base velocity and image is handled as it arrives (one executor wake-up each). "
-             "> 0: they are queued (intake_queue_depth; images: 50) and taken every this many seconds and before "
-             "each boundary hint, in one batch handled in publication order; the executor's cost per wake-up (about "
-             "1 ms in Python) then goes with this period, not with a 50-1000 Hz joint_states, and a frame is formed "
-             "up to one period later", unit="s", range=(0.0, 1.0))
+             "> 0: they are queued (intake_queue_depth; images: 50) and taken by the node's intake thread every this "
+             "many seconds (wall time) and before each boundary hint, in one batch handled in publication order: no "
+             "executor wake-up (about 1 ms of CPU each in Python) per message, and a frame is formed up to one period "
+             "later", unit="s", range=(0.0, 1.0))
     intake_queue_depth: int = setting(200, "With intake_poll_period_s > 0: joint states (and base velocities) queued "
                                            "between two batches; more are dropped by DDS, oldest first",
                                       range=(1, 10000))
@@ -132,6 +133,9 @@ def _source_timestamp(info: Any) -> int | None:
 class SegmenterNode(Node):
     def __init__(self) -> None:
         super().__init__("robocap_segmenter", namespace=topics.DEFAULT_NAMESPACE)
+        # Everything below is touched by the executor's callbacks and, with intake_poll_period_s, by the intake
+        # thread: one of them at a time.
+        self._lock = threading.RLock()
         self._live = LiveParameters.declare(self, SegmenterNodeConfig(), self._reconfigure)
         self.config = self._live.config
         assembly, boundary = self.config.assembly, self.config.boundary
@@ -209,11 +213,14 @@ class SegmenterNode(Node):
             self.create_subscription(Header, topics.ACTION_BOUNDARY,
                                      self._after_polled(self._guard(topic(topics.ACTION_BOUNDARY), self._on_boundary)),
                                      EVENT_LISTENER_QOS)
-        if polled:
-            self.create_timer(self.config.intake_poll_period_s, self._take_polled)
         self.create_subscription(String, topics.CAPTION_DETAIL,
                                  self._guard(topic(topics.CAPTION_DETAIL), self._on_caption_detail), EVENT_LISTENER_QOS)
-        self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics)
+        self.create_timer(self.config.diagnostics_period_s, self._locked(self._publish_diagnostics))
+        self._stop_intake = threading.Event()
+        self._intake_thread: threading.Thread | None = None
+        if polled:
+            self._intake_thread = threading.Thread(target=self._intake_loop, name="robocap_intake", daemon=True)
+            self._intake_thread.start()
         self.get_logger().info(
             f"segmenter ready: bundle {bundle_path} ({bundle.manifest['variant']}), k={self.encoder.k}, "
             f"{self.encoder.vocab_size} tokens, hold {boundary.hold_time_s} s, "
@@ -223,8 +230,9 @@ class SegmenterNode(Node):
 
     def _reconfigure(self, config: SegmenterNodeConfig) -> None:
         """A live parameter change was accepted (LiveParameters validated it): the next frame uses it."""
-        self.config = config
-        self._segmenter.reconfigure(config.boundary)
+        with self._lock:
+            self.config = config
+            self._segmenter.reconfigure(config.boundary)
         self.get_logger().info(f"boundary thresholds now: {to_dict(config.boundary)}")
 
     # --- message intake -------------------------------------------------------------------------------------
@@ -236,6 +244,10 @@ class SegmenterNode(Node):
         time while the handler runs."""
 
         def callback(msg: MsgT, info: Any) -> None:
+            with self._lock:
+                handle(msg, info)
+
+        def handle(msg: MsgT, info: Any) -> None:
             resets = self._assembler.clock_resets
             try:
                 self._source_ns = _source_timestamp(info)
@@ -276,16 +288,50 @@ class SegmenterNode(Node):
         two_arguments = cast("Callable[[MsgT, Any], None]", callback)  # (see _guard)
 
         def after(msg: MsgT, info: Any) -> None:
-            self._take_polled()
-            two_arguments(msg, info)
+            with self._lock:
+                self._take_polled()
+                two_arguments(msg, info)
 
         return cast("Callable[[MsgT], None]", after)
 
-    def _take_polled(self) -> None:
+    def _locked(self, callback: Callable[[], None]) -> Callable[[], None]:
+        def locked() -> None:
+            with self._lock:
+                callback()
+
+        return locked
+
+    def _intake_loop(self) -> None:
+        """The intake thread (intake_poll_period_s > 0): the queued sensor messages taken every period of wall time.
+        (An rclpy timer would wake the executor for it: about 1 ms of CPU a wake-up here, a fifth of the node's CPU
+        on a robot's streams; this thread's wait costs next to nothing.)"""
+        period = self.config.intake_poll_period_s
+        deadline = time.monotonic()
+        while True:
+            deadline = max(deadline + period, time.monotonic())  # (after a long batch: the next at once, no burst)
+            if self._stop_intake.wait(max(0.0, deadline - time.monotonic())):
+                return
+            try:
+                with self._lock:
+                    if not self._take_polled():
+                        return
+            except Exception as exc:  # never the end of the intake: counted and logged, the next period goes on
+                if not self.context.ok():
+                    return
+                self._callback_error("intake thread", exc)
+
+    def destroy_node(self) -> None:
+        """Stops the intake thread (if any) before the subscriptions it takes from go."""
+        self._stop_intake.set()
+        if self._intake_thread is not None and self._intake_thread is not threading.current_thread():
+            self._intake_thread.join(timeout=5.0)
+        super().destroy_node()
+
+    def _take_polled(self) -> bool:
         """Every queued message of the polled subscriptions, handled as one wake-up per message would have handled
         them: the sources interleaved by publication time (DDS source timestamps), each in its own arrival order.
         A tick's frame then waits for the camera's image as it does then, rather than timing out behind a batch of
-        later joint states."""
+        later joint states. False once the subscriptions are gone (shutting down)."""
         queues: list[list[tuple[int, Callable[..., None], object, object]]] = []
         for sub, callback in self._polled:
             queue: list[tuple[int, Callable[..., None], object, object]] = []
@@ -294,7 +340,7 @@ class SegmenterNode(Node):
                     with sub.handle:
                         taken = sub.handle.take_message(sub.msg_type, sub.raw)
                 except InvalidHandle:  # destroyed while shutting down
-                    return
+                    return False
                 if taken is None:
                     break
                 queue.append((_source_timestamp(taken[1]) or 0, callback, *taken))
@@ -302,6 +348,7 @@ class SegmenterNode(Node):
         # (merging keeps each queue's order even where its timestamps go back: another host's clock, a restart)
         for _, callback, msg, info in heapq.merge(*queues, key=lambda entry: entry[0]):
             callback(msg, info)
+        return True
 
     def _callback_error(self, topic: str, exc: Exception) -> None:
         self._counter.reject(topic, "callback_error", f"{type(exc).__name__}: {exc}")
