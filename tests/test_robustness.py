@@ -44,9 +44,13 @@ def _joints(stamp_ns: int, values: list[float] | None = None, names: list[str] |
     return msg
 
 
-def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros_domain: int, tmp_path: Path) -> None:
+@pytest.mark.parametrize("poll_period_s", [0.0, 0.1], ids=["per_message", "batched"])
+def test_hostile_messages_are_counted_and_the_next_action_is_still_captioned(ros_domain: int, tmp_path: Path,
+                                                                             poll_period_s: float) -> None:
+    """Also with the segmenter's intake thread taking the sensor streams in batches (intake_poll_period_s)."""
     graph = LiveGraph(GraphConfig(actions=1, speed_factor=5.0, seed=3, model=MODEL, domain_id=ros_domain,
-                                  log_dir=tmp_path))
+                                  log_dir=tmp_path,
+                                  parameters={"segmenter": {"intake_poll_period_s": poll_period_s}}))
 
     def _segmenter(key: str) -> int:
         return int(graph.record.diagnostics.get("robocap_segmenter", {}).get(key, "0"))

@@ -128,6 +128,7 @@ class ConvAutoencoder(nn.Module):
         and the 2x2 average pool done by OpenCV (a third of torch's time for one live frame: its 2x2 area resize of
         float32 adds a + b, then c, then d, and scales by 1/4, as torch's avg_pool2d does; test_segmenter_cae
         checks the two equal on random images)."""
+        check_images(image[None], "image")
         if self.config.input_downsample != 2:
             return self.trunk(images_to_tensor(image[None]))
         scaled = cv2.LUT(image, _UNIT_SCALE)

@@ -103,6 +103,8 @@ class SegmenterNodeConfig:
 
 
 _NO_IMAGE = np.zeros((0, 0, 3), dtype=np.uint8)
+INTAKE_THREAD = "intake_thread"
+"""Where errors of the intake thread's batches are counted (/diagnostics rejected/intake_thread/callback_error)."""
 JOINT_RATE_HINT_HZ = 20.0
 """Joint states faster than this, handled one wake-up each, get a hint to set intake_poll_period_s."""
 
@@ -136,6 +138,8 @@ class SegmenterNode(Node):
         # Everything below is touched by the executor's callbacks and, with intake_poll_period_s, by the intake
         # thread: one of them at a time.
         self._lock = threading.RLock()
+        self._stop_intake = threading.Event()
+        self._intake_thread: threading.Thread | None = None
         self._live = LiveParameters.declare(self, SegmenterNodeConfig(), self._reconfigure)
         self.config = self._live.config
         assembly, boundary = self.config.assembly, self.config.boundary
@@ -203,8 +207,8 @@ class SegmenterNode(Node):
             high_rate(Odometry, topics.ODOMETRY, self._on_odometry)
         else:
             high_rate(Twist, topics.BASE_VELOCITY, self._on_twist)
-        # (the camera too: with a period set, the poll timer is the only wake-up the streams cause; the image
-        # queue keeps SENSOR_QOS's depth, since a deep queue of 640x480 images would hold hundreds of MB)
+        # (the camera too: with a period set, the streams wake no executor, only the intake thread takes them; the
+        # image queue keeps SENSOR_QOS's depth, since a deep queue of 640x480 images would hold hundreds of MB)
         if resample.image_transport == "compressed":
             high_rate(CompressedImage, topics.HAND_CAMERA_COMPRESSED, self._on_compressed, SENSOR_QOS)
         else:
@@ -216,8 +220,6 @@ class SegmenterNode(Node):
         self.create_subscription(String, topics.CAPTION_DETAIL,
                                  self._guard(topic(topics.CAPTION_DETAIL), self._on_caption_detail), EVENT_LISTENER_QOS)
         self.create_timer(self.config.diagnostics_period_s, self._locked(self._publish_diagnostics))
-        self._stop_intake = threading.Event()
-        self._intake_thread: threading.Thread | None = None
         if polled:
             self._intake_thread = threading.Thread(target=self._intake_loop, name="robocap_intake", daemon=True)
             self._intake_thread.start()
@@ -289,7 +291,7 @@ class SegmenterNode(Node):
 
         def after(msg: MsgT, info: Any) -> None:
             with self._lock:
-                self._take_polled()
+                self._take_batch()
                 two_arguments(msg, info)
 
         return cast("Callable[[MsgT], None]", after)
@@ -308,23 +310,33 @@ class SegmenterNode(Node):
         period = self.config.intake_poll_period_s
         deadline = time.monotonic()
         while True:
-            deadline = max(deadline + period, time.monotonic())  # (after a long batch: the next at once, no burst)
+            # After a batch longer than the period, a short pause all the same: the executor's callbacks (the
+            # diagnostics above all, when the node falls behind) get the lock too.
+            deadline = max(deadline + period, time.monotonic() + period / 10)
             if self._stop_intake.wait(max(0.0, deadline - time.monotonic())):
                 return
-            try:
-                with self._lock:
-                    if not self._take_polled():
-                        return
-            except Exception as exc:  # never the end of the intake: counted and logged, the next period goes on
-                if not self.context.ok():
+            with self._lock:
+                if not self._take_batch():
                     return
-                self._callback_error("intake thread", exc)
+
+    def _take_batch(self) -> bool:
+        """_take_polled, never fatal: an error is counted and logged (the next batch goes on). False once the
+        node is shutting down."""
+        try:
+            return self._take_polled() and self.context.ok()
+        except Exception as exc:
+            if not self.context.ok():
+                return False
+            self._callback_error(INTAKE_THREAD, exc)
+            return True
 
     def destroy_node(self) -> None:
         """Stops the intake thread (if any) before the subscriptions it takes from go."""
         self._stop_intake.set()
         if self._intake_thread is not None and self._intake_thread is not threading.current_thread():
             self._intake_thread.join(timeout=5.0)
+            if self._intake_thread.is_alive():
+                self.get_logger().warning("the intake thread is still in a batch after 5 s; shutting down anyway")
         super().destroy_node()
 
     def _take_polled(self) -> bool:
@@ -347,10 +359,14 @@ class SegmenterNode(Node):
             queues.append(queue)
         # (merging keeps each queue's order even where its timestamps go back: another host's clock, a restart)
         for _, callback, msg, info in heapq.merge(*queues, key=lambda entry: entry[0]):
+            if self._stop_intake.is_set():  # (shutting down: the rest of the batch would only fail to publish)
+                return False
             callback(msg, info)
         return True
 
     def _callback_error(self, topic: str, exc: Exception) -> None:
+        if not self.context.ok():  # shutting down (Ctrl-C while a batch publishes): not an error of the node
+            return
         self._counter.reject(topic, "callback_error", f"{type(exc).__name__}: {exc}")
         self.get_logger().error(
             f"error while handling a message on {topic} (counted, the node goes on): "

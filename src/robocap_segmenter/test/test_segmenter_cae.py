@@ -79,7 +79,8 @@ def test_an_image_embeds_the_same_whatever_else_is_in_the_call() -> None:
 
 def test_images_become_the_tensor_torchs_own_conversion_gives_bit_for_bit() -> None:
     images, _ = coloured_shapes(3, seed=4)
-    for batch in (images, images[:1], images[::-1], images[:, ::-1]):  # contiguous, one frame, negative strides
+    # contiguous, one frame, one frame with a batch stride of 0 (image[None]), negative strides
+    for batch in (images, images[:1], images[0][None], images[::-1], images[:, ::-1]):
         reference = torch.from_numpy(np.array(batch, dtype=np.uint8, order="C", copy=True)).permute(0, 3, 1, 2)
         reference = reference.float().div_(255.0)
         got = images_to_tensor(batch)
