@@ -120,10 +120,13 @@ def _text(raw: bytes | memoryview) -> str:
     return bytes(raw).partition(b"\0")[0].decode("utf-8", errors="replace")
 
 
+def _stamp(data: bytes | memoryview, order: str) -> Stamp:
+    return Stamp(*struct.unpack_from(order + "iI", data, _HEADER))
+
+
 def _header(data: bytes | memoryview, order: str) -> tuple[HeaderRecord, int]:
-    sec, nanosec = struct.unpack_from(order + "iI", data, _HEADER)
     frame_id, offset = _string(data, _STAMP_END, order)
-    return HeaderRecord(Stamp(sec, nanosec), frame_id), offset
+    return HeaderRecord(_stamp(data, order), frame_id), offset
 
 
 def _count(data: bytes | memoryview, offset: int, order: str, item_bytes: int, what: str) -> tuple[int, int]:
@@ -206,8 +209,7 @@ class JointStateReader:
 
     def _read(self, data: bytes | memoryview, order: str) -> JointStateRecord:
         if self._lead and order == self._order and data[_STAMP_END:self._after] == self._lead:
-            sec, nanosec = struct.unpack_from(order + "iI", data, _HEADER)
-            return JointStateRecord(HeaderRecord(Stamp(sec, nanosec), self._frame_id), self._names,
+            return JointStateRecord(HeaderRecord(_stamp(data, order), self._frame_id), self._names,
                                     _positions(data, self._after, order))
         header, offset = _header(data, order)
         offset = _align(offset, 4)

@@ -15,8 +15,9 @@ frame, over the run; each case runs `--repeat` times after a warm-up run, and th
 machine's speed drifts from minute to minute here: the slower runs measure the machine) and the median. Prints a
 table, writes JSON.
 
-What this leaves out, the node adds: rclpy's executor (about 1 ms a wake-up here) and Fast DDS's own threads; the
-node reports its whole process on /diagnostics (process_cpu_ms_per_frame), and bench_robot_like records that.
+What this leaves out, the node adds: taking the messages from DDS, rclpy's executor (about 1 ms a wake-up here, once
+a message without intake_poll_period_s) and Fast DDS's own threads; the node reports its whole process on
+/diagnostics (process_cpu_ms_per_frame), and bench_robot_like records that.
 """
 
 import argparse
