@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 ENV := set +u && source $(BIN)/activate && source install/setup.bash && set -u
 
-.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end bench-end-live bench-accuracy bench-robot-like bench-bag-round-trip params clean
+.PHONY: setup build demo test lint typecheck unit integration dataset train eval verify-bundle bench bench-generator bench-live bench-end bench-end-live bench-accuracy bench-robot-like bench-segmenter-process bench-bag-round-trip params clean
 
 setup: $(VENV)/.installed
 
@@ -132,6 +132,12 @@ bench-robot-like: build
 	$(ENV)
 	python -m robocap_captioner.bench_robot_like $(if $(SEEDS),--seeds $(SEEDS)) $(if $(ACTIONS),--actions $(ACTIONS)) \
 	    $(if $(MODES),--modes $(MODES))
+
+# The live segmenter's whole-process CPU per frame on robot-like streams at real time, against a node that only takes
+# the same streams from DDS (about 9 min: 3 cases x 2 subjects x (60 s + warm-up)).
+bench-segmenter-process: build
+	$(ENV)
+	python -m robocap_captioner.bench_segmenter_process
 
 # Record a robot-like bag (200 actions, JPEG camera), write its captions CSV, train a bundle from it (`train --bag`)
 # and caption robot-like streams of 5 other seeds live with it and with the shipped bundle (about 40 min on 2 cores;

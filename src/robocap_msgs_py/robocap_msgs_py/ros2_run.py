@@ -70,11 +70,14 @@ class RunningNode:
         arguments: Sequence[str],
         env: Mapping[str, str],
         log_path: Path | None = None,
+        program: Sequence[str] | None = None,
     ) -> None:
+        """`program`: run that (e.g. `[sys.executable, "-m", MODULE]`) with `arguments` instead of the installed
+        executable."""
         self.name = f"{package}/{executable}"
         self.package = package
         self.log_path = log_path
-        self.command = [str(find_executable(package, executable)), *arguments]
+        self.command = [*(program or [str(find_executable(package, executable))]), *arguments]
         self._log = open(log_path, "wb") if log_path is not None else None  # noqa: SIM115
         self.process = subprocess.Popen(
             self.command,

@@ -1,32 +1,41 @@
 """Benchmark: the segmenter's CPU per frame on a robot's streams (issue 14's budget: <= 2 ms per frame with
 640x480 bgr8 at 15 Hz, <= 4 ms with CompressedImage jpeg).
 
-    python -m robocap_segmenter.bench_intake [--seconds 60] [--repeat 3] [--json docs/results/bench/intake.json]
+    python -m robocap_segmenter.bench_intake [--seconds 60] [--repeat 3] [--batch-pause 0]
+        [--json docs/results/bench/intake.json]
 
-Feeds what the segmenter node's callbacks do, without DDS: the serialized messages as the node takes them (raw) from
-its subscriptions, read by robocap_msgs_py.serialized, into robocap_data.stream.intake.SensorIntake, as the node:
-50 Hz JointStates with 14 joints (validated and picked by name), 50 Hz Odometry, a 15 Hz camera (raw bgr8 640x480:
-checked at arrival, converted for the frame that uses it; or CompressedImage jpeg, of pure noise (the worst case for
-a decoder) and of a camera-like scene), through the Resampler, and per frame the bundle's frame features and cluster
-id. The joint names come in one fixed order, as robot drivers publish them (joint_state_broadcaster,
-joint_state_publisher), or shuffled in every message (the simulator's robot-like mode, the worst case: every
-message's names are decoded and matched afresh). CPU time of the whole process (OpenCV may use worker threads) per
-frame, over the run; each case runs `--repeat` times after a warm-up run, and the table gives the fastest run (the
-machine's speed drifts from minute to minute here: the slower runs measure the machine) and the median. Prints a
-table, writes JSON.
+Two measurements per case, without DDS, of the serialized messages as the node takes them (raw) from its
+subscriptions: 50 Hz JointStates with 14 joints, 50 Hz Odometry, a 15 Hz camera (raw bgr8 640x480, or
+CompressedImage jpeg of pure noise, the worst case for a decoder, and of a camera-like scene). The joint names come
+in one fixed order, as robot drivers publish them (joint_state_broadcaster, joint_state_publisher), or shuffled in
+every message (the simulator's robot-like default, the worst case: every message's names are decoded and matched
+afresh).
 
-What this leaves out, the node adds: taking the messages from DDS, rclpy's executor (about 1 ms a wake-up here, once
-a message without intake_poll_period_s) and Fast DDS's own threads; the node reports its whole process on
-/diagnostics (process_cpu_ms_per_frame), and bench_robot_like records that.
+- intake + encoder: the messages read by robocap_msgs_py.serialized into robocap_data.stream.intake.SensorIntake
+  (validated, joints picked by name, images checked at arrival and converted for the frame that uses them, the
+  Resampler), and per frame the bundle's frame features and cluster id;
+- node callbacks: the same messages through a SegmenterNode's own subscription callbacks, which add the counting,
+  the action segmenter, the live BPE and publishing each frame's tokens: all the node does once a message is taken.
+
+CPU time of the whole process (OpenCV may use worker threads) per frame, over the run; each case runs `--repeat`
+times after a warm-up run, and the table gives the fastest run (the machine's speed drifts from minute to minute
+here: the slower runs measure the machine) and the median. Prints a table, writes JSON.
+
+What this leaves out, the live node adds: taking the messages from DDS, rclpy's executor and Fast DDS's own threads,
+and running cold (a batch every intake_poll_period_s after a sleep costs about twice a batch run back to back here).
+robocap_captioner.bench_segmenter_process measures the live node's whole process against a node that only takes the
+same streams.
 """
 
 import argparse
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import cv2
 import numpy as np
+import rclpy
 import torch
 from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
@@ -39,6 +48,7 @@ from robocap_msgs_py.files import atomic_write_json
 from robocap_msgs_py.frame_layout import JOINT_NAMES, FrameLayout
 from robocap_msgs_py.serialized import JointStateReader, read_compressed_image, read_image, read_odometry
 from robocap_segmenter.frame_encoder import FrameEncoder
+from robocap_segmenter.node import SegmenterNode
 
 T0 = 1_700_000_000_000_000_000
 
@@ -114,6 +124,37 @@ def _run(encoder: FrameEncoder, layout: FrameLayout, messages: list[tuple[int, A
     return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
 
 
+def _run_node(messages: list[tuple[int, Any]], compressed: bool, batch_pause_s: float = 0.0) -> dict[str, float]:
+    """The same messages through a SegmenterNode's own subscription callbacks (with the default bundle), as its
+    intake takes them: validation and counting, intake, the frame encoder, the action segmenter, the live BPE and
+    publishing each frame's tokens (and each closed action). Only taking the messages from DDS is left out. With
+    `batch_pause_s`, in batches of that much message time with that sleep between them, as the intake thread runs
+    them at real time with intake_poll_period_s (cold, after its sleep); the CPU of the batches alone."""
+    arguments = ["--ros-args", "-p", "twist_source:=odometry",
+                 "-p", f"image_transport:={'compressed' if compressed else 'raw'}"]
+    rclpy.init(args=arguments)
+    node = SegmenterNode()
+    try:
+        callbacks: dict[Any, Callable[[bytes, dict[str, int]], None]] = {
+            sub.msg_type: cast("Callable[[bytes, dict[str, int]], None]", sub.callback) for sub in node.subscriptions}
+        serialized = [(callbacks[type(msg)], serialize_message(msg), {"source_timestamp": stamp})
+                      for stamp, msg in messages]
+        cpu, batch_end = 0.0, messages[0][0] if messages else 0
+        started = time.process_time()
+        for (stamp, _), (callback, data, info) in zip(messages, serialized, strict=True):
+            if batch_pause_s and stamp >= batch_end:
+                cpu += time.process_time() - started
+                time.sleep(batch_pause_s)
+                batch_end, started = stamp + round(batch_pause_s * 1e9), time.process_time()
+            callback(data, info)  # (rclpy passes a two-argument callback the message info too)
+        cpu += time.process_time() - started
+        frames = node.frames_formed
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
+
+
 def _loop_seconds() -> float:
     """Seconds a 10-million-step Python loop takes: this machine's speed now (about 1 s on a normal day here, up to
     3.4 s on a slow one), recorded with the figures."""
@@ -127,10 +168,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="message time to simulate per case")
     parser.add_argument("--repeat", type=int, default=3, help="runs of each case (the table shows the fastest and "
                                                               "the median; the JSON has every run)")
+    parser.add_argument("--batch-pause", type=float, default=0.0,
+                        help="node callbacks in batches of this much message time (s), with this sleep between them "
+                             "(the live intake thread with intake_poll_period_s: its batches run cold after its "
+                             "sleep); 0: back to back")
     parser.add_argument("--json", type=Path, default=Path("docs/results/bench/intake.json"))
     args = parser.parse_args(argv)
     if args.repeat < 1:
         parser.error(f"--repeat: at least 1, got {args.repeat}")
+    if not 0.0 <= args.batch_pause <= 1.0:  # (intake_poll_period_s's range)
+        parser.error(f"--batch-pause: in [0, 1] s, got {args.batch_pause}")
     torch.set_num_threads(1)  # as the node
     cv2.setNumThreads(1)
     bundle = open_bundle(default_bundle_path(), {"variant": str})
@@ -144,29 +191,42 @@ def main(argv: list[str] | None = None) -> int:
              ("jpeg_scene_640x480_15hz_shuffled", True, True, True))
     # (a warm-up run first: torch's and OpenCV's first calls set up kernels and caches, which the first case
     # would otherwise pay for)
-    _run(encoder, layout, _messages(min(args.seconds, 10.0), False, np.random.default_rng(1)))
+    warm_up = _messages(min(args.seconds, 10.0), False, np.random.default_rng(1))
+    _run(encoder, layout, warm_up)
+    _run_node(warm_up, compressed=False)
     for name, compressed, scene, shuffle in cases:
         messages = _messages(args.seconds, compressed, rng, scene, shuffle)
         runs = [_run(encoder, layout, messages) for _ in range(args.repeat)]
+        node_runs = [_run_node(messages, compressed, args.batch_pause) for _ in range(args.repeat)]
         per_frame = [r["cpu_ms_per_frame"] for r in runs]
+        node_per_frame = [r["cpu_ms_per_frame"] for r in node_runs]
         results[name] = {**runs[0], "cpu_s": [r["cpu_s"] for r in runs], "cpu_ms_per_frame": min(per_frame),
-                         "cpu_ms_per_frame_median": float(np.median(per_frame)), "cpu_ms_per_frame_runs": per_frame}
+                         "cpu_ms_per_frame_median": float(np.median(per_frame)), "cpu_ms_per_frame_runs": per_frame,
+                         "node_frames": node_runs[0]["frames"], "node_cpu_ms_per_frame": min(node_per_frame),
+                         "node_cpu_ms_per_frame_median": float(np.median(node_per_frame)),
+                         "node_cpu_ms_per_frame_runs": node_per_frame}
         images = [m for _, m in messages if isinstance(m, CompressedImage | Image)]
         results[name]["image_bytes"] = len(images[0].data)
     loop_after = _loop_seconds()
-    print(f"{'case':<34} {'frames':>7} {'messages':>9} {'image bytes':>12} {'cpu ms/frame':>13} {'median':>8}")
+    print(f"{'case':<34} {'frames':>7} {'messages':>9} {'image bytes':>12} {'intake+encoder':>15} {'median':>7} "
+          f"{'node callbacks':>15} {'median':>7}   (cpu ms/frame)")
     for name, r in results.items():
-        print(f"{name:<34} {r['frames']:>7} {r['messages']:>9} {r['image_bytes']:>12} {r['cpu_ms_per_frame']:>13.3f} "
-              f"{r['cpu_ms_per_frame_median']:>8.3f}")
+        print(f"{name:<34} {r['frames']:>7} {r['messages']:>9} {r['image_bytes']:>12} {r['cpu_ms_per_frame']:>15.3f} "
+              f"{r['cpu_ms_per_frame_median']:>7.3f} {r['node_cpu_ms_per_frame']:>15.3f} "
+              f"{r['node_cpu_ms_per_frame_median']:>7.3f}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.json, {"benchmark": "bench_intake", "seconds": args.seconds, "repeat": args.repeat,
+                                  "batch_pause_s": args.batch_pause,
                                   "results": results,
-                                  "note": "process CPU of the node's intake work without DDS (reading the serialized "
-                                          "messages, validation, resampling, one image conversion and the frame "
-                                          "encoder per frame); cpu_ms_per_frame = the fastest of `repeat` runs, "
-                                          "after a warm-up run; jpeg = pure noise (worst case), jpeg_scene = "
-                                          "camera-like picture; joint names in one fixed order, or _shuffled in "
-                                          "every message",
+                                  "note": "process CPU per frame without DDS. cpu_ms_per_frame: the intake work alone "
+                                          "(reading the serialized messages, validation, resampling, one image "
+                                          "conversion and the frame encoder per frame). node_cpu_ms_per_frame: the "
+                                          "same messages through a SegmenterNode's own subscription callbacks "
+                                          "(everything the node does with them once taken from DDS: counting, the "
+                                          "action segmenter, the live BPE, publishing tokens). Each = the fastest "
+                                          "of `repeat` runs, after a warm-up run; jpeg = pure noise (worst case), "
+                                          "jpeg_scene = camera-like picture; joint names in one fixed order, or "
+                                          "_shuffled in every message",
                                   "loop_10m_s": loop, "loop_10m_s_after": loop_after})
     print(f"fastest of {args.repeat} runs per case; 10M-step loop: {loop:.2f} s before, {loop_after:.2f} s after "
           "(about 1 s on a normal day)")

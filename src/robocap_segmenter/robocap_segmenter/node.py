@@ -230,6 +230,11 @@ class SegmenterNode(Node):
                else "no end-pose model (stillness only)")
         )
 
+    @property
+    def frames_formed(self) -> int:
+        """Frames formed (and encoded) so far."""
+        return self._frames
+
     def _reconfigure(self, config: SegmenterNodeConfig) -> None:
         """A live parameter change was accepted (LiveParameters validated it): the next frame uses it."""
         with self._lock:

@@ -54,6 +54,10 @@
       drop_probability: 0.0
       # Seed of the joint order, camera clock, jitter and drops; in [0, 2147483647]; start-up only
       seed: 0
+      # Joint names shuffled afresh in every JointState (per_message: the hardest case for a subscriber), or one
+      # shuffled order for the whole run (fixed: as joint_state_broadcaster and joint_state_publisher publish); one
+      # of 'per_message', 'fixed'; start-up only
+      joint_order: "per_message"
     # Observation period in simulated seconds (paper: 0.3) [s]; in (0, 10]; start-up only
     period_s: 0.3
     # Relative weights of bring, put, pick_up, drop, go_to_see (one at least > 0); >= 0; start-up only

@@ -5,7 +5,8 @@ own stamps. `RobotLikeStreams` takes consecutive observations and returns, for t
 such a robot would publish:
 
 - joint states at `joint_rate_hz` (50 Hz): the model's joints interpolated linearly between the two observations,
-  plus `extra_joints` (wheels, head, fingers), all in an order shuffled per message;
+  plus `extra_joints` (wheels, head, fingers), all in an order shuffled per message (or, with `joint_order`
+  fixed, one shuffled order for the whole run, as robot drivers publish them);
 - odometry at the joint rate, stamped like the joint states: the observation's base velocity over the period it
   covers (what the simulator observed over that period);
 - camera frames at `camera_rate_hz` (15 Hz) on the camera's own clock (an offset and jitter, drawn from the seed):
@@ -52,6 +53,10 @@ class RobotLikeConfig:
                                    choices=("raw", "compressed"))
     drop_probability: float = setting(0.0, "Chance that any one sample is not published", range=(0.0, 0.5))
     seed: int = setting(0, "Seed of the joint order, camera clock, jitter and drops", range=(0, 2**31 - 1))
+    joint_order: str = setting("per_message", "Joint names shuffled afresh in every JointState (per_message: the "
+                                              "hardest case for a subscriber), or one shuffled order for the whole "
+                                              "run (fixed: as joint_state_broadcaster and joint_state_publisher "
+                                              "publish)", choices=("per_message", "fixed"))
 
     def __post_init__(self) -> None:
         validate(self)
@@ -96,11 +101,15 @@ class RobotLikeStreams:
         self._next_camera: int | None = None
         self._last: tuple[int, FloatArray, npt.NDArray[np.uint8]] | None = None
         self._renders: list[tuple[int, npt.NDArray[np.uint8]]] = []
+        self._fixed_names = self._shuffled_names() if self.config.joint_order == "fixed" else None
 
     def _kept(self) -> bool:
         return self.config.drop_probability == 0.0 or bool(self._rng.random() >= self.config.drop_probability)
 
     def _names(self) -> tuple[str, ...]:
+        return self._fixed_names if self._fixed_names is not None else self._shuffled_names()
+
+    def _shuffled_names(self) -> tuple[str, ...]:
         names = [*JOINT_NAMES, *EXTRA_JOINTS]
         self._rng.shuffle(names)
         return tuple(names)

@@ -87,6 +87,20 @@ def test_same_seed_same_streams_and_drops_follow_the_seed() -> None:
     assert set(dropped[0]) <= set(full[0])
 
 
+def test_a_fixed_joint_order_is_one_shuffled_order_for_the_whole_run() -> None:
+    def orders(config: RobotLikeConfig) -> list[tuple[str, ...]]:
+        streams = RobotLikeStreams(P, config)
+        return [s.names for stamp, joints, twist, image in _observations(5)
+                for s in streams.add(stamp, joints, twist, image)[0]]
+
+    fixed = orders(RobotLikeConfig(seed=3, joint_order="fixed"))
+    assert len(fixed) > 10 and set(fixed) == {fixed[0]}
+    assert sorted(fixed[0]) == sorted([*JOINT_NAMES, *EXTRA_JOINTS]) and list(fixed[0][:9]) != list(JOINT_NAMES)
+    assert len(set(orders(RobotLikeConfig(seed=3)))) > 10  # (the default: afresh in every message)
+    with pytest.raises(ConfigError, match="joint_order"):
+        RobotLikeConfig(joint_order="sorted")
+
+
 def test_bad_robot_like_configs_are_refused() -> None:
     with pytest.raises(ConfigError, match="image_width"):
         RobotLikeConfig(image_width=600, image_height=480)

@@ -1,0 +1,268 @@
+"""Benchmark: the live segmenter's whole-process CPU per frame on a robot's streams at real time, against a node that
+only takes the same messages from DDS and drops them (a benchmark, not a test).
+
+    python -m robocap_captioner.bench_segmenter_process [--seconds 60]
+        [--cases raw/fixed,raw/per_message,compressed/fixed] [--out docs/results/bench/segmenter_process.json]
+
+The simulator publishes its robot-like streams at real time (JointState at 50 Hz with 14 joints, Odometry at
+50 Hz, a 15 Hz 640x480 camera). Each case is a camera transport (raw: bgr8 Image; compressed: JPEG CompressedImage)
+and a joint order (fixed: one order, as robot drivers publish; per_message: shuffled afresh in every message, the
+simulator's default and the worst case). Beside it, one at a time:
+
+- `take_only`: an rclpy node with the segmenter's subscriptions (the same topics, QoS and raw take), whose thread
+  takes the queued messages every `--intake-poll-period` (0.1 s), as the segmenter's intake thread does, and drops
+  them: what any Python node on rclpy and Fast DDS pays to receive these streams;
+- `segmenter`: `robocap_segmenter node` with `twist_source:=odometry intake_poll_period_s:=0.1` (docs/OWN_ROBOT.md's
+  setting for a robot), the default bundle.
+
+Each subject's CPU (user + system, every thread, from /proc) is read after a warm-up and again `--seconds` later;
+per frame = per 0.3 s of the simulator's message time (one frame each). The threads are split into Fast DDS's own
+(`dds.*`) and the rest (Python's: the executor, the intake thread). `segmenter - take_only` is what robocap adds to
+receiving the streams. Linux only (/proc). Prints a table, writes JSON and a markdown report beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import os
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import CompressedImage, Image, JointState
+
+from robocap_msgs_py import topics
+from robocap_msgs_py.files import atomic_write_json, atomic_write_text
+from robocap_msgs_py.qos import SENSOR_QOS
+from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
+from robocap_segmenter.node import SegmenterNodeConfig
+
+PERIOD_S = 0.3
+POLL_PERIOD_S = 0.1
+SUBJECTS = ("take_only", "segmenter")
+CASES = "raw/fixed,raw/per_message,compressed/fixed"
+
+
+def thread_cpu_s(pid: int) -> dict[str, float]:
+    """CPU seconds (user + system) of each thread of process `pid`, by 'name-tid' (from /proc)."""
+    ticks = os.sysconf("SC_CLK_TCK")
+    out: dict[str, float] = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            comm = Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip()
+            fields = Path(f"/proc/{pid}/task/{tid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:  # the thread ended between the listing and the read
+            continue
+        out[f"{comm}-{tid}"] = (int(fields[11]) + int(fields[12])) / ticks  # utime, stime
+    return out
+
+
+def minor_faults(pid: int) -> int:
+    """Minor page faults of process `pid` so far (from /proc)."""
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[7])
+
+
+def cpu_split(before: dict[str, float], after: dict[str, float]) -> dict[str, float]:
+    """CPU seconds between two `thread_cpu_s` readings: total, Fast DDS's threads (dds.*) and the others."""
+    dds = other = 0.0
+    for thread, seconds in after.items():
+        spent = seconds - before.get(thread, 0.0)
+        if thread.startswith("dds."):
+            dds += spent
+        else:
+            other += spent
+    return {"total": dds + other, "dds_threads": dds, "other_threads": other}
+
+
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # (glibc's mallopt parameters, malloc.h)
+
+
+def keep_freed_pages() -> bool:
+    """glibc: keep freed memory for reuse (trim and mmap thresholds at 32 MB) instead of handing 921 KB image
+    buffers back to the kernel and faulting fresh pages in for the next message. False where that is not glibc."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        return bool(libc.mallopt(M_MMAP_THRESHOLD, 32 << 20) and libc.mallopt(M_TRIM_THRESHOLD, 32 << 20))
+    except (OSError, AttributeError):
+        return False
+
+
+def take_only(transport: str, poll_period_s: float = POLL_PERIOD_S) -> int:
+    """The `take_only` subject: the segmenter's sensor subscriptions, taken every `poll_period_s` and dropped. (With
+    freed pages kept: otherwise each taken image's buffer costs fresh page faults, about 1,500 a frame, which the
+    segmenter's process, with torch's allocations beside, does not pay: the floor would be too high.)"""
+    kept = keep_freed_pages()
+    rclpy.init()
+    node = rclpy.create_node("robocap_take_only", namespace=topics.DEFAULT_NAMESPACE)
+    depth = SegmenterNodeConfig().intake_queue_depth
+    high_rate = QoSProfile(history=SENSOR_QOS.history, depth=depth, reliability=SENSOR_QOS.reliability,
+                           durability=SENSOR_QOS.durability)
+    image = (CompressedImage, topics.HAND_CAMERA_COMPRESSED) if transport == "compressed" else \
+        (Image, topics.HAND_CAMERA_IMAGE)
+    subs = [node.create_subscription(JointState, topics.JOINT_STATES, lambda _: None, high_rate, raw=True),
+            node.create_subscription(Odometry, topics.ODOMETRY, lambda _: None, high_rate, raw=True),
+            node.create_subscription(image[0], image[1], lambda _: None, SENSOR_QOS, raw=True)]
+    stop = threading.Event()
+
+    def take() -> None:
+        while not stop.wait(poll_period_s):
+            for sub in subs:
+                for _ in range(sub.qos_profile.depth):
+                    with sub.handle:
+                        if sub.handle.take_message(sub.msg_type, sub.raw) is None:
+                            break
+
+    thread = threading.Thread(target=take, daemon=True)
+    thread.start()
+    node.get_logger().info(f"take_only ready: taking and dropping the sensor streams (freed pages kept: {kept})")
+    try:
+        # (no executor: one would wake for every message, as the segmenter's does not for these subscriptions)
+        while rclpy.ok():
+            time.sleep(0.2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        stop.set()
+        thread.join(timeout=5.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def measure(subject: str, case: str, seconds: float, warm_up_s: float, domain_id: int,
+            log_dir: Path, poll_period_s: float = POLL_PERIOD_S) -> dict[str, Any]:
+    """One subject beside the simulator's robot-like streams of `case` (TRANSPORT/JOINT_ORDER): its CPU per frame
+    over `seconds`."""
+    transport, joint_order = case.split("/")
+    env = loopback_environment(domain_id)
+    sim = RunningNode("robocap_sim", "node", ros_args({"publish_mode": "robot_like", "robot_like.seed": 5,
+                                                         "robot_like.image_transport": transport,
+                                                         "robot_like.joint_order": joint_order}),
+                      env, log_dir / f"sim_{subject}_{transport}_{joint_order}.log")
+    try:
+        sim.wait_ready(120.0)
+        if subject == "segmenter":
+            node = RunningNode("robocap_segmenter", "node",
+                               ros_args({"twist_source": "odometry", "intake_poll_period_s": poll_period_s,
+                                         "image_transport": transport}),
+                               env, log_dir / f"{subject}_{transport}_{joint_order}.log")
+        else:
+            node = RunningNode("robocap_captioner", "take_only",
+                               ["--take-only", "--transport", transport, "--intake-poll-period", str(poll_period_s)],
+                               env, log_dir / f"{subject}_{transport}_{joint_order}.log",
+                               program=[sys.executable, "-m", "robocap_captioner.bench_segmenter_process"])
+        with node:
+            node.wait_ready(120.0)
+            time.sleep(warm_up_s)
+            pid = node.process.pid
+            before, faults, started = thread_cpu_s(pid), minor_faults(pid), time.monotonic()
+            time.sleep(seconds)
+            after, faults, wall = thread_cpu_s(pid), minor_faults(pid) - faults, time.monotonic() - started
+            if node.poll() is not None:
+                raise RuntimeError(f"{subject} exited during the measurement (log: {node.log_path})")
+    finally:
+        sim.stop()
+    split = cpu_split(before, after)
+    frames = wall / PERIOD_S
+    return {"subject": subject, "case": case, "transport": transport, "joint_order": joint_order,
+            "wall_s": wall, "frames": frames,
+            "minor_faults_per_frame": faults / frames,
+            **{f"{k}_cpu_ms_per_frame": 1000 * v / frames for k, v in split.items()}}
+
+
+def markdown(runs: list[dict[str, Any]], loop: tuple[float, float], command: str) -> str:
+    """The report: per case, each subject's CPU per frame, and what the segmenter adds."""
+    lines = ["# The segmenter's whole process vs taking the streams only", "",
+             f"`{command}`", "",
+             "Robot-like streams at real time (JointState and Odometry at 50 Hz, a 15 Hz 640x480 camera); CPU of "
+             "each process per 0.3 s frame, from /proc, after a warm-up. `take_only` takes the same subscriptions' "
+             "messages every intake_poll_period_s and drops them.", "",
+             "| case (camera/joint order) | subject | whole process | Fast DDS threads | other threads "
+             "| page faults a frame |",
+             "|---|---|---|---|---|---|"]
+    for r in runs:
+        lines.append(f"| {r['case']} | {r['subject']} | {r['total_cpu_ms_per_frame']:.2f} ms | "
+                     f"{r['dds_threads_cpu_ms_per_frame']:.2f} ms | {r['other_threads_cpu_ms_per_frame']:.2f} ms | "
+                     f"{r['minor_faults_per_frame']:.0f} |")
+    lines += ["", "What the segmenter adds to receiving the streams (segmenter - take_only):", ""]
+    for case, added in added_by_segmenter(runs).items():
+        lines.append(f"- {case}: {added:.2f} ms a frame")
+    lines += ["", f"10M-step Python loop: {loop[0]:.2f} s before, {loop[1]:.2f} s after (about 1 s on a normal day "
+              "here).", ""]
+    return "\n".join(lines)
+
+
+def added_by_segmenter(runs: list[dict[str, Any]]) -> dict[str, float]:
+    """segmenter - take_only whole-process CPU per frame, by case."""
+    by = {(r["case"], r["subject"]): r["total_cpu_ms_per_frame"] for r in runs}
+    return {t: by[(t, "segmenter")] - by[(t, "take_only")] for t, s in by if s == "segmenter"
+            and (t, "take_only") in by}
+
+
+def _loop_seconds() -> float:
+    started = time.perf_counter()
+    exec("total = 0\nfor i in range(10_000_000):\n    total += i", {})
+    return time.perf_counter() - started
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="bench_segmenter_process", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="measured wall seconds per subject")
+    parser.add_argument("--warm-up", type=float, default=20.0, help="seconds after the subject is up, unmeasured")
+    parser.add_argument("--cases", default=CASES, help="TRANSPORT/JOINT_ORDER, comma-separated: transport raw or "
+                                                       "compressed, joint order fixed or per_message")
+    parser.add_argument("--out", type=Path, default=Path("docs/results/bench/segmenter_process.json"))
+    parser.add_argument("--intake-poll-period", type=float, default=POLL_PERIOD_S,
+                        help="the segmenter's intake_poll_period_s (and take_only's period), s")
+    parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
+    parser.add_argument("--take-only", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--transport", default="raw", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.take_only:
+        return take_only(args.transport, args.intake_poll_period)
+    cases = [c for c in args.cases.split(",") if c]
+    known = {f"{t}/{o}" for t in ("raw", "compressed") for o in ("fixed", "per_message")}
+    bad = [c for c in cases if c not in known]
+    if bad or not cases:
+        parser.error(f"--cases: {bad or args.cases!r} not one of {sorted(known)} (comma-separated)")
+    if args.seconds <= 0 or args.warm_up < 0:
+        parser.error("--seconds must be > 0 and --warm-up >= 0")
+    if not 0 < args.intake_poll_period <= 1.0:
+        parser.error(f"--intake-poll-period: in (0, 1] s, got {args.intake_poll_period}")
+    command = "python -m robocap_captioner.bench_segmenter_process " + " ".join(argv or sys.argv[1:])
+    loop_before = _loop_seconds()
+    runs = []
+    with tempfile.TemporaryDirectory(prefix="robocap_bench_process_") as logs:
+        for case in cases:
+            for subject in SUBJECTS:
+                run = measure(subject, case, args.seconds, args.warm_up, args.domain_id, Path(logs),
+                              args.intake_poll_period)
+                print(f"{case:<22} {subject:<10} whole process {run['total_cpu_ms_per_frame']:6.2f} ms/frame "
+                      f"(Fast DDS threads {run['dds_threads_cpu_ms_per_frame']:.2f}, other threads "
+                      f"{run['other_threads_cpu_ms_per_frame']:.2f}; {run['minor_faults_per_frame']:.0f} page faults)",
+                      flush=True)
+                runs.append(run)
+    loop = (loop_before, _loop_seconds())
+    for case, added in added_by_segmenter(runs).items():
+        print(f"{case:<22} the segmenter adds {added:.2f} ms/frame to taking the streams")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(args.out, {"benchmark": "bench_segmenter_process", "command": command, "seconds": args.seconds,
+                                 "warm_up_s": args.warm_up, "period_s": PERIOD_S,
+                                 "intake_poll_period_s": args.intake_poll_period, "runs": runs,
+                                 "segmenter_minus_take_only_ms_per_frame": added_by_segmenter(runs),
+                                 "loop_10m_s": loop[0], "loop_10m_s_after": loop[1]})
+    atomic_write_text(args.out.with_suffix(".md"), markdown(runs, loop, command))
+    print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
