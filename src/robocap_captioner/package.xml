@@ -15,6 +15,8 @@
        start the robocap_sim node) use it, when the workspace has it. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
   <test_depend>python3-pytest</test_depend>

@@ -11,14 +11,17 @@ simulator's default and the worst case). Beside it, one at a time:
 
 - `take_only`: an rclpy node with the segmenter's subscriptions (the same topics, QoS and raw take), whose thread
   takes the queued messages every `--intake-poll-period` (0.1 s), as the segmenter's intake thread does, and drops
-  them: what any Python node on rclpy and Fast DDS pays to receive these streams;
+  them, with glibc set to keep freed pages for reuse: the least a Python node on rclpy and Fast DDS pays to receive
+  these streams (an untuned one pays fresh page faults for every taken image buffer on top);
 - `segmenter`: `robocap_segmenter node` with `twist_source:=odometry intake_poll_period_s:=0.1` (docs/OWN_ROBOT.md's
   setting for a robot), the default bundle.
 
-Each subject's CPU (user + system, every thread, from /proc) is read after a warm-up and again `--seconds` later;
-per frame = per 0.3 s of the simulator's message time (one frame each). The threads are split into Fast DDS's own
-(`dds.*`) and the rest (Python's: the executor, the intake thread). `segmenter - take_only` is what robocap adds to
-receiving the streams. Linux only (/proc). Prints a table, writes JSON and a markdown report beside it.
+Each subject's CPU (user + system, from /proc: the process's own counters, in 10 ms ticks, for the total; its
+threads' for the split) is read after a warm-up and again `--seconds` later; per frame = per 0.3 s of wall time
+(the simulator runs at real time: one frame each; a run where the simulator or the subject exits is an error). The
+threads are split into Fast DDS's own (`dds.*`) and the rest (Python's: the executor, the intake thread).
+`segmenter - take_only` is what robocap adds to receiving the streams. Linux only (/proc). Prints a table, writes
+JSON and a markdown report beside it.
 """
 
 from __future__ import annotations
@@ -35,14 +38,15 @@ from typing import Any
 
 import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import CompressedImage, Image, JointState
 
 from robocap_msgs_py import topics
 from robocap_msgs_py.files import atomic_write_json, atomic_write_text
+from robocap_msgs_py.node_main import end_with_parent
 from robocap_msgs_py.qos import SENSOR_QOS
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
+from robocap_segmenter.bench_intake import loop_seconds
 from robocap_segmenter.node import SegmenterNodeConfig
 
 PERIOD_S = 0.3
@@ -52,7 +56,8 @@ CASES = "raw/fixed,raw/per_message,compressed/fixed"
 
 
 def thread_cpu_s(pid: int) -> dict[str, float]:
-    """CPU seconds (user + system) of each thread of process `pid`, by 'name-tid' (from /proc)."""
+    """CPU seconds (user + system) of each live thread of process `pid`, by 'name-tid' (from /proc; a thread keeps
+    the name it had when first read, see cpu_split)."""
     ticks = os.sysconf("SC_CLK_TCK")
     out: dict[str, float] = {}
     for tid in os.listdir(f"/proc/{pid}/task"):
@@ -65,21 +70,34 @@ def thread_cpu_s(pid: int) -> dict[str, float]:
     return out
 
 
+def _process_stat(pid: int) -> list[str]:
+    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()  # (from field 3, the state)
+
+
 def minor_faults(pid: int) -> int:
     """Minor page faults of process `pid` so far (from /proc)."""
-    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[7])
+    return int(_process_stat(pid)[7])
 
 
-def cpu_split(before: dict[str, float], after: dict[str, float]) -> dict[str, float]:
-    """CPU seconds between two `thread_cpu_s` readings: total, Fast DDS's threads (dds.*) and the others."""
+def process_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) of process `pid` so far, its exited threads included (from /proc)."""
+    fields = _process_stat(pid)
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_split(before: dict[str, float], after: dict[str, float], total: float | None = None) -> dict[str, float]:
+    """CPU seconds between two `thread_cpu_s` readings: Fast DDS's threads (dds.*) and the others (threads are
+    matched by tid, so one renamed in between is not counted twice); `total`, if given (the process's own counter,
+    which keeps the CPU of threads that exited), else their sum."""
+    tid = {name.rsplit("-", 1)[1]: seconds for name, seconds in before.items()}
     dds = other = 0.0
     for thread, seconds in after.items():
-        spent = seconds - before.get(thread, 0.0)
+        spent = seconds - tid.get(thread.rsplit("-", 1)[1], 0.0)
         if thread.startswith("dds."):
             dds += spent
         else:
             other += spent
-    return {"total": dds + other, "dds_threads": dds, "other_threads": other}
+    return {"total": dds + other if total is None else total, "dds_threads": dds, "other_threads": other}
 
 
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # (glibc's mallopt parameters, malloc.h)
@@ -96,9 +114,10 @@ def keep_freed_pages() -> bool:
 
 
 def take_only(transport: str, poll_period_s: float = POLL_PERIOD_S) -> int:
-    """The `take_only` subject: the segmenter's sensor subscriptions, taken every `poll_period_s` and dropped. (With
-    freed pages kept: otherwise each taken image's buffer costs fresh page faults, about 1,500 a frame, which the
-    segmenter's process, with torch's allocations beside, does not pay: the floor would be too high.)"""
+    """The `take_only` subject: the segmenter's sensor subscriptions, taken every `poll_period_s` and dropped, with
+    freed pages kept (untuned, each taken image's buffer is faulted in afresh; the segmenter's process, with torch's
+    allocations beside it, pays few such faults: the benchmark records them for both)."""
+    end_with_parent()
     kept = keep_freed_pages()
     rclpy.init()
     node = rclpy.create_node("robocap_take_only", namespace=topics.DEFAULT_NAMESPACE)
@@ -113,12 +132,17 @@ def take_only(transport: str, poll_period_s: float = POLL_PERIOD_S) -> int:
     stop = threading.Event()
 
     def take() -> None:
-        while not stop.wait(poll_period_s):
-            for sub in subs:
-                for _ in range(sub.qos_profile.depth):
-                    with sub.handle:
-                        if sub.handle.take_message(sub.msg_type, sub.raw) is None:
-                            break
+        try:
+            while not stop.wait(poll_period_s):
+                for sub in subs:
+                    for _ in range(sub.qos_profile.depth):
+                        with sub.handle:
+                            if sub.handle.take_message(sub.msg_type, sub.raw) is None:
+                                break
+        except Exception as exc:  # (the process then ends, and the measurement fails instead of reading too low)
+            if not stop.is_set():
+                node.get_logger().error(f"taking failed: {type(exc).__name__}: {exc}")
+                rclpy.try_shutdown()
 
     thread = threading.Thread(target=take, daemon=True)
     thread.start()
@@ -127,7 +151,7 @@ def take_only(transport: str, poll_period_s: float = POLL_PERIOD_S) -> int:
         # (no executor: one would wake for every message, as the segmenter's does not for these subscriptions)
         while rclpy.ok():
             time.sleep(0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except KeyboardInterrupt:
         pass
     finally:
         stop.set()
@@ -163,14 +187,16 @@ def measure(subject: str, case: str, seconds: float, warm_up_s: float, domain_id
             node.wait_ready(120.0)
             time.sleep(warm_up_s)
             pid = node.process.pid
-            before, faults, started = thread_cpu_s(pid), minor_faults(pid), time.monotonic()
+            before, cpu, faults, started = thread_cpu_s(pid), process_cpu_s(pid), minor_faults(pid), time.monotonic()
             time.sleep(seconds)
-            after, faults, wall = thread_cpu_s(pid), minor_faults(pid) - faults, time.monotonic() - started
-            if node.poll() is not None:
-                raise RuntimeError(f"{subject} exited during the measurement (log: {node.log_path})")
+            after, cpu, faults = thread_cpu_s(pid), process_cpu_s(pid) - cpu, minor_faults(pid) - faults
+            wall = time.monotonic() - started
+            for process in (node, sim):
+                if process.poll() is not None:
+                    raise RuntimeError(f"{process.name} exited during the measurement (log: {process.log_path})")
     finally:
         sim.stop()
-    split = cpu_split(before, after)
+    split = cpu_split(before, after, cpu)
     frames = wall / PERIOD_S
     return {"subject": subject, "case": case, "transport": transport, "joint_order": joint_order,
             "wall_s": wall, "frames": frames,
@@ -207,12 +233,6 @@ def added_by_segmenter(runs: list[dict[str, Any]]) -> dict[str, float]:
             and (t, "take_only") in by}
 
 
-def _loop_seconds() -> float:
-    started = time.perf_counter()
-    exec("total = 0\nfor i in range(10_000_000):\n    total += i", {})
-    return time.perf_counter() - started
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bench_segmenter_process", description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measured wall seconds per subject")
@@ -233,12 +253,15 @@ def main(argv: list[str] | None = None) -> int:
     bad = [c for c in cases if c not in known]
     if bad or not cases:
         parser.error(f"--cases: {bad or args.cases!r} not one of {sorted(known)} (comma-separated)")
-    if args.seconds <= 0 or args.warm_up < 0:
-        parser.error("--seconds must be > 0 and --warm-up >= 0")
+    if args.seconds <= 0:
+        parser.error(f"--seconds: > 0, got {args.seconds}")
+    if args.warm_up < 0:
+        parser.error(f"--warm-up: >= 0, got {args.warm_up}")
     if not 0 < args.intake_poll_period <= 1.0:
         parser.error(f"--intake-poll-period: in (0, 1] s, got {args.intake_poll_period}")
-    command = "python -m robocap_captioner.bench_segmenter_process " + " ".join(argv or sys.argv[1:])
-    loop_before = _loop_seconds()
+    command = " ".join(["python -m robocap_captioner.bench_segmenter_process",
+                        *(sys.argv[1:] if argv is None else argv)])
+    loop_before = loop_seconds()
     runs = []
     with tempfile.TemporaryDirectory(prefix="robocap_bench_process_") as logs:
         for case in cases:
@@ -250,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{run['other_threads_cpu_ms_per_frame']:.2f}; {run['minor_faults_per_frame']:.0f} page faults)",
                       flush=True)
                 runs.append(run)
-    loop = (loop_before, _loop_seconds())
+    loop = (loop_before, loop_seconds())
     for case, added in added_by_segmenter(runs).items():
         print(f"{case:<22} the segmenter adds {added:.2f} ms/frame to taking the streams")
     args.out.parent.mkdir(parents=True, exist_ok=True)

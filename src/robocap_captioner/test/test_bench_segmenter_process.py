@@ -12,6 +12,7 @@ import pytest
 from robocap_captioner import bench_segmenter_process as bench
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_thread_cpu_reads_every_thread_of_this_process_and_grows_with_work() -> None:
     stop = threading.Event()
     sleeper = threading.Thread(target=stop.wait)
@@ -29,13 +30,15 @@ def test_thread_cpu_reads_every_thread_of_this_process_and_grows_with_work() -> 
     assert any(t.endswith(f"-{threading.get_native_id()}") for t in after)
     assert any(t.endswith(f"-{sleeper.native_id}") for t in after)
     assert bench.cpu_split(before, after)["total"] > 0.1
-    assert bench.minor_faults(os.getpid()) > 0
+    assert bench.minor_faults(os.getpid()) > 0 and bench.process_cpu_s(os.getpid()) > 0.3
 
 
 def test_cpu_split_counts_fast_dds_threads_apart_and_new_threads_whole() -> None:
-    before = {"python3-10": 1.0, "dds.shm.7001-12": 0.5}
-    after = {"python3-10": 1.25, "dds.shm.7001-12": 0.75, "dds.udp.7401-13": 0.5, "python3-14": 0.125}
-    assert bench.cpu_split(before, after) == {"total": 1.125, "dds_threads": 0.75, "other_threads": 0.375}
+    before = {"python3-10": 1.0, "dds.shm.7001-12": 0.5, "python3-15": 2.0}
+    after = {"python3-10": 1.25, "dds.shm.7001-12": 0.75, "dds.udp.7401-13": 0.5, "python3-14": 0.125,
+             "renamed-15": 2.25}  # (a thread renamed in between: matched by its tid)
+    assert bench.cpu_split(before, after) == {"total": 1.375, "dds_threads": 0.75, "other_threads": 0.625}
+    assert bench.cpu_split(before, after, total=1.5)["total"] == 1.5  # (the process's counter, exited threads in)
 
 
 def test_what_the_segmenter_adds_is_per_case_against_its_own_take_only_run() -> None:
@@ -60,4 +63,4 @@ def test_the_report_has_a_row_per_run_and_the_difference() -> None:
             for s, t in (("take_only", 4.0), ("segmenter", 7.5))]
     report = bench.markdown(runs, (0.9, 1.1), "python -m robocap_captioner.bench_segmenter_process")
     assert "| raw/fixed | take_only | 4.00 ms | 2.00 ms | 2.00 ms | 3 |" in report
-    assert "- raw/fixed: 3.50 ms a frame" in report and sys.platform.startswith("linux")
+    assert "- raw/fixed: 3.50 ms a frame" in report

@@ -39,7 +39,7 @@ _AS_PROGRAM = False
 _PR_SET_PDEATHSIG = 1
 
 
-def _end_with_parent() -> None:
+def end_with_parent() -> None:
     """SIGTERM to this process when its parent dies (Linux only; elsewhere nothing)."""
     if not sys.platform.startswith("linux"):
         return
@@ -109,7 +109,7 @@ def run_as_program(main: Callable[[], int], program: str) -> NoReturn:
     before the node's own handling is in place (e.g. inside rclpy.init) still ends it with one line and exit 0."""
     global _AS_PROGRAM
     try:
-        _end_with_parent()
+        end_with_parent()
         _AS_PROGRAM = True
         code = main()
     except KeyboardInterrupt:

@@ -73,7 +73,7 @@ class RunningNode:
         program: Sequence[str] | None = None,
     ) -> None:
         """`program`: run that (e.g. `[sys.executable, "-m", MODULE]`) with `arguments` instead of the installed
-        executable."""
+        executable (`executable` then only names the node in messages)."""
         self.name = f"{package}/{executable}"
         self.package = package
         self.log_path = log_path

@@ -22,12 +22,14 @@ times after a warm-up run, and the table gives the fastest run (the machine's sp
 here: the slower runs measure the machine) and the median. Prints a table, writes JSON.
 
 What this leaves out, the live node adds: taking the messages from DDS, rclpy's executor and Fast DDS's own threads,
-and running cold (a batch every intake_poll_period_s after a sleep costs about twice a batch run back to back here).
-robocap_captioner.bench_segmenter_process measures the live node's whole process against a node that only takes the
-same streams.
+and running cold (a batch every intake_poll_period_s after a sleep: --batch-pause measures it, 2-2.5 times the
+back-to-back figure here). robocap_captioner.bench_segmenter_process measures the live node's whole process against
+a node that only takes the same streams.
 """
 
 import argparse
+import os
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -124,17 +126,21 @@ def _run(encoder: FrameEncoder, layout: FrameLayout, messages: list[tuple[int, A
     return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
 
 
-def _run_node(messages: list[tuple[int, Any]], compressed: bool, batch_pause_s: float = 0.0) -> dict[str, float]:
+def _run_node(messages: list[tuple[int, Any]], compressed: bool, batch_pause_s: float = 0.0,
+              domain_id: int | None = None) -> dict[str, float]:
     """The same messages through a SegmenterNode's own subscription callbacks (with the default bundle), as its
     intake takes them: validation and counting, intake, the frame encoder, the action segmenter, the live BPE and
     publishing each frame's tokens (and each closed action). Only taking the messages from DDS is left out. With
     `batch_pause_s`, in batches of that much message time with that sleep between them, as the intake thread runs
-    them at real time with intake_poll_period_s (cold, after its sleep); the CPU of the batches alone."""
+    them at real time with intake_poll_period_s (cold, after its sleep); the CPU of the batches alone. (Each message
+    is handed over on its own, as a SensorIntake callback: the thread's merge of the queues and its one lock
+    acquisition per batch are left out too.) The node publishes its tokens on `domain_id` (default ROS_DOMAIN_ID)."""
     arguments = ["--ros-args", "-p", "twist_source:=odometry",
                  "-p", f"image_transport:={'compressed' if compressed else 'raw'}"]
-    rclpy.init(args=arguments)
-    node = SegmenterNode()
+    rclpy.init(args=arguments, domain_id=domain_id)
+    node: SegmenterNode | None = None
     try:
+        node = SegmenterNode()
         callbacks: dict[Any, Callable[[bytes, dict[str, int]], None]] = {
             sub.msg_type: cast("Callable[[bytes, dict[str, int]], None]", sub.callback) for sub in node.subscriptions}
         serialized = [(callbacks[type(msg)], serialize_message(msg), {"source_timestamp": stamp})
@@ -150,12 +156,13 @@ def _run_node(messages: list[tuple[int, Any]], compressed: bool, batch_pause_s: 
         cpu += time.process_time() - started
         frames = node.frames_formed
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
 
 
-def _loop_seconds() -> float:
+def loop_seconds() -> float:
     """Seconds a 10-million-step Python loop takes: this machine's speed now (about 1 s on a normal day here, up to
     3.4 s on a slow one), recorded with the figures."""
     started = time.perf_counter()
@@ -178,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--repeat: at least 1, got {args.repeat}")
     if not 0.0 <= args.batch_pause <= 1.0:  # (intake_poll_period_s's range)
         parser.error(f"--batch-pause: in [0, 1] s, got {args.batch_pause}")
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # (the node run publishes: loopback only)
     torch.set_num_threads(1)  # as the node
     cv2.setNumThreads(1)
     bundle = open_bundle(default_bundle_path(), {"variant": str})
@@ -185,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     layout = bundle.layout
     rng = np.random.default_rng(0)
     results = {}
-    loop = _loop_seconds()
+    loop = loop_seconds()
     cases = (("bgr8_640x480_15hz", False, False, False), ("bgr8_640x480_15hz_shuffled", False, False, True),
              ("jpeg_640x480_15hz", True, False, False), ("jpeg_scene_640x480_15hz", True, True, False),
              ("jpeg_scene_640x480_15hz_shuffled", True, True, True))
@@ -198,6 +206,8 @@ def main(argv: list[str] | None = None) -> int:
         messages = _messages(args.seconds, compressed, rng, scene, shuffle)
         runs = [_run(encoder, layout, messages) for _ in range(args.repeat)]
         node_runs = [_run_node(messages, compressed, args.batch_pause) for _ in range(args.repeat)]
+        # (with --batch-pause, the same node run back to back too, at the same minute's machine speed)
+        back_to_back = [_run_node(messages, compressed) for _ in range(args.repeat)] if args.batch_pause else []
         per_frame = [r["cpu_ms_per_frame"] for r in runs]
         node_per_frame = [r["cpu_ms_per_frame"] for r in node_runs]
         results[name] = {**runs[0], "cpu_s": [r["cpu_s"] for r in runs], "cpu_ms_per_frame": min(per_frame),
@@ -205,18 +215,23 @@ def main(argv: list[str] | None = None) -> int:
                          "node_frames": node_runs[0]["frames"], "node_cpu_ms_per_frame": min(node_per_frame),
                          "node_cpu_ms_per_frame_median": float(np.median(node_per_frame)),
                          "node_cpu_ms_per_frame_runs": node_per_frame}
+        if back_to_back:
+            results[name]["node_back_to_back_cpu_ms_per_frame"] = min(r["cpu_ms_per_frame"] for r in back_to_back)
         images = [m for _, m in messages if isinstance(m, CompressedImage | Image)]
         results[name]["image_bytes"] = len(images[0].data)
-    loop_after = _loop_seconds()
+    loop_after = loop_seconds()
     print(f"{'case':<34} {'frames':>7} {'messages':>9} {'image bytes':>12} {'intake+encoder':>15} {'median':>7} "
-          f"{'node callbacks':>15} {'median':>7}   (cpu ms/frame)")
+          f"{'node callbacks':>15} {'median':>7}" + (f" {'back to back':>13}" if args.batch_pause else "")
+          + "   (cpu ms/frame)")
     for name, r in results.items():
         print(f"{name:<34} {r['frames']:>7} {r['messages']:>9} {r['image_bytes']:>12} {r['cpu_ms_per_frame']:>15.3f} "
               f"{r['cpu_ms_per_frame_median']:>7.3f} {r['node_cpu_ms_per_frame']:>15.3f} "
-              f"{r['node_cpu_ms_per_frame_median']:>7.3f}")
+              f"{r['node_cpu_ms_per_frame_median']:>7.3f}"
+              + (f" {r['node_back_to_back_cpu_ms_per_frame']:>13.3f}" if args.batch_pause else ""))
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(args.json, {"benchmark": "bench_intake", "seconds": args.seconds, "repeat": args.repeat,
-                                  "batch_pause_s": args.batch_pause,
+    command = " ".join(["python -m robocap_segmenter.bench_intake", *(sys.argv[1:] if argv is None else argv)])
+    atomic_write_json(args.json, {"benchmark": "bench_intake", "command": command, "seconds": args.seconds,
+                                  "repeat": args.repeat, "batch_pause_s": args.batch_pause,
                                   "results": results,
                                   "note": "process CPU per frame without DDS. cpu_ms_per_frame: the intake work alone "
                                           "(reading the serialized messages, validation, resampling, one image "
@@ -226,7 +241,9 @@ def main(argv: list[str] | None = None) -> int:
                                           "action segmenter, the live BPE, publishing tokens). Each = the fastest "
                                           "of `repeat` runs, after a warm-up run; jpeg = pure noise (worst case), "
                                           "jpeg_scene = camera-like picture; joint names in one fixed order, or "
-                                          "_shuffled in every message",
+                                          "_shuffled in every message. With batch_pause_s > 0, node_cpu_ms_per_frame "
+                                          "is of batches of that much message time with that sleep between them, "
+                                          "node_back_to_back_cpu_ms_per_frame the same node run without pauses",
                                   "loop_10m_s": loop, "loop_10m_s_after": loop_after})
     print(f"fastest of {args.repeat} runs per case; 10M-step loop: {loop:.2f} s before, {loop_after:.2f} s after "
           "(about 1 s on a normal day)")
