@@ -36,15 +36,15 @@ import time
 from pathlib import Path
 from typing import Any
 
+import psutil
 import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.qos import QoSProfile
 from sensor_msgs.msg import CompressedImage, Image, JointState
 
 from robocap_msgs_py import topics
 from robocap_msgs_py.files import atomic_write_json, atomic_write_text
 from robocap_msgs_py.node_main import end_with_parent
-from robocap_msgs_py.qos import SENSOR_QOS
+from robocap_msgs_py.qos import SENSOR_QOS, sensor_qos
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
 from robocap_segmenter.bench_intake import loop_seconds
 from robocap_segmenter.node import SegmenterNodeConfig
@@ -56,33 +56,27 @@ CASES = "raw/fixed,raw/per_message,compressed/fixed"
 
 
 def thread_cpu_s(pid: int) -> dict[str, float]:
-    """CPU seconds (user + system) of each live thread of process `pid`, by 'name-tid' (from /proc; a thread keeps
-    the name it had when first read, see cpu_split)."""
-    ticks = os.sysconf("SC_CLK_TCK")
+    """CPU seconds (user + system) of each live thread of process `pid`, by 'name-tid' (psutil; the name from /proc,
+    a thread keeps the name it had when first read, see cpu_split)."""
     out: dict[str, float] = {}
-    for tid in os.listdir(f"/proc/{pid}/task"):
+    for thread in psutil.Process(pid).threads():
         try:
-            comm = Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip()
-            fields = Path(f"/proc/{pid}/task/{tid}/stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:  # the thread ended between the listing and the read
+            comm = Path(f"/proc/{pid}/task/{thread.id}/comm").read_text().strip()
+        except OSError:  # the thread ended in between
             continue
-        out[f"{comm}-{tid}"] = (int(fields[11]) + int(fields[12])) / ticks  # utime, stime
+        out[f"{comm}-{thread.id}"] = thread.user_time + thread.system_time
     return out
 
 
-def _process_stat(pid: int) -> list[str]:
-    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()  # (from field 3, the state)
-
-
 def minor_faults(pid: int) -> int:
-    """Minor page faults of process `pid` so far (from /proc)."""
-    return int(_process_stat(pid)[7])
+    """Minor page faults of process `pid` so far (from /proc/PID/stat's field 10; psutil has no reader for it)."""
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[7])
 
 
 def process_cpu_s(pid: int) -> float:
-    """CPU seconds (user + system) of process `pid` so far, its exited threads included (from /proc)."""
-    fields = _process_stat(pid)
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """CPU seconds (user + system) of process `pid` so far, its exited threads included."""
+    times = psutil.Process(pid).cpu_times()
+    return times.user + times.system
 
 
 def cpu_split(before: dict[str, float], after: dict[str, float], total: float | None = None) -> dict[str, float]:
@@ -121,9 +115,7 @@ def take_only(transport: str, poll_period_s: float = POLL_PERIOD_S) -> int:
     kept = keep_freed_pages()
     rclpy.init()
     node = rclpy.create_node("robocap_take_only", namespace=topics.DEFAULT_NAMESPACE)
-    depth = SegmenterNodeConfig().intake_queue_depth
-    high_rate = QoSProfile(history=SENSOR_QOS.history, depth=depth, reliability=SENSOR_QOS.reliability,
-                           durability=SENSOR_QOS.durability)
+    high_rate = sensor_qos(SegmenterNodeConfig().intake_queue_depth)  # (as the segmenter's, batched)
     image = (CompressedImage, topics.HAND_CAMERA_COMPRESSED) if transport == "compressed" else \
         (Image, topics.HAND_CAMERA_IMAGE)
     subs = [node.create_subscription(JointState, topics.JOINT_STATES, lambda _: None, high_rate, raw=True),

@@ -16,6 +16,13 @@ SENSOR_QOS: QoSProfile = QoSProfile(
 """Subscribers of sensor streams: best effort (like rclpy's sensor-data profile, so a best-effort camera driver also
 matches), with a deeper queue than that profile's 5 so that a busy moment does not drop frames."""
 
+
+def sensor_qos(depth: int) -> QoSProfile:
+    """SENSOR_QOS with a queue of `depth` messages (e.g. high-rate streams taken in batches)."""
+    return QoSProfile(history=SENSOR_QOS.history, depth=depth, reliability=SENSOR_QOS.reliability,
+                      durability=SENSOR_QOS.durability)
+
+
 SENSOR_PUBLISHER_QOS: QoSProfile = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10,

@@ -48,7 +48,7 @@ from robocap_msgs_py.conversions import MessageRejected, stamp_to_ns
 from robocap_msgs_py.diagnostics import RejectionCounter, cap, diagnostic_array
 from robocap_msgs_py.node_main import run_node
 from robocap_msgs_py.parameters import LiveParameters
-from robocap_msgs_py.qos import ACTION_QOS, EVENT_LISTENER_QOS, SENSOR_QOS
+from robocap_msgs_py.qos import ACTION_QOS, EVENT_LISTENER_QOS, SENSOR_QOS, sensor_qos
 from robocap_msgs_py.serialized import (
     JointStateReader,
     JointStateRecord,
@@ -180,9 +180,7 @@ class SegmenterNode(Node):
         resample = self.config.resample
         # High-rate streams: with intake_poll_period_s, taken in batches (see _take_polled), not one wake-up each.
         polled = self.config.intake_poll_period_s > 0
-        high_rate_qos = SENSOR_QOS if not polled else QoSProfile(
-            history=SENSOR_QOS.history, depth=self.config.intake_queue_depth, reliability=SENSOR_QOS.reliability,
-            durability=SENSOR_QOS.durability)
+        high_rate_qos = sensor_qos(self.config.intake_queue_depth) if polled else SENSOR_QOS
         high_rate_group = _TakenByTheNode() if polled else None
         self._polled: list[tuple[Subscription, Callable[..., None]]] = []
 
