@@ -1,7 +1,7 @@
 """Benchmark: the live segmenter's whole-process CPU per frame on a robot's streams at real time, against a node that
 only takes the same messages from DDS and drops them (a benchmark, not a test).
 
-    python -m robocap_captioner.bench_segmenter_process [--seconds 60]
+    python -m robocap_captioner.bench_segmenter_process [--seconds 60] [--repeat 1]
         [--cases raw/fixed,raw/per_message,compressed/fixed] [--out docs/results/bench/segmenter_process.json]
 
 The simulator publishes its robot-like streams at real time (JointState at 50 Hz with 14 joints, Odometry at
@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import os
+import statistics
 import sys
 import tempfile
 import threading
@@ -203,26 +204,40 @@ def markdown(runs: list[dict[str, Any]], loop: tuple[float, float], command: str
              "Robot-like streams at real time (JointState and Odometry at 50 Hz, a 15 Hz 640x480 camera); CPU of "
              "each process per 0.3 s frame, from /proc, after a warm-up. `take_only` takes the same subscriptions' "
              "messages every intake_poll_period_s and drops them.", "",
-             "| case (camera/joint order) | subject | whole process | Fast DDS threads | other threads "
+             "| case (camera/joint order) | repeat | subject | whole process | Fast DDS threads | other threads "
              "| page faults a frame |",
-             "|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|"]
     for r in runs:
-        lines.append(f"| {r['case']} | {r['subject']} | {r['total_cpu_ms_per_frame']:.2f} ms | "
+        lines.append(f"| {r['case']} | {r.get('repeat', 0) + 1} | {r['subject']} | "
+                     f"{r['total_cpu_ms_per_frame']:.2f} ms | "
                      f"{r['dds_threads_cpu_ms_per_frame']:.2f} ms | {r['other_threads_cpu_ms_per_frame']:.2f} ms | "
                      f"{r['minor_faults_per_frame']:.0f} |")
-    lines += ["", "What the segmenter adds to receiving the streams (segmenter - take_only):", ""]
+    lines += ["", "What the segmenter adds to receiving the streams (segmenter - take_only, ms a frame; each repeat "
+              "runs the two subjects one after the other): whole process; and its threads other than Fast DDS's "
+              "(the Python threads, where robocap's work runs, without the run-to-run noise of the DDS threads):", ""]
+    others = added_by_segmenter(runs, "other_threads_cpu_ms_per_frame")
     for case, added in added_by_segmenter(runs).items():
-        lines.append(f"- {case}: {added:.2f} ms a frame")
+        lines.append(f"- {case}: whole process {_summary(added)}; other threads {_summary(others[case])}")
     lines += ["", f"10M-step Python loop: {loop[0]:.2f} s before, {loop[1]:.2f} s after (about 1 s on a normal day "
               "here).", ""]
     return "\n".join(lines)
 
 
-def added_by_segmenter(runs: list[dict[str, Any]]) -> dict[str, float]:
-    """segmenter - take_only whole-process CPU per frame, by case."""
-    by = {(r["case"], r["subject"]): r["total_cpu_ms_per_frame"] for r in runs}
-    return {t: by[(t, "segmenter")] - by[(t, "take_only")] for t, s in by if s == "segmenter"
-            and (t, "take_only") in by}
+def added_by_segmenter(runs: list[dict[str, Any]], key: str = "total_cpu_ms_per_frame") -> dict[str, list[float]]:
+    """segmenter - take_only CPU per frame (`key`: the whole process's, or a thread group's), by case: one value per
+    repeat, each of the two subjects run one after the other."""
+    by = {(r["case"], r.get("repeat", 0), r["subject"]): r[key] for r in runs}
+    out: dict[str, list[float]] = {}
+    for (case, repeat, subject), value in by.items():
+        if subject == "segmenter" and (case, repeat, "take_only") in by:
+            out.setdefault(case, []).append(value - by[(case, repeat, "take_only")])
+    return out
+
+
+def _summary(values: list[float]) -> str:
+    median = statistics.median(values)
+    return f"{median:.2f}" if len(values) == 1 else \
+        f"{median:.2f} (median of {len(values)}: {', '.join(f'{v:.2f}' for v in values)})"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -234,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("docs/results/bench/segmenter_process.json"))
     parser.add_argument("--intake-poll-period", type=float, default=POLL_PERIOD_S,
                         help="the segmenter's intake_poll_period_s (and take_only's period), s")
+    parser.add_argument("--repeat", type=int, default=1, help="runs of every case (each: take_only, then the "
+                                                              "segmenter); the report gives each and the median")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
     parser.add_argument("--take-only", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--transport", default="raw", help=argparse.SUPPRESS)
@@ -247,6 +264,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--cases: {bad or args.cases!r} not one of {sorted(known)} (comma-separated)")
     if args.seconds <= 0:
         parser.error(f"--seconds: > 0, got {args.seconds}")
+    if args.repeat < 1:
+        parser.error(f"--repeat: at least 1, got {args.repeat}")
     if args.warm_up < 0:
         parser.error(f"--warm-up: >= 0, got {args.warm_up}")
     if not 0 < args.intake_poll_period <= 1.0:
@@ -256,23 +275,32 @@ def main(argv: list[str] | None = None) -> int:
     loop_before = loop_seconds()
     runs = []
     with tempfile.TemporaryDirectory(prefix="robocap_bench_process_") as logs:
-        for case in cases:
-            for subject in SUBJECTS:
-                run = measure(subject, case, args.seconds, args.warm_up, args.domain_id, Path(logs),
-                              args.intake_poll_period)
-                print(f"{case:<22} {subject:<10} whole process {run['total_cpu_ms_per_frame']:6.2f} ms/frame "
-                      f"(Fast DDS threads {run['dds_threads_cpu_ms_per_frame']:.2f}, other threads "
-                      f"{run['other_threads_cpu_ms_per_frame']:.2f}; {run['minor_faults_per_frame']:.0f} page faults)",
-                      flush=True)
-                runs.append(run)
+        for repeat in range(args.repeat):
+            for case in cases:
+                for subject in SUBJECTS:
+                    run = {**measure(subject, case, args.seconds, args.warm_up, args.domain_id, Path(logs),
+                                     args.intake_poll_period), "repeat": repeat}
+                    print(f"{case:<22} {subject:<10} whole process {run['total_cpu_ms_per_frame']:6.2f} ms/frame "
+                          f"(Fast DDS threads {run['dds_threads_cpu_ms_per_frame']:.2f}, other threads "
+                          f"{run['other_threads_cpu_ms_per_frame']:.2f}; {run['minor_faults_per_frame']:.0f} page "
+                          "faults)", flush=True)
+                    runs.append(run)
     loop = (loop_before, loop_seconds())
-    for case, added in added_by_segmenter(runs).items():
-        print(f"{case:<22} the segmenter adds {added:.2f} ms/frame to taking the streams")
+    added, others = added_by_segmenter(runs), added_by_segmenter(runs, "other_threads_cpu_ms_per_frame")
+    for case, values in added.items():
+        print(f"{case:<22} the segmenter adds {_summary(values)} ms/frame to taking the streams (other threads "
+              f"{_summary(others[case])})")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.out, {"benchmark": "bench_segmenter_process", "command": command, "seconds": args.seconds,
                                  "warm_up_s": args.warm_up, "period_s": PERIOD_S,
-                                 "intake_poll_period_s": args.intake_poll_period, "runs": runs,
-                                 "segmenter_minus_take_only_ms_per_frame": added_by_segmenter(runs),
+                                 "intake_poll_period_s": args.intake_poll_period, "repeat": args.repeat,
+                                 "runs": runs,
+                                 "segmenter_minus_take_only_ms_per_frame": {
+                                     case: statistics.median(v) for case, v in added.items()},
+                                 "segmenter_minus_take_only_ms_per_frame_runs": added,
+                                 "other_threads_segmenter_minus_take_only_ms_per_frame": {
+                                     case: statistics.median(v) for case, v in others.items()},
+                                 "other_threads_segmenter_minus_take_only_ms_per_frame_runs": others,
                                  "loop_10m_s": loop[0], "loop_10m_s_after": loop[1]})
     atomic_write_text(args.out.with_suffix(".md"), markdown(runs, loop, command))
     print(f"wrote {args.out} and {args.out.with_suffix('.md')}")

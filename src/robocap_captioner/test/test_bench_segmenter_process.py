@@ -45,12 +45,15 @@ def test_what_the_segmenter_adds_is_per_case_against_its_own_take_only_run() -> 
     runs = [{"case": "raw/fixed", "subject": "take_only", "total_cpu_ms_per_frame": 4.0},
             {"case": "raw/fixed", "subject": "segmenter", "total_cpu_ms_per_frame": 7.5},
             {"case": "compressed/fixed", "subject": "segmenter", "total_cpu_ms_per_frame": 9.0}]
-    assert bench.added_by_segmenter(runs) == {"raw/fixed": 3.5}  # (no take_only run for compressed: no figure)
+    assert bench.added_by_segmenter(runs) == {"raw/fixed": [3.5]}  # (no take_only run for compressed: no figure)
+    repeated = [*runs, {**runs[0], "repeat": 1}, {**runs[1], "repeat": 1, "total_cpu_ms_per_frame": 8.5}]
+    assert bench.added_by_segmenter(repeated) == {"raw/fixed": [3.5, 4.5]}  # (each repeat against its own)
 
 
 @pytest.mark.parametrize("argv, message", [(["--cases", "raw/sorted"], "--cases"),
                                            (["--cases", "raw/fixed", "--seconds", "0"], "--seconds"),
-                                           (["--intake-poll-period", "2"], "--intake-poll-period")])
+                                           (["--intake-poll-period", "2"], "--intake-poll-period"),
+                                           (["--repeat", "0"], "--repeat")])
 def test_bad_arguments_name_the_argument(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exited:
         bench.main(argv)
@@ -62,5 +65,11 @@ def test_the_report_has_a_row_per_run_and_the_difference() -> None:
              "other_threads_cpu_ms_per_frame": t - 2.0, "minor_faults_per_frame": 3.0}
             for s, t in (("take_only", 4.0), ("segmenter", 7.5))]
     report = bench.markdown(runs, (0.9, 1.1), "python -m robocap_captioner.bench_segmenter_process")
-    assert "| raw/fixed | take_only | 4.00 ms | 2.00 ms | 2.00 ms | 3 |" in report
-    assert "- raw/fixed: 3.50 ms a frame" in report
+    assert "| raw/fixed | 1 | take_only | 4.00 ms | 2.00 ms | 2.00 ms | 3 |" in report
+    assert "- raw/fixed: whole process 3.50; other threads 3.50" in report
+    repeated = [*runs, *({**r, "repeat": 1, "total_cpu_ms_per_frame": 9.0, "other_threads_cpu_ms_per_frame": 7.0}
+                         for r in runs if r["subject"] == "segmenter"),
+                *({**r, "repeat": 1} for r in runs if r["subject"] == "take_only")]
+    report = bench.markdown(repeated, (0.9, 1.1), "python -m robocap_captioner.bench_segmenter_process --repeat 2")
+    assert "| raw/fixed | 2 | segmenter | 9.00 ms |" in report
+    assert "- raw/fixed: whole process 4.25 (median of 2: 3.50, 5.00); other threads 4.25" in report

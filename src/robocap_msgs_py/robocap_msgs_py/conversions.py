@@ -337,9 +337,10 @@ class JointPicker:
                     self._picks.clear()
                 self._picks[joints] = pick
         found = {name: float(position[i]) for i, name in pick}
-        bad = [n for n, v in found.items() if not math.isfinite(v)]
-        if bad:
-            raise MessageRejected("joint_not_finite", f"non-finite position for {bad}")
+        if not math.isfinite(sum(found.values())):  # (a finite sum: every value finite, one check per message)
+            bad = [n for n, v in found.items() if not math.isfinite(v)]
+            if bad:
+                raise MessageRejected("joint_not_finite", f"non-finite position for {bad}")
         return found
 
 
@@ -367,9 +368,14 @@ def array_to_joint_state(
 def twist_to_array(msg: "Twist | TwistRecord") -> npt.NDArray[np.float64]:
     """(linear.x, linear.y, angular.z) of a planar base; all six components must be finite."""
     values = (msg.linear.x, msg.linear.y, msg.linear.z, msg.angular.x, msg.angular.y, msg.angular.z)
-    if not all(math.isfinite(v) for v in values):
-        raise MessageRejected("twist_not_finite", f"non-finite component in {values}")
+    _check_finite_twist(values)
     return np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=np.float64)
+
+
+def _check_finite_twist(values: tuple[float, ...]) -> None:
+    # (a finite sum: every component finite, the usual case in one check)
+    if not math.isfinite(sum(values)) and not all(math.isfinite(v) for v in values):
+        raise MessageRejected("twist_not_finite", f"non-finite component in {values}")
 
 
 def odometry_to_array(msg: "Odometry | OdometryRecord") -> npt.NDArray[np.float64]:
@@ -377,8 +383,7 @@ def odometry_to_array(msg: "Odometry | OdometryRecord") -> npt.NDArray[np.float6
     _check_stamp(msg.header)
     linear, angular = msg.twist.twist.linear, msg.twist.twist.angular
     values = (linear.x, linear.y, linear.z, angular.x, angular.y, angular.z)
-    if not all(math.isfinite(v) for v in values):
-        raise MessageRejected("twist_not_finite", f"non-finite component in {values}")
+    _check_finite_twist(values)
     return np.array([values[0], values[1], values[5]], dtype=np.float64)
 
 

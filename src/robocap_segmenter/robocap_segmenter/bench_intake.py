@@ -23,8 +23,10 @@ here: the slower runs measure the machine) and the median. Prints a table, write
 
 What this leaves out, the live node adds: taking the messages from DDS, rclpy's executor and Fast DDS's own threads,
 and running cold (a batch every intake_poll_period_s after a sleep: --batch-pause measures it, 2-2.5 times the
-back-to-back figure here). robocap_captioner.bench_segmenter_process measures the live node's whole process against
-a node that only takes the same streams.
+back-to-back figure here). The frame encoder alone shows it too: one frame's features after 0.1 s of sleep, or of a
+busy loop on the same thread, against back to back (printed and in the JSON, every run).
+robocap_captioner.bench_segmenter_process measures the live node's whole process against a node that only takes the
+same streams.
 """
 
 import argparse
@@ -162,6 +164,36 @@ def _run_node(messages: list[tuple[int, Any]], compressed: bool, batch_pause_s: 
     return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
 
 
+ENCODER_GAPS = ("back_to_back", "after_0.1s_sleep", "after_0.1s_busy_loop")
+
+
+def frame_encoder_cold(encoder: FrameEncoder, layout: FrameLayout, calls: int = 40) -> dict[str, float]:
+    """Thread CPU (ms, median of `calls`) of one live frame through the frame encoder (features and cluster id of a
+    frame of `layout`), by what came before each call: nothing (back to back), 0.1 s of sleep (as the intake thread
+    between two batches), or 0.1 s of a Python busy loop on this thread (it never idles: what slows the call then is
+    not waking up but the time since it last ran, the machine's caches having been used by others meanwhile)."""
+    image = np.random.default_rng(0).integers(0, 256, (1, *layout.image_shape), dtype=np.uint8)
+    joints, twist = np.zeros((1, layout.num_joints)), np.zeros((1, layout.num_twist))
+
+    def busy(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            pass
+
+    before = {"back_to_back": lambda: None, "after_0.1s_sleep": lambda: time.sleep(0.1),
+              "after_0.1s_busy_loop": lambda: busy(0.1)}
+    out = {}
+    for gap in ENCODER_GAPS:
+        times = []
+        for _ in range(calls + 3):  # (the first 3 unrecorded)
+            before[gap]()
+            started = time.thread_time()
+            encoder.cluster_ids(encoder.features(joints, twist, image))
+            times.append(time.thread_time() - started)
+        out[gap] = 1000 * float(np.median(times[3:]))
+    return out
+
+
 def loop_seconds() -> float:
     """Seconds a 10-million-step Python loop takes: this machine's speed now (about 1 s on a normal day here, up to
     3.4 s on a slow one), recorded with the figures."""
@@ -202,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     warm_up = _messages(min(args.seconds, 10.0), False, np.random.default_rng(1))
     _run(encoder, layout, warm_up)
     _run_node(warm_up, compressed=False)
+    encoder_cold = frame_encoder_cold(encoder, layout)
     for name, compressed, scene, shuffle in cases:
         messages = _messages(args.seconds, compressed, rng, scene, shuffle)
         runs = [_run(encoder, layout, messages) for _ in range(args.repeat)]
@@ -228,11 +261,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['cpu_ms_per_frame_median']:>7.3f} {r['node_cpu_ms_per_frame']:>15.3f} "
               f"{r['node_cpu_ms_per_frame_median']:>7.3f}"
               + (f" {r['node_back_to_back_cpu_ms_per_frame']:>13.3f}" if args.batch_pause else ""))
+    print("frame encoder, one live frame (thread CPU ms, median): "
+          + ", ".join(f"{gap.replace('_', ' ')} {ms:.3f}" for gap, ms in encoder_cold.items()))
     args.json.parent.mkdir(parents=True, exist_ok=True)
     command = " ".join(["python -m robocap_segmenter.bench_intake", *(sys.argv[1:] if argv is None else argv)])
     atomic_write_json(args.json, {"benchmark": "bench_intake", "command": command, "seconds": args.seconds,
                                   "repeat": args.repeat, "batch_pause_s": args.batch_pause,
-                                  "results": results,
+                                  "results": results, "frame_encoder_cpu_ms": encoder_cold,
                                   "note": "process CPU per frame without DDS. cpu_ms_per_frame: the intake work alone "
                                           "(reading the serialized messages, validation, resampling, one image "
                                           "conversion and the frame encoder per frame). node_cpu_ms_per_frame: the "
@@ -243,7 +278,9 @@ def main(argv: list[str] | None = None) -> int:
                                           "jpeg_scene = camera-like picture; joint names in one fixed order, or "
                                           "_shuffled in every message. With batch_pause_s > 0, node_cpu_ms_per_frame "
                                           "is of batches of that much message time with that sleep between them, "
-                                          "node_back_to_back_cpu_ms_per_frame the same node run without pauses",
+                                          "node_back_to_back_cpu_ms_per_frame the same node run without pauses. "
+                                          "frame_encoder_cpu_ms: one live frame through the frame encoder, by what "
+                                          "came before it (see frame_encoder_cold)",
                                   "loop_10m_s": loop, "loop_10m_s_after": loop_after})
     print(f"fastest of {args.repeat} runs per case; 10M-step loop: {loop:.2f} s before, {loop_after:.2f} s after "
           "(about 1 s on a normal day)")

@@ -135,7 +135,16 @@ class ConvAutoencoder(nn.Module):
         pooled = cv2.resize(scaled, (IMAGE_WIDTH // 2, IMAGE_HEIGHT // 2), interpolation=cv2.INTER_AREA)
         # (the strides torch's pool gives a channels-last input: [1, 3, 60, 80] over a [1, 60, 80, 3] buffer)
         x = torch.from_numpy(pooled.reshape(1, *pooled.shape)).permute(0, 3, 1, 2)
-        return self.encoder_conv(x).flatten(1)
+        # The layers called as functions, each ReLU in place: the same kernels and bits as encoder_conv(x), without
+        # nn.Module's call machinery (a sixth of the live frame's convolution time, run cold between batches)
+        for layer in self.encoder_conv:
+            if isinstance(layer, nn.Conv2d):
+                x = F.conv2d(x, layer.weight, layer.bias, layer.stride, layer.padding, layer.dilation, layer.groups)
+            elif isinstance(layer, nn.ReLU):
+                x = torch.relu_(x) if not torch.is_grad_enabled() else torch.relu(x)
+            else:
+                x = layer(x)
+        return x.flatten(1)
 
     def encode(self, x: torch.Tensor) -> torch.Tensor:
         """[N,3,120,160] float in [0,1] -> embedding [N, embedding_dim] (differentiable, used in training)."""

@@ -190,10 +190,10 @@ class SegmenterNode(Node):
 
         def high_rate(msg_type: Any, name: str, handler: Callable[[Any], list[Frame]],
                       qos: QoSProfile = high_rate_qos) -> None:
-            callback = self._guard(topic(name), handler)
+            callback, handle = self._guarded(topic(name), handler)
             sub = self.create_subscription(msg_type, name, callback, qos, callback_group=high_rate_group, raw=True)
             if polled:
-                self._polled.append((sub, callback))
+                self._polled.append((sub, handle))
 
         high_rate(JointState, topics.JOINT_STATES, self._on_joints)
         if resample.twist_source != self.layout.twist_source:
@@ -217,7 +217,8 @@ class SegmenterNode(Node):
                                      EVENT_LISTENER_QOS)
         self.create_subscription(String, topics.CAPTION_DETAIL,
                                  self._guard(topic(topics.CAPTION_DETAIL), self._on_caption_detail), EVENT_LISTENER_QOS)
-        self.create_timer(self.config.diagnostics_period_s, self._locked(self._publish_diagnostics))
+        if not polled:  # (with the intake thread, it publishes them: see _intake_loop)
+            self.create_timer(self.config.diagnostics_period_s, self._locked(self._publish_diagnostics))
         if polled:
             self._intake_thread = threading.Thread(target=self._intake_loop, name="robocap_intake", daemon=True)
             self._intake_thread.start()
@@ -243,19 +244,25 @@ class SegmenterNode(Node):
     # --- message intake -------------------------------------------------------------------------------------
 
     def _guard(self, topic: str, handler: Callable[[MsgT], list[Frame]]) -> Callable[[MsgT], None]:
+        """The subscription callback of `_guarded`."""
+        return self._guarded(topic, handler)[0]
+
+    def _guarded(self, topic: str, handler: Callable[[MsgT], list[Frame]]
+                 ) -> tuple[Callable[[MsgT], None], Callable[[MsgT, int | None], None]]:
         """Wraps a handler: rejected messages are counted and warned about (throttled), never fatal; so is an
-        exception no check foresaw (counted as callback_error, logged with its traceback). The callback takes the
-        message info too (rclpy passes it to a two-argument callback): `_source_ns` is the message's publication
-        time while the handler runs."""
+        exception no check foresaw (counted as callback_error, logged with its traceback). (the subscription
+        callback, which takes the message info too: rclpy passes it to a two-argument callback; the same with the
+        lock already held and the message's DDS source timestamp instead of its info, for the intake thread's
+        batches). `_source_ns` is the message's publication time while the handler runs."""
 
         def callback(msg: MsgT, info: Any) -> None:
             with self._lock:
-                handle(msg, info)
+                handle(msg, _source_timestamp(info))
 
-        def handle(msg: MsgT, info: Any) -> None:
+        def handle(msg: MsgT, source_ns: int | None) -> None:
             resets = self._assembler.clock_resets
             try:
-                self._source_ns = _source_timestamp(info)
+                self._source_ns = source_ns
                 frames = handler(msg)
             except MessageRejected as exc:
                 self._counter.reject(topic, exc.reason, exc.detail)
@@ -282,7 +289,7 @@ class SegmenterNode(Node):
                     self._callback_error(topic, exc)
 
         # rclpy calls a two-argument callback with (message, message info); its type hints know only one argument
-        return cast("Callable[[MsgT], None]", callback)
+        return cast("Callable[[MsgT], None]", callback), handle
 
     def _after_polled(self, callback: Callable[[MsgT], None]) -> Callable[[MsgT], None]:
         """`callback`, run after the queued high-rate messages were taken (a boundary hint may decide a frame that
@@ -307,20 +314,37 @@ class SegmenterNode(Node):
         return locked
 
     def _intake_loop(self) -> None:
-        """The intake thread (intake_poll_period_s > 0): the queued sensor messages taken every period of wall time.
-        (An rclpy timer would wake the executor for it: about 1 ms of CPU a wake-up here, a fifth of the node's CPU
-        on a robot's streams; this thread's wait costs next to nothing.)"""
-        period = self.config.intake_poll_period_s
-        deadline = time.monotonic()
+        """The intake thread (intake_poll_period_s > 0): the queued sensor messages taken every period of wall time,
+        and /diagnostics published every diagnostics_period_s. (An rclpy timer would wake the executor for either:
+        about 1 ms of CPU a wake-up here, a fifth of the node's CPU on a robot's streams for the batches, a tenth for
+        the diagnostics; this thread's wait costs next to nothing.)"""
+        period, diagnostics_period = self.config.intake_poll_period_s, self.config.diagnostics_period_s
+        deadline = diagnostics_due = time.monotonic()
         while True:
-            # After a batch longer than the period, a short pause all the same: the executor's callbacks (the
-            # diagnostics above all, when the node falls behind) get the lock too.
+            # After a batch longer than the period, a short pause all the same: the executor's callbacks get the
+            # lock too.
             deadline = max(deadline + period, time.monotonic() + period / 10)
+            while (now := time.monotonic()) >= diagnostics_due or diagnostics_due < deadline:
+                if now >= diagnostics_due:
+                    with self._lock:
+                        self._publish_diagnostics_safely()
+                    diagnostics_due = max(diagnostics_due + diagnostics_period, now + diagnostics_period / 10)
+                elif self._stop_intake.wait(diagnostics_due - now):
+                    return
             if self._stop_intake.wait(max(0.0, deadline - time.monotonic())):
                 return
             with self._lock:
                 if not self._take_batch():
                     return
+
+    def _publish_diagnostics_safely(self) -> None:
+        """_publish_diagnostics from the intake thread: an error is logged, and the thread goes on (as an executor
+        timer's would be, there the executor's own handling)."""
+        try:
+            self._publish_diagnostics()
+        except Exception as exc:
+            if self.context.ok():
+                self._callback_error(INTAKE_THREAD, exc)
 
     def _take_batch(self) -> bool:
         """_take_polled, never fatal: an error is counted and logged (the next batch goes on). False once the
@@ -347,9 +371,9 @@ class SegmenterNode(Node):
         them: the sources interleaved by publication time (DDS source timestamps), each in its own arrival order.
         A tick's frame then waits for the camera's image as it does then, rather than timing out behind a batch of
         later joint states. False once the subscriptions are gone (shutting down)."""
-        queues: list[list[tuple[int, Callable[..., None], object, object]]] = []
-        for sub, callback in self._polled:
-            queue: list[tuple[int, Callable[..., None], object, object]] = []
+        queues: list[list[tuple[int, int, int | None, Callable[..., None], object]]] = []
+        for rank, (sub, handle) in enumerate(self._polled):
+            queue: list[tuple[int, int, int | None, Callable[..., None], object]] = []
             for _ in range(max(sub.qos_profile.depth, 1)):
                 try:
                     with sub.handle:
@@ -358,13 +382,15 @@ class SegmenterNode(Node):
                     return False
                 if taken is None:
                     break
-                queue.append((_source_timestamp(taken[1]) or 0, callback, *taken))
+                source_ns = _source_timestamp(taken[1])
+                queue.append((source_ns or 0, rank, source_ns, handle, taken[0]))
             queues.append(queue)
-        # (merging keeps each queue's order even where its timestamps go back: another host's clock, a restart)
-        for _, callback, msg, info in heapq.merge(*queues, key=lambda entry: entry[0]):
+        # (merged by (timestamp, queue): ties as the key-only merge broke them. Merging keeps each queue's order even
+        # where its timestamps go back: another host's clock, a restart)
+        for _, _, source_ns, handle, msg in heapq.merge(*queues):
             if self._stop_intake.is_set():  # (shutting down: the rest of the batch would only fail to publish)
                 return False
-            callback(msg, info)
+            handle(msg, source_ns)
         return True
 
     def _callback_error(self, topic: str, exc: Exception) -> None:

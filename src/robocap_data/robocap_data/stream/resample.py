@@ -224,9 +224,8 @@ class Resampler(Generic[ImageT]):
     def add_joints(self, stamp_ns: int, positions: Mapping[str, float], source_ns: int | None = None) -> list[Frame]:
         """Positions of some (or all) of the model's joints, by name, at `stamp_ns`; the frames now decided.
         `source_ns`: when the message was published (DDS source timestamp), which places unstamped twists."""
-        unknown = [n for n in positions if n not in self._joints]
-        if unknown:
-            raise ValueError(f"not model joints: {unknown}")
+        if not positions.keys() <= self._joints.keys():
+            raise ValueError(f"not model joints: {[n for n in positions if n not in self._joints]}")
         self._check_stamp(stamp_ns, joints=True)
         newer = self._newest_joint is None or stamp_ns > self._newest_joint  # (then no joint has this stamp yet)
         duplicate = [] if newer else [n for n in positions if self._joints[n].has(stamp_ns)]
@@ -236,7 +235,8 @@ class Resampler(Generic[ImageT]):
         self._stale_joints.clear()
         for name, value in positions.items():
             self._joints[name].add(stamp_ns, float(value))
-        self._named.update(positions)
+        if len(self._named) < len(self._joints):  # (until every model joint was named once)
+            self._named.update(positions)
         if self._first_joint is None or stamp_ns < self._first_joint:
             self._first_joint = stamp_ns
         self._seen(stamp_ns)
