@@ -18,8 +18,8 @@
     # 0: every joint state, base velocity and image is handled as it arrives (one executor wake-up each). > 0: they
     # are queued (intake_queue_depth; images: 50) and taken by the node's intake thread every this many seconds
     # (wall time) and before each boundary hint, in one batch handled in publication order: no executor wake-up
-    # (about 1 ms of CPU each in Python) per message, and a frame is formed up to one period later [s]; in [0, 1];
-    # start-up only
+    # (about 1 ms of CPU each in Python) per message, and a frame is formed up to one period later; the thread
+    # publishes /diagnostics too [s]; in [0, 1]; start-up only
     intake_poll_period_s: 0.0
     # With intake_poll_period_s > 0: joint states (and base velocities) queued between two batches; more are dropped
     # by DDS, oldest first; in [1, 10000]; start-up only

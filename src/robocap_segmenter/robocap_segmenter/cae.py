@@ -138,9 +138,9 @@ class ConvAutoencoder(nn.Module):
         # The layers called as functions, each ReLU in place: the same kernels and bits as encoder_conv(x), without
         # nn.Module's call machinery (a sixth of the live frame's convolution time, run cold between batches)
         for layer in self.encoder_conv:
-            if isinstance(layer, nn.Conv2d):
-                x = F.conv2d(x, layer.weight, layer.bias, layer.stride, layer.padding, layer.dilation, layer.groups)
-            elif isinstance(layer, nn.ReLU):
+            if type(layer) is nn.Conv2d:
+                x = layer._conv_forward(x, layer.weight, layer.bias)
+            elif type(layer) is nn.ReLU:
                 x = torch.relu_(x) if not torch.is_grad_enabled() else torch.relu(x)
             else:
                 x = layer(x)

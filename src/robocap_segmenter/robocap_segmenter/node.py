@@ -84,7 +84,7 @@ class SegmenterNodeConfig:
              "> 0: they are queued (intake_queue_depth; images: 50) and taken by the node's intake thread every this "
              "many seconds (wall time) and before each boundary hint, in one batch handled in publication order: no "
              "executor wake-up (about 1 ms of CPU each in Python) per message, and a frame is formed up to one period "
-             "later", unit="s", range=(0.0, 1.0))
+             "later; the thread publishes /diagnostics too", unit="s", range=(0.0, 1.0))
     intake_queue_depth: int = setting(200, "With intake_poll_period_s > 0: joint states (and base velocities) queued "
                                            "between two batches; more are dropped by DDS, oldest first",
                                       range=(1, 10000))
@@ -328,7 +328,9 @@ class SegmenterNode(Node):
                 if now >= diagnostics_due:
                     with self._lock:
                         self._publish_diagnostics_safely()
-                    diagnostics_due = max(diagnostics_due + diagnostics_period, now + diagnostics_period / 10)
+                    # (from after publishing, which may have waited for the lock: never two reports back to back)
+                    diagnostics_due = max(diagnostics_due + diagnostics_period,
+                                          time.monotonic() + diagnostics_period / 10)
                 elif self._stop_intake.wait(diagnostics_due - now):
                     return
             if self._stop_intake.wait(max(0.0, deadline - time.monotonic())):
@@ -338,8 +340,8 @@ class SegmenterNode(Node):
                     return
 
     def _publish_diagnostics_safely(self) -> None:
-        """_publish_diagnostics from the intake thread: an error is logged, and the thread goes on (as an executor
-        timer's would be, there the executor's own handling)."""
+        """_publish_diagnostics from the intake thread: an error is counted (rejected/intake_thread/callback_error)
+        and logged, and the thread goes on taking batches."""
         try:
             self._publish_diagnostics()
         except Exception as exc:
