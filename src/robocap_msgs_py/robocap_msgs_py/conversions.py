@@ -6,7 +6,7 @@ robocap_msgs_py.wire.)
 """
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import cv2
@@ -56,6 +56,12 @@ def ns_to_stamp(ns: int) -> Time:
 
 def seconds_to_ns(seconds: float) -> int:
     return round(seconds * _NS_PER_S)
+
+
+def _all_finite(values: Collection[float]) -> bool:
+    """No NaN or inf among `values`: a finite sum says so in one step (the usual case), and only a sum that is not
+    (a non-finite value, or finite ones overflowing) checks them one by one."""
+    return math.isfinite(sum(values)) or all(math.isfinite(v) for v in values)
 
 
 def _check_stamp(header: "Header | HeaderRecord") -> None:
@@ -337,10 +343,9 @@ class JointPicker:
                     self._picks.clear()
                 self._picks[joints] = pick
         found = {name: float(position[i]) for i, name in pick}
-        if not math.isfinite(sum(found.values())):  # (a finite sum: every value finite, one check per message)
-            bad = [n for n, v in found.items() if not math.isfinite(v)]
-            if bad:
-                raise MessageRejected("joint_not_finite", f"non-finite position for {bad}")
+        if not _all_finite(found.values()):
+            raise MessageRejected("joint_not_finite",
+                                  f"non-finite position for {[n for n, v in found.items() if not math.isfinite(v)]}")
         return found
 
 
@@ -373,8 +378,7 @@ def twist_to_array(msg: "Twist | TwistRecord") -> npt.NDArray[np.float64]:
 
 
 def _check_finite_twist(values: tuple[float, ...]) -> None:
-    # (a finite sum: every component finite, the usual case in one check)
-    if not math.isfinite(sum(values)) and not all(math.isfinite(v) for v in values):
+    if not _all_finite(values):
         raise MessageRejected("twist_not_finite", f"non-finite component in {values}")
 
 

@@ -164,9 +164,6 @@ def _run_node(messages: list[tuple[int, Any]], compressed: bool, batch_pause_s: 
     return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
 
 
-ENCODER_GAPS = ("back_to_back", "after_0.1s_sleep", "after_0.1s_busy_loop")
-
-
 def frame_encoder_cold(encoder: FrameEncoder, layout: FrameLayout, calls: int = 40) -> dict[str, float]:
     """Thread CPU (ms, median of `calls`) of one live frame through the frame encoder (features and cluster id of a
     frame of `layout`), by what came before each call: nothing (back to back), 0.1 s of sleep (as the intake thread
@@ -183,10 +180,10 @@ def frame_encoder_cold(encoder: FrameEncoder, layout: FrameLayout, calls: int = 
     before = {"back_to_back": lambda: None, "after_0.1s_sleep": lambda: time.sleep(0.1),
               "after_0.1s_busy_loop": lambda: busy(0.1)}
     out = {}
-    for gap in ENCODER_GAPS:
+    for gap, wait in before.items():
         times = []
         for _ in range(calls + 3):  # (the first 3 unrecorded)
-            before[gap]()
+            wait()
             started = time.thread_time()
             encoder.cluster_ids(encoder.features(joints, twist, image))
             times.append(time.thread_time() - started)

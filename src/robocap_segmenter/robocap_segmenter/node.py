@@ -217,9 +217,9 @@ class SegmenterNode(Node):
                                      EVENT_LISTENER_QOS)
         self.create_subscription(String, topics.CAPTION_DETAIL,
                                  self._guard(topic(topics.CAPTION_DETAIL), self._on_caption_detail), EVENT_LISTENER_QOS)
-        if not polled:  # (with the intake thread, it publishes them: see _intake_loop)
+        if not polled:
             self.create_timer(self.config.diagnostics_period_s, self._locked(self._publish_diagnostics))
-        if polled:
+        else:  # (the intake thread publishes the diagnostics too: see _intake_loop)
             self._intake_thread = threading.Thread(target=self._intake_loop, name="robocap_intake", daemon=True)
             self._intake_thread.start()
         self.get_logger().info(
@@ -250,10 +250,10 @@ class SegmenterNode(Node):
     def _guarded(self, topic: str, handler: Callable[[MsgT], list[Frame]]
                  ) -> tuple[Callable[[MsgT], None], Callable[[MsgT, int | None], None]]:
         """Wraps a handler: rejected messages are counted and warned about (throttled), never fatal; so is an
-        exception no check foresaw (counted as callback_error, logged with its traceback). (the subscription
-        callback, which takes the message info too: rclpy passes it to a two-argument callback; the same with the
-        lock already held and the message's DDS source timestamp instead of its info, for the intake thread's
-        batches). `_source_ns` is the message's publication time while the handler runs."""
+        exception no check foresaw (counted as callback_error, logged with its traceback). Two forms: the
+        subscription callback (message, message info), which takes the lock (rclpy passes the info to a
+        two-argument callback); and (message, DDS source timestamp) for the intake thread's batches, which already
+        hold the lock. `_source_ns` is the message's publication time while the handler runs."""
 
         def callback(msg: MsgT, info: Any) -> None:
             with self._lock:
@@ -316,8 +316,8 @@ class SegmenterNode(Node):
     def _intake_loop(self) -> None:
         """The intake thread (intake_poll_period_s > 0): the queued sensor messages taken every period of wall time,
         and /diagnostics published every diagnostics_period_s. (An rclpy timer would wake the executor for either:
-        about 1 ms of CPU a wake-up here, a fifth of the node's CPU on a robot's streams for the batches, a tenth for
-        the diagnostics; this thread's wait costs next to nothing.)"""
+        about 1 ms of CPU a wake-up here, a fifth of the node's CPU on a robot's streams for the batches; this
+        thread's wait costs next to nothing.)"""
         period, diagnostics_period = self.config.intake_poll_period_s, self.config.diagnostics_period_s
         deadline = diagnostics_due = time.monotonic()
         while True:
