@@ -1,13 +1,15 @@
 """Benchmark: the live segmenter's whole-process CPU per frame on a robot's streams at real time, against a node that
 only takes the same messages from DDS and drops them (a benchmark, not a test).
 
-    python -m robocap_captioner.bench_segmenter_process [--seconds 60] [--repeat 1]
+    python -m robocap_captioner.bench_segmenter_process [--seconds 60] [--repeat 1] [--one-at-a-time]
         [--cases raw/fixed,raw/per_message,compressed/fixed] [--out docs/results/bench/segmenter_process.json]
 
 The simulator publishes its robot-like streams at real time (JointState at 50 Hz with 14 joints, Odometry at
 50 Hz, a 15 Hz 640x480 camera). Each case is a camera transport (raw: bgr8 Image; compressed: JPEG CompressedImage)
 and a joint order (fixed: one order, as robot drivers publish; per_message: shuffled afresh in every message, the
-simulator's default and the worst case). Beside it, one at a time:
+simulator's default and the worst case). Beside it, side by side (both subscribed to the same streams, measured over
+the same seconds: the machine's speed drifts by up to 2x within minutes here, which a comparison of runs minutes
+apart adds to the difference; `--one-at-a-time` runs each beside its own simulator, one after the other):
 
 - `take_only`: an rclpy node with the segmenter's subscriptions (the same topics, QoS and raw take), whose thread
   takes the queued messages every `--intake-poll-period` (0.1 s), as the segmenter's intake thread does, and drops
@@ -27,7 +29,6 @@ JSON and a markdown report beside it.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import os
 import statistics
 import sys
@@ -44,7 +45,7 @@ from sensor_msgs.msg import CompressedImage, Image, JointState
 
 from robocap_msgs_py import topics
 from robocap_msgs_py.files import atomic_write_json, atomic_write_text
-from robocap_msgs_py.node_main import end_with_parent
+from robocap_msgs_py.node_main import end_with_parent, keep_freed_pages
 from robocap_msgs_py.qos import SENSOR_QOS, sensor_qos
 from robocap_msgs_py.ros2_run import RunningNode, loopback_environment, ros_args
 from robocap_segmenter.bench_intake import loop_seconds
@@ -95,23 +96,10 @@ def cpu_split(before: dict[str, float], after: dict[str, float], total: float | 
     return {"total": dds + other if total is None else total, "dds_threads": dds, "other_threads": other}
 
 
-M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # (glibc's mallopt parameters, malloc.h)
-
-
-def keep_freed_pages() -> bool:
-    """glibc: keep freed memory for reuse (trim and mmap thresholds at 32 MB) instead of handing 921 KB image
-    buffers back to the kernel and faulting fresh pages in for the next message. False where that is not glibc."""
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        return bool(libc.mallopt(M_MMAP_THRESHOLD, 32 << 20) and libc.mallopt(M_TRIM_THRESHOLD, 32 << 20))
-    except (OSError, AttributeError):
-        return False
-
-
 def take_only(transport: str, poll_period_s: float = POLL_PERIOD_S) -> int:
     """The `take_only` subject: the segmenter's sensor subscriptions, taken every `poll_period_s` and dropped, with
-    freed pages kept (untuned, each taken image's buffer is faulted in afresh; the segmenter's process, with torch's
-    allocations beside it, pays few such faults: the benchmark records them for both)."""
+    freed pages kept, as the segmenter keeps them (untuned, each taken image's buffer is faulted in afresh: the
+    benchmark records the page faults of both)."""
     end_with_parent()
     kept = keep_freed_pages()
     rclpy.init()
@@ -154,47 +142,60 @@ def take_only(transport: str, poll_period_s: float = POLL_PERIOD_S) -> int:
     return 0
 
 
-def measure(subject: str, case: str, seconds: float, warm_up_s: float, domain_id: int,
-            log_dir: Path, poll_period_s: float = POLL_PERIOD_S) -> dict[str, Any]:
-    """One subject beside the simulator's robot-like streams of `case` (TRANSPORT/JOINT_ORDER): its CPU per frame
-    over `seconds`."""
+def subject_node(subject: str, transport: str, env: dict[str, str], log_path: Path,
+                 poll_period_s: float = POLL_PERIOD_S) -> RunningNode:
+    """The process of one subject (SUBJECTS), started."""
+    if subject == "segmenter":
+        return RunningNode("robocap_segmenter", "node",
+                           ros_args({"twist_source": "odometry", "intake_poll_period_s": poll_period_s,
+                                     "image_transport": transport}), env, log_path)
+    return RunningNode("robocap_captioner", "take_only",
+                       ["--take-only", "--transport", transport, "--intake-poll-period", str(poll_period_s)],
+                       env, log_path, program=[sys.executable, "-m", "robocap_captioner.bench_segmenter_process"])
+
+
+def measure(subjects: list[str], case: str, seconds: float, warm_up_s: float, domain_id: int,
+            log_dir: Path, poll_period_s: float = POLL_PERIOD_S) -> list[dict[str, Any]]:
+    """The `subjects`, side by side, beside one simulator's robot-like streams of `case` (TRANSPORT/JOINT_ORDER):
+    each one's CPU per frame over the same `seconds`."""
     transport, joint_order = case.split("/")
     env = loopback_environment(domain_id)
+    tag = f"{'+'.join(subjects)}_{transport}_{joint_order}"
     sim = RunningNode("robocap_sim", "node", ros_args({"publish_mode": "robot_like", "robot_like.seed": 5,
                                                          "robot_like.image_transport": transport,
                                                          "robot_like.joint_order": joint_order}),
-                      env, log_dir / f"sim_{subject}_{transport}_{joint_order}.log")
+                      env, log_dir / f"sim_{tag}.log")
+    nodes: list[RunningNode] = []
     try:
         sim.wait_ready(120.0)
-        if subject == "segmenter":
-            node = RunningNode("robocap_segmenter", "node",
-                               ros_args({"twist_source": "odometry", "intake_poll_period_s": poll_period_s,
-                                         "image_transport": transport}),
-                               env, log_dir / f"{subject}_{transport}_{joint_order}.log")
-        else:
-            node = RunningNode("robocap_captioner", "take_only",
-                               ["--take-only", "--transport", transport, "--intake-poll-period", str(poll_period_s)],
-                               env, log_dir / f"{subject}_{transport}_{joint_order}.log",
-                               program=[sys.executable, "-m", "robocap_captioner.bench_segmenter_process"])
-        with node:
+        for subject in subjects:
+            nodes.append(subject_node(subject, transport, env, log_dir / f"{subject}_{tag}.log", poll_period_s))
+        for node in nodes:
             node.wait_ready(120.0)
-            time.sleep(warm_up_s)
-            pid = node.process.pid
-            before, cpu, faults, started = thread_cpu_s(pid), process_cpu_s(pid), minor_faults(pid), time.monotonic()
-            time.sleep(seconds)
-            after, cpu, faults = thread_cpu_s(pid), process_cpu_s(pid) - cpu, minor_faults(pid) - faults
-            wall = time.monotonic() - started
-            for process in (node, sim):
-                if process.poll() is not None:
-                    raise RuntimeError(f"{process.name} exited during the measurement (log: {process.log_path})")
+        time.sleep(warm_up_s)
+        pids = [node.process.pid for node in nodes]
+        before = [(thread_cpu_s(pid), process_cpu_s(pid), minor_faults(pid)) for pid in pids]
+        started = time.monotonic()
+        time.sleep(seconds)
+        after = [(thread_cpu_s(pid), process_cpu_s(pid), minor_faults(pid)) for pid in pids]
+        wall = time.monotonic() - started
+        for process in (*nodes, sim):
+            if process.poll() is not None:
+                raise RuntimeError(f"{process.name} exited during the measurement (log: {process.log_path})")
     finally:
+        for node in nodes:
+            node.stop()
         sim.stop()
-    split = cpu_split(before, after, cpu)
     frames = wall / PERIOD_S
-    return {"subject": subject, "case": case, "transport": transport, "joint_order": joint_order,
-            "wall_s": wall, "frames": frames,
-            "minor_faults_per_frame": faults / frames,
-            **{f"{k}_cpu_ms_per_frame": 1000 * v / frames for k, v in split.items()}}
+    out = []
+    for subject, (threads, cpu, faults), (threads_after, cpu_after, faults_after) in zip(
+            subjects, before, after, strict=True):
+        split = cpu_split(threads, threads_after, cpu_after - cpu)
+        out.append({"subject": subject, "case": case, "transport": transport, "joint_order": joint_order,
+                    "side_by_side": len(subjects) > 1, "wall_s": wall, "frames": frames,
+                    "minor_faults_per_frame": (faults_after - faults) / frames,
+                    **{f"{k}_cpu_ms_per_frame": 1000 * v / frames for k, v in split.items()}})
+    return out
 
 
 def markdown(runs: list[dict[str, Any]], loop: tuple[float, float], command: str) -> str:
@@ -213,8 +214,9 @@ def markdown(runs: list[dict[str, Any]], loop: tuple[float, float], command: str
                      f"{r['dds_threads_cpu_ms_per_frame']:.2f} ms | {r['other_threads_cpu_ms_per_frame']:.2f} ms | "
                      f"{r['minor_faults_per_frame']:.0f} |")
     lines += ["", "What the segmenter adds to receiving the streams (segmenter - take_only, ms a frame; each repeat "
-              "runs the two subjects one after the other): whole process; and its threads other than Fast DDS's "
-              "(the Python threads, where robocap's work runs, without the run-to-run noise of the DDS threads):", ""]
+              "runs the two subjects side by side, or one after the other with --one-at-a-time): whole process; "
+              "and its threads other than Fast DDS's (the Python threads, where robocap's work runs, without the "
+              "run-to-run noise of the DDS threads):", ""]
     others = added_by_segmenter(runs, "other_threads_cpu_ms_per_frame")
     for case, added in added_by_segmenter(runs).items():
         lines.append(f"- {case}: whole process {_summary(added)}; other threads {_summary(others[case])}")
@@ -225,7 +227,7 @@ def markdown(runs: list[dict[str, Any]], loop: tuple[float, float], command: str
 
 def added_by_segmenter(runs: list[dict[str, Any]], key: str = "total_cpu_ms_per_frame") -> dict[str, list[float]]:
     """segmenter - take_only CPU per frame (`key`: the whole process's, or a thread group's), by case: one value per
-    repeat, each of the two subjects run one after the other."""
+    repeat."""
     by = {(r["case"], r.get("repeat", 0), r["subject"]): r[key] for r in runs}
     out: dict[str, list[float]] = {}
     for (case, repeat, subject), value in by.items():
@@ -249,8 +251,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("docs/results/bench/segmenter_process.json"))
     parser.add_argument("--intake-poll-period", type=float, default=POLL_PERIOD_S,
                         help="the segmenter's intake_poll_period_s (and take_only's period), s")
-    parser.add_argument("--repeat", type=int, default=1, help="runs of every case (each: take_only, then the "
+    parser.add_argument("--repeat", type=int, default=1, help="runs of every case (each: take_only and the "
                                                               "segmenter); the report gives each and the median")
+    parser.add_argument("--one-at-a-time", action="store_true",
+                        help="run take_only, then the segmenter, each beside its own simulator (default: the two "
+                             "side by side, measured over the same seconds)")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
     parser.add_argument("--take-only", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--transport", default="raw", help=argparse.SUPPRESS)
@@ -277,14 +282,16 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="robocap_bench_process_") as logs:
         for repeat in range(args.repeat):
             for case in cases:
-                for subject in SUBJECTS:
-                    run = {**measure(subject, case, args.seconds, args.warm_up, args.domain_id, Path(logs),
-                                     args.intake_poll_period), "repeat": repeat}
-                    print(f"{case:<22} {subject:<10} whole process {run['total_cpu_ms_per_frame']:6.2f} ms/frame "
-                          f"(Fast DDS threads {run['dds_threads_cpu_ms_per_frame']:.2f}, other threads "
-                          f"{run['other_threads_cpu_ms_per_frame']:.2f}; {run['minor_faults_per_frame']:.0f} page "
-                          "faults)", flush=True)
-                    runs.append(run)
+                groups = [[s] for s in SUBJECTS] if args.one_at_a_time else [list(SUBJECTS)]
+                for group in groups:
+                    for run in measure(group, case, args.seconds, args.warm_up, args.domain_id, Path(logs),
+                                       args.intake_poll_period):
+                        run["repeat"] = repeat
+                        print(f"{case:<22} {run['subject']:<10} whole process {run['total_cpu_ms_per_frame']:6.2f} "
+                              f"ms/frame (Fast DDS threads {run['dds_threads_cpu_ms_per_frame']:.2f}, other threads "
+                              f"{run['other_threads_cpu_ms_per_frame']:.2f}; {run['minor_faults_per_frame']:.0f} "
+                              "page faults)", flush=True)
+                        runs.append(run)
     loop = (loop_before, loop_seconds())
     added, others = added_by_segmenter(runs), added_by_segmenter(runs, "other_threads_cpu_ms_per_frame")
     for case, values in added.items():
@@ -294,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_json(args.out, {"benchmark": "bench_segmenter_process", "command": command, "seconds": args.seconds,
                                  "warm_up_s": args.warm_up, "period_s": PERIOD_S,
                                  "intake_poll_period_s": args.intake_poll_period, "repeat": args.repeat,
+                                 "side_by_side": not args.one_at_a_time,
                                  "runs": runs,
                                  "segmenter_minus_take_only_ms_per_frame": {
                                      case: statistics.median(v) for case, v in added.items()},

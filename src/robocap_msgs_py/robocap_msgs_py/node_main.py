@@ -51,6 +51,20 @@ def end_with_parent() -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # (glibc's mallopt parameters, malloc.h)
+
+
+def keep_freed_pages() -> bool:
+    """glibc: keep freed memory for reuse (trim and mmap thresholds at 32 MB) instead of handing each image's buffer
+    (921 KB for 640x480 bgr8) back to the kernel and faulting fresh pages in for the next one. False where that is
+    not glibc. For a node that takes a camera: call it first thing, before the buffers are allocated."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        return bool(libc.mallopt(M_MMAP_THRESHOLD, 32 << 20) and libc.mallopt(M_TRIM_THRESHOLD, 32 << 20))
+    except (OSError, AttributeError):
+        return False
+
+
 def _end_process(code: int) -> NoReturn:
     """Destroy the rclpy context (its DDS participant says goodbye to the peers), flush, and end the process."""
     context = rclpy.utilities.get_default_context()

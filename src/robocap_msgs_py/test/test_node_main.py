@@ -1,6 +1,7 @@
 """run_node: a shutdown that lands while a callback publishes is a clean exit; other errors are not hidden."""
 
 import os
+import sys
 from collections.abc import Iterator
 
 import pytest
@@ -8,6 +9,7 @@ import rclpy
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from robocap_msgs_py import node_main
 from robocap_msgs_py.node_main import run_node
 
 
@@ -36,3 +38,8 @@ def test_an_error_while_running_is_still_raised() -> None:
 
     with pytest.raises(RuntimeError, match="a bug in a callback"):
         run_node("test_node", lambda: Node("robocap_test_node_main"), run=fail, args=[])
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_keep_freed_pages_sets_glibcs_thresholds() -> None:
+    assert node_main.keep_freed_pages()

@@ -47,7 +47,7 @@ from sensor_msgs.msg import CompressedImage, Image, JointState
 
 from robocap_data.bundle import default_bundle_path, open_bundle
 from robocap_data.stream.intake import SensorIntake
-from robocap_msgs_py.conversions import ns_to_stamp
+from robocap_msgs_py.conversions import image_to_rgb, ns_to_stamp
 from robocap_msgs_py.files import atomic_write_json
 from robocap_msgs_py.frame_layout import JOINT_NAMES, FrameLayout
 from robocap_msgs_py.serialized import JointStateReader, read_compressed_image, read_image, read_odometry
@@ -164,13 +164,21 @@ def _run_node(messages: list[tuple[int, Any]], compressed: bool, batch_pause_s: 
     return {"frames": frames, "messages": len(messages), "cpu_s": cpu, "cpu_ms_per_frame": 1000 * cpu / max(frames, 1)}
 
 
-def frame_encoder_cold(encoder: FrameEncoder, layout: FrameLayout, calls: int = 40) -> dict[str, float]:
+def frame_encoder_cold(encoder: FrameEncoder, layout: FrameLayout, calls: int = 40,
+                       camera: bytes | None = None) -> dict[str, float]:
     """Thread CPU (ms, median of `calls`) of one live frame through the frame encoder (features and cluster id of a
     frame of `layout`), by what came before each call: nothing (back to back), 0.1 s of sleep (as the intake thread
     between two batches), or 0.1 s of a Python busy loop on this thread (it never idles: what slows the call then is
-    not waking up but the time since it last ran, the machine's caches having been used by others meanwhile)."""
+    not waking up but the time since it last ran, the machine's caches having been used by others meanwhile).
+    `camera`: a serialized sensor_msgs/Image whose conversion to the layout's image (as a tick that uses it
+    converts it) is part of each call: the whole live frame's path."""
     image = np.random.default_rng(0).integers(0, 256, (1, *layout.image_shape), dtype=np.uint8)
     joints, twist = np.zeros((1, layout.num_joints)), np.zeros((1, layout.num_twist))
+    picture = None if camera is None else read_image(camera)
+
+    def frame() -> None:
+        pixels = image if picture is None else image_to_rgb(picture, layout.image_height, layout.image_width)[None]
+        encoder.cluster_ids(encoder.features(joints, twist, pixels))
 
     def busy(seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -185,7 +193,7 @@ def frame_encoder_cold(encoder: FrameEncoder, layout: FrameLayout, calls: int = 
         for _ in range(calls + 3):  # (the first 3 unrecorded)
             wait()
             started = time.thread_time()
-            encoder.cluster_ids(encoder.features(joints, twist, image))
+            frame()
             times.append(time.thread_time() - started)
         out[gap] = 1000 * float(np.median(times[3:]))
     return out
@@ -232,6 +240,10 @@ def main(argv: list[str] | None = None) -> int:
     _run(encoder, layout, warm_up)
     _run_node(warm_up, compressed=False)
     encoder_cold = frame_encoder_cold(encoder, layout)
+    camera = Image(height=480, width=640, encoding="bgr8", step=640 * 3,
+                   data=np.random.default_rng(2).integers(0, 256, 480 * 640 * 3, dtype=np.uint8).tobytes())
+    camera.header.stamp = ns_to_stamp(T0)
+    frame_path_cold = frame_encoder_cold(encoder, layout, camera=serialize_message(camera))
     for name, compressed, scene, shuffle in cases:
         messages = _messages(args.seconds, compressed, rng, scene, shuffle)
         runs = [_run(encoder, layout, messages) for _ in range(args.repeat)]
@@ -260,11 +272,14 @@ def main(argv: list[str] | None = None) -> int:
               + (f" {r['node_back_to_back_cpu_ms_per_frame']:>13.3f}" if args.batch_pause else ""))
     print("frame encoder, one live frame (thread CPU ms, median): "
           + ", ".join(f"{gap.replace('_', ' ')} {ms:.3f}" for gap, ms in encoder_cold.items()))
+    print("the same with its 640x480 bgr8 image's conversion: "
+          + ", ".join(f"{gap.replace('_', ' ')} {ms:.3f}" for gap, ms in frame_path_cold.items()))
     args.json.parent.mkdir(parents=True, exist_ok=True)
     command = " ".join(["python -m robocap_segmenter.bench_intake", *(sys.argv[1:] if argv is None else argv)])
     atomic_write_json(args.json, {"benchmark": "bench_intake", "command": command, "seconds": args.seconds,
                                   "repeat": args.repeat, "batch_pause_s": args.batch_pause,
                                   "results": results, "frame_encoder_cpu_ms": encoder_cold,
+                                  "frame_path_bgr8_640x480_cpu_ms": frame_path_cold,
                                   "note": "process CPU per frame without DDS. cpu_ms_per_frame: the intake work alone "
                                           "(reading the serialized messages, validation, resampling, one image "
                                           "conversion and the frame encoder per frame). node_cpu_ms_per_frame: the "
@@ -277,7 +292,10 @@ def main(argv: list[str] | None = None) -> int:
                                           "is of batches of that much message time with that sleep between them, "
                                           "node_back_to_back_cpu_ms_per_frame the same node run without pauses. "
                                           "frame_encoder_cpu_ms: one live frame through the frame encoder, by what "
-                                          "came before it (see frame_encoder_cold)",
+                                          "came before it (see frame_encoder_cold); "
+                                          "frame_path_bgr8_640x480_cpu_ms: the same with the conversion of the "
+                                          "frame's 640x480 bgr8 image (the whole path of a frame, once its tick "
+                                          "is decided)",
                                   "loop_10m_s": loop, "loop_10m_s_after": loop_after})
     print(f"fastest of {args.repeat} runs per case; 10M-step loop: {loop:.2f} s before, {loop_after:.2f} s after "
           "(about 1 s on a normal day)")

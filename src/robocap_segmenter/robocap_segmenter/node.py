@@ -46,7 +46,7 @@ from robocap_msgs_py import topics
 from robocap_msgs_py.config import group, setting, to_dict, validate
 from robocap_msgs_py.conversions import MessageRejected, stamp_to_ns
 from robocap_msgs_py.diagnostics import RejectionCounter, cap, diagnostic_array
-from robocap_msgs_py.node_main import run_node
+from robocap_msgs_py.node_main import keep_freed_pages, run_node
 from robocap_msgs_py.parameters import LiveParameters
 from robocap_msgs_py.qos import ACTION_QOS, EVENT_LISTENER_QOS, SENSOR_QOS, sensor_qos
 from robocap_msgs_py.serialized import (
@@ -613,6 +613,7 @@ def main(args: list[str] | None = None) -> int:
     # other nodes.
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
+    keep_freed_pages()  # (each camera image's buffer reused, not faulted in afresh: see bench_segmenter_process)
     return run_node("robocap_segmenter", SegmenterNode, args=args,
                     startup_errors=((BundleError, "cannot load the model bundle"), (ValueError, "invalid parameter")))
 
