@@ -47,9 +47,12 @@ unit: build
 	pytest -q -p no:cacheprovider -n 2 --durations=8 src/robocap_msgs_py/test src/robocap_data/test \
 	       src/robocap_sim/test src/robocap_segmenter/test src/robocap_captioner/test
 
+# Tests marked `alone` stream a robot's full-size camera through one Python process and run by themselves afterwards:
+# beside two other workers on two cores, the best-effort 640x480 images broke off for seconds (a lost action).
 integration: build
 	$(ENV)
-	pytest -q -p no:cacheprovider -n 3 --dist loadgroup --durations=12 tests
+	pytest -q -p no:cacheprovider -n 3 --dist loadgroup --durations=12 -m "not alone" tests
+	pytest -q -p no:cacheprovider --durations=3 -m alone tests
 
 test: lint typecheck unit integration
 

@@ -26,11 +26,13 @@ BAG_ACTIONS = 11
 """train needs 10 episodes; the first action may be left out if the recorder joined late."""
 
 
+@pytest.mark.alone
 def test_robot_like_streams_are_captioned_like_lockstep_ones(ros_domain: int, tmp_path: Path, test_model: str) -> None:
     """With the segmenter taking joint states, odometry and images in batches (intake_poll_period_s:=0.1, the
     setting docs/OWN_ROBOT.md gives for a robot's streams), at a robot's own rates (x1: a 640x480 camera at 15 Hz is
     14 MB/s of images through one Python process; at x2, under CI's load, the batched segmenter too lost an action
-    once, its image stream broken off: a stream_gap, 396ba26).
+    once, its image stream broken off: a stream_gap, 396ba26; at x1 beside two other test workers, once too, 49470b7:
+    so it runs alone, marker `alone`, after the parallel tests).
 
     (Not with one executor wake-up per message, intake_poll_period_s:=0: under CI's load, three test workers on two
     cores, that segmenter fell behind even at x1, 29 of the 50 joint states a second handled, and lost an action at
