@@ -54,6 +54,9 @@ def test_robot_like_streams_are_captioned_like_lockstep_ones(ros_domain: int, tm
     assert len(record.outcomes) == ACTIONS, logs
     got = [(o.truth.slots, o.caption.caption if o.caption else None, o.correct) for o in record.outcomes]
     print("robot-like:", got)
+    # (the nodes' warnings in full in the captured output: an assertion message is cut short)
+    print("\n".join(line for line in logs.splitlines() if "[WARN]" in line or "[ERROR]" in line))
+    print("segmenter diagnostics:", record.diagnostics.get("robocap_segmenter"))
     assert all(o.caption is not None for o in record.outcomes), (got, logs)
     assert sum(o.correct for o in record.outcomes) >= ACTIONS - 1, (got, logs)
     segmenter = record.diagnostics["robocap_segmenter"]
