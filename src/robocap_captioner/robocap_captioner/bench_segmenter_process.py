@@ -1,15 +1,16 @@
 """Benchmark: the live segmenter's whole-process CPU per frame on a robot's streams at real time, against a node that
 only takes the same messages from DDS and drops them (a benchmark, not a test).
 
-    python -m robocap_captioner.bench_segmenter_process [--seconds 60] [--repeat 1] [--one-at-a-time]
+    python -m robocap_captioner.bench_segmenter_process [--seconds 60] [--repeat 1] [--side-by-side]
         [--cases raw/fixed,raw/per_message,compressed/fixed] [--out docs/results/bench/segmenter_process.json]
 
 The simulator publishes its robot-like streams at real time (JointState at 50 Hz with 14 joints, Odometry at
 50 Hz, a 15 Hz 640x480 camera). Each case is a camera transport (raw: bgr8 Image; compressed: JPEG CompressedImage)
 and a joint order (fixed: one order, as robot drivers publish; per_message: shuffled afresh in every message, the
-simulator's default and the worst case). Beside it, side by side (both subscribed to the same streams, measured over
-the same seconds: the machine's speed drifts by up to 2x within minutes here, which a comparison of runs minutes
-apart adds to the difference; `--one-at-a-time` runs each beside its own simulator, one after the other):
+simulator's default and the worst case). Beside it, one after the other, each beside its own simulator (or, with
+`--side-by-side`, both at once beside one simulator, measured over the same seconds: free of the machine's drift
+from minute to minute, but the two interfere: in three pairs of runs on 2026-12-21 the segmenter added 0.2-1.0 ms
+a frame more side by side than alone, docs/results/bench/segmenter_process_method/):
 
 - `take_only`: an rclpy node with the segmenter's subscriptions (the same topics, QoS and raw take), whose thread
   takes the queued messages every `--intake-poll-period` (0.1 s), as the segmenter's intake thread does, and drops
@@ -214,7 +215,7 @@ def markdown(runs: list[dict[str, Any]], loop: tuple[float, float], command: str
                      f"{r['dds_threads_cpu_ms_per_frame']:.2f} ms | {r['other_threads_cpu_ms_per_frame']:.2f} ms | "
                      f"{r['minor_faults_per_frame']:.0f} |")
     lines += ["", "What the segmenter adds to receiving the streams (segmenter - take_only, ms a frame; each repeat "
-              "runs the two subjects side by side, or one after the other with --one-at-a-time): whole process; "
+              "runs the two subjects one after the other, or side by side with --side-by-side): whole process; "
               "and its threads other than Fast DDS's (the Python threads, where robocap's work runs, without the "
               "run-to-run noise of the DDS threads):", ""]
     others = added_by_segmenter(runs, "other_threads_cpu_ms_per_frame")
@@ -253,9 +254,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="the segmenter's intake_poll_period_s (and take_only's period), s")
     parser.add_argument("--repeat", type=int, default=1, help="runs of every case (each: take_only and the "
                                                               "segmenter); the report gives each and the median")
-    parser.add_argument("--one-at-a-time", action="store_true",
-                        help="run take_only, then the segmenter, each beside its own simulator (default: the two "
-                             "side by side, measured over the same seconds)")
+    parser.add_argument("--side-by-side", action="store_true",
+                        help="run take_only and the segmenter at once beside one simulator, measured over the same "
+                             "seconds (default: one after the other, each beside its own)")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
     parser.add_argument("--take-only", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--transport", default="raw", help=argparse.SUPPRESS)
@@ -282,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="robocap_bench_process_") as logs:
         for repeat in range(args.repeat):
             for case in cases:
-                groups = [[s] for s in SUBJECTS] if args.one_at_a_time else [list(SUBJECTS)]
+                groups = [list(SUBJECTS)] if args.side_by_side else [[s] for s in SUBJECTS]
                 for group in groups:
                     for run in measure(group, case, args.seconds, args.warm_up, args.domain_id, Path(logs),
                                        args.intake_poll_period):
@@ -301,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_json(args.out, {"benchmark": "bench_segmenter_process", "command": command, "seconds": args.seconds,
                                  "warm_up_s": args.warm_up, "period_s": PERIOD_S,
                                  "intake_poll_period_s": args.intake_poll_period, "repeat": args.repeat,
-                                 "side_by_side": not args.one_at_a_time,
+                                 "side_by_side": args.side_by_side,
                                  "runs": runs,
                                  "segmenter_minus_take_only_ms_per_frame": {
                                      case: statistics.median(v) for case, v in added.items()},
