@@ -143,7 +143,7 @@ def take_only(transport: str, poll_period_s: float = POLL_PERIOD_S) -> int:
     return 0
 
 
-def subject_node(subject: str, transport: str, env: dict[str, str], log_path: Path,
+def _subject_node(subject: str, transport: str, env: dict[str, str], log_path: Path,
                  poll_period_s: float = POLL_PERIOD_S) -> RunningNode:
     """The process of one subject (SUBJECTS), started."""
     if subject == "segmenter":
@@ -157,8 +157,8 @@ def subject_node(subject: str, transport: str, env: dict[str, str], log_path: Pa
 
 def measure(subjects: list[str], case: str, seconds: float, warm_up_s: float, domain_id: int,
             log_dir: Path, poll_period_s: float = POLL_PERIOD_S) -> list[dict[str, Any]]:
-    """The `subjects`, side by side, beside one simulator's robot-like streams of `case` (TRANSPORT/JOINT_ORDER):
-    each one's CPU per frame over the same `seconds`."""
+    """The `subjects` (one, or several at once) beside one simulator's robot-like streams of `case`
+    (TRANSPORT/JOINT_ORDER): each one's CPU per frame over the same `seconds`."""
     transport, joint_order = case.split("/")
     env = loopback_environment(domain_id)
     tag = f"{'+'.join(subjects)}_{transport}_{joint_order}"
@@ -170,7 +170,7 @@ def measure(subjects: list[str], case: str, seconds: float, warm_up_s: float, do
     try:
         sim.wait_ready(120.0)
         for subject in subjects:
-            nodes.append(subject_node(subject, transport, env, log_dir / f"{subject}_{tag}.log", poll_period_s))
+            nodes.append(_subject_node(subject, transport, env, log_dir / f"{subject}_{tag}.log", poll_period_s))
         for node in nodes:
             node.wait_ready(120.0)
         time.sleep(warm_up_s)
@@ -193,7 +193,7 @@ def measure(subjects: list[str], case: str, seconds: float, warm_up_s: float, do
             subjects, before, after, strict=True):
         split = cpu_split(threads, threads_after, cpu_after - cpu)
         out.append({"subject": subject, "case": case, "transport": transport, "joint_order": joint_order,
-                    "side_by_side": len(subjects) > 1, "wall_s": wall, "frames": frames,
+                    "wall_s": wall, "frames": frames,
                     "minor_faults_per_frame": (faults_after - faults) / frames,
                     **{f"{k}_cpu_ms_per_frame": 1000 * v / frames for k, v in split.items()}})
     return out
