@@ -1,15 +1,15 @@
 """The launch file, checked without `launch` (not on PyPI): it is loaded with a small stand-in for the few launch and
-launch_ros classes it uses, which records what it builds. What is checked is real: every argument reaches a
-parameter that the node declares, with that parameter's type, and a default that the node's config accepts and that
-equals the code's default; the executables and params files it names are installed; the params files apply to the
-nodes in the launch file's namespace."""
+launch_ros classes it uses, which records what it builds, and its OpaqueFunction is called with the arguments'
+values as `ros2 launch` would. What is checked is real: every parameter argument reaches a parameter that its nodes
+declare, with that parameter's type, and only when given; every topic argument remaps a sensor topic of the
+simulator and the segmenter; bad values are refused naming the argument; the executables and params files it names
+are installed, and the params files apply to the nodes in the launch file's namespace."""
 
 from __future__ import annotations
 
 import importlib.util
 import sys
 import types
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,15 +20,15 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 
 from robocap_captioner.node import CaptionerNodeConfig
 from robocap_msgs_py import topics
-from robocap_msgs_py.config import ConfigError, check_value, get_path
+from robocap_msgs_py.config import check_value, get_path
 from robocap_msgs_py.parameters import flatten_parameters, ros_parameters
 from robocap_segmenter.node import SegmenterNodeConfig
 from robocap_sim.node import SimNodeConfig
 
 CONFIGS: dict[str, type] = {"robocap_sim": SimNodeConfig, "robocap_segmenter": SegmenterNodeConfig,
                             "robocap_captioner": CaptionerNodeConfig}
-PARSE: dict[type, Callable[[str], Any]] = {int: int, float: float, str: str,
-                                           bool: lambda text: {"true": True, "false": False}[text.lower()]}
+SENSOR_TOPICS = {topics.JOINT_STATES, topics.HAND_CAMERA_IMAGE, topics.HAND_CAMERA_COMPRESSED, topics.ODOMETRY,
+                 topics.BASE_VELOCITY}
 
 
 @dataclass
@@ -49,14 +49,35 @@ def _recorder(kind: str) -> type:
     return Stand
 
 
+@dataclass
+class Launch:
+    """The launch file's description, built with the stand-ins."""
+
+    module: types.ModuleType
+    entities: list[Recorded]
+
+    @property
+    def arguments(self) -> dict[str, dict[str, Any]]:
+        """Declared arguments: name -> DeclareLaunchArgument's keyword arguments."""
+        return {a.args[0]: a.kwargs for a in self.entities if a.kind == "DeclareLaunchArgument"}
+
+    def nodes(self, **given: str) -> dict[str, Recorded]:
+        """The nodes `ros2 launch ... NAME:=VALUE ...` starts (the other arguments at their defaults), by name."""
+        unknown = set(given) - set(self.arguments)
+        assert not unknown, f"not launch arguments: {unknown}"
+        values = {name: kwargs["default_value"] for name, kwargs in self.arguments.items()} | given
+        (opaque,) = [a for a in self.entities if a.kind == "OpaqueFunction"]
+        built = opaque.kwargs["function"](types.SimpleNamespace(launch_configurations=values))
+        assert all(n.kind == "Node" for n in built)
+        return {n.kwargs["name"]: n for n in built}
+
+
 @pytest.fixture
-def description(monkeypatch: pytest.MonkeyPatch) -> list[Recorded]:
+def launch(monkeypatch: pytest.MonkeyPatch) -> Launch:
     """The launch file's generate_launch_description(), built with the stand-in classes."""
-    names = {
-        "launch": ["LaunchDescription"], "launch.actions": ["DeclareLaunchArgument"],
-        "launch.conditions": ["IfCondition"], "launch.substitutions": ["LaunchConfiguration"],
-        "launch_ros": [], "launch_ros.actions": ["Node"], "launch_ros.parameter_descriptions": ["ParameterValue"],
-    }
+    names = {"launch": ["LaunchContext", "LaunchDescription"],
+             "launch.actions": ["DeclareLaunchArgument", "OpaqueFunction"], "launch_ros": [],
+             "launch_ros.actions": ["Node"]}
     for module_name, classes in names.items():
         module = types.ModuleType(module_name)
         for cls in classes:
@@ -69,60 +90,101 @@ def description(monkeypatch: pytest.MonkeyPatch) -> list[Recorded]:
     spec.loader.exec_module(module)
     built = module.generate_launch_description()
     assert built.kind == "LaunchDescription"
-    return list(built.args[0])
+    return Launch(module, list(built.args[0]))
 
 
-def _configuration(value: Any) -> str | None:
-    """The launch argument a value refers to (LaunchConfiguration or a ParameterValue of one), else None."""
-    if isinstance(value, Recorded) and value.kind == "ParameterValue":
-        value = value.args[0]
-    if isinstance(value, Recorded) and value.kind == "LaunchConfiguration":
-        return str(value.args[0])
-    return None
+def _overrides(node: Recorded) -> dict[str, Any]:
+    """The parameters a node gets from the launch file itself (its last, dict entry)."""
+    dicts = [entry for entry in node.kwargs["parameters"] if isinstance(entry, dict)]
+    assert len(dicts) == 1 and node.kwargs["parameters"][-1] is dicts[0], "one dict of overrides, applied last"
+    return dicts[0]
 
 
-def test_every_argument_reaches_a_declared_parameter_of_its_type_with_the_codes_default(
-        description: list[Recorded]) -> None:
-    arguments = {a.args[0]: a.kwargs for a in description if a.kind == "DeclareLaunchArgument"}
-    assert {"namespace", "sim", "seed", "num_actions", "speed_factor", "model", "use_boundary_topic",
-            "beam_size"} <= set(arguments)
+def _as_text(value: Any) -> str:
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def test_every_argument_is_described_and_left_empty_sets_nothing(launch: Launch) -> None:
+    arguments = launch.arguments
+    assert {"namespace", "sim", "params_file", "seed", "num_actions", "speed_factor", "model", "use_boundary_topic",
+            "intake_poll_period_s", "twist_source", "image_transport", "beam_size", "joint_states_topic",
+            "image_topic", "compressed_image_topic", "odom_topic", "base_velocity_topic"} <= set(arguments)
     assert all(kwargs.get("description") for kwargs in arguments.values())
-    nodes = [a for a in description if a.kind == "Node"]
-    assert sorted(n.kwargs["name"] for n in nodes) == sorted(CONFIGS)
-    used: set[str] = set()
-    for node in nodes:
-        name = node.kwargs["name"]
-        declared = ros_parameters(CONFIGS[name])
-        default_config = CONFIGS[name]()
-        assert _configuration(node.kwargs["namespace"]) == "namespace", name
-        used.add("namespace")
-        if "condition" in node.kwargs:
-            used.add(str(_configuration(node.kwargs["condition"].args[0])))
-        for entry in node.kwargs["parameters"]:
-            if isinstance(entry, str):
-                continue  # a params file: checked below
-            for parameter, value in entry.items():
-                assert parameter in declared, f"{name} declares no parameter {parameter!r}"
-                info = declared[parameter]
-                argument = _configuration(value)
-                if argument is None:  # a fixed value the launch file sets
-                    check_value(info.path, value, info.type, info.spec)
-                    continue
-                used.add(argument)
-                kind = value.kwargs["value_type"]
-                assert kind is info.kind.base, f"{name}.{parameter}: launch types it {kind}, the node {info.kind.base}"
-                default = PARSE[kind](arguments[argument]["default_value"])
-                try:
-                    check_value(info.path, default, info.type, info.spec)
-                except ConfigError as exc:
-                    pytest.fail(f"launch default of {argument} is refused by {name}: {exc}")
-                assert default == get_path(default_config, info.path), \
-                    f"launch default {argument}:={default!r} differs from {name}'s own default"
-    assert used == set(arguments), f"arguments reaching no node: {set(arguments) - used}"
+    nodes = launch.nodes()
+    assert sorted(nodes) == sorted(CONFIGS)
+    assert _overrides(nodes["robocap_sim"]) == launch.module.SIM_FIXED
+    assert _overrides(nodes["robocap_segmenter"]) == _overrides(nodes["robocap_captioner"]) == {}
+    assert all(node.kwargs["remappings"] == [] for node in nodes.values())
 
 
-def test_the_executables_and_params_files_it_names_are_installed(description: list[Recorded]) -> None:
-    for node in (a for a in description if a.kind == "Node"):
+@pytest.mark.parametrize("argument", ["seed", "num_actions", "speed_factor", "model", "use_boundary_topic",
+                                      "intake_poll_period_s", "twist_source", "image_transport", "beam_size"])
+def test_a_given_parameter_argument_reaches_a_declared_parameter_of_its_type(launch: Launch, argument: str) -> None:
+    (_, targets, kind, _), = [a for a in launch.module.PARAMETER_ARGUMENTS if a[0] == argument]
+    for name in targets:
+        info = ros_parameters(CONFIGS[name])[argument]
+        assert kind is info.kind.base, f"{name}.{argument}: launch types it {kind}, the node {info.kind.base}"
+    # (the node's own default, written as a user would, comes back as the parameter's value and type; an empty
+    # string would mean "not given": the model argument gets a directory name instead)
+    default = get_path(CONFIGS[targets[0]](), ros_parameters(CONFIGS[targets[0]])[argument].path)
+    default = "models/mine" if default == "" else default
+    nodes = launch.nodes(**{argument: _as_text(default)})
+    for name, node in nodes.items():
+        overrides = _overrides(node)
+        if name not in targets:
+            assert argument not in overrides
+            continue
+        info = ros_parameters(CONFIGS[name])[argument]
+        assert type(overrides[argument]) is info.kind.base and overrides[argument] == default
+        check_value(info.path, overrides[argument], info.type, info.spec)
+
+
+def test_parameter_arguments_take_the_values_given(launch: Launch) -> None:
+    nodes = launch.nodes(seed="3", speed_factor="2", intake_poll_period_s="0.1", twist_source="odometry",
+                         use_boundary_topic="False", model="models/123")
+    assert _overrides(nodes["robocap_sim"]) == {**launch.module.SIM_FIXED, "seed": 3, "speed_factor": 2.0}
+    assert _overrides(nodes["robocap_segmenter"]) == {"intake_poll_period_s": 0.1, "twist_source": "odometry",
+                                                      "use_boundary_topic": False, "model": "models/123"}
+    assert _overrides(nodes["robocap_captioner"]) == {"model": "models/123"}  # (a str, though it ends in digits)
+
+
+@pytest.mark.parametrize(("argument", "value", "expected"), [
+    ("seed", "1.5", "expected an integer"), ("seed", "true", "expected an integer"),
+    ("speed_factor", "fast", "expected a number"), ("use_boundary_topic", "yes", "expected true or false"),
+    ("sim", "0", "expected true or false"), ("params_file", "/nonexistent/robot.yaml", "no such file")])
+def test_a_bad_value_is_refused_naming_the_argument(launch: Launch, argument: str, value: str,
+                                                     expected: str) -> None:
+    with pytest.raises(ValueError, match=rf"launch argument {argument}:=.*{expected}"):
+        launch.nodes(**{argument: value})
+
+
+def test_topic_arguments_remap_the_simulators_and_the_segmenters_sensor_topics(launch: Launch) -> None:
+    remapped = {name: topic for name, topic in launch.module.TOPIC_ARGUMENTS}
+    assert set(remapped.values()) == SENSOR_TOPICS
+    given = {name: f"/my_robot/{name}" for name in remapped}
+    nodes = launch.nodes(**given)
+    expected = sorted((topic, given[name]) for name, topic in remapped.items())
+    assert sorted(nodes["robocap_sim"].kwargs["remappings"]) == expected
+    assert sorted(nodes["robocap_segmenter"].kwargs["remappings"]) == expected
+    assert nodes["robocap_captioner"].kwargs["remappings"] == []
+    only = launch.nodes(odom_topic="/odom")
+    assert only["robocap_segmenter"].kwargs["remappings"] == [(topics.ODOMETRY, "/odom")]
+
+
+def test_a_params_file_is_read_after_the_installed_one_and_before_the_arguments(launch: Launch,
+                                                                                  tmp_path: Path) -> None:
+    robot = tmp_path / "my_robot.yaml"
+    robot.write_text("/**/robocap_segmenter:\n  ros__parameters:\n    joint_sampling: hold\n", encoding="utf-8")
+    nodes = launch.nodes(params_file=str(robot), sim="false", twist_source="odometry")
+    assert sorted(nodes) == ["robocap_captioner", "robocap_segmenter"]
+    for node in nodes.values():
+        files = [entry for entry in node.kwargs["parameters"] if isinstance(entry, str)]
+        assert len(files) == 2 and files[1] == str(robot)
+        assert node.kwargs["parameters"].index(files[1]) == len(node.kwargs["parameters"]) - 2
+
+
+def test_the_executables_and_params_files_it_names_are_installed(launch: Launch) -> None:
+    for node in launch.nodes().values():
         package, executable = node.kwargs["package"], node.kwargs["executable"]
         assert (Path(get_package_prefix(package)) / "lib" / package / executable).is_file(), (package, executable)
         files = [entry for entry in node.kwargs["parameters"] if isinstance(entry, str)]
@@ -136,9 +198,8 @@ def test_the_executables_and_params_files_it_names_are_installed(description: li
                 ros_parameters(CONFIGS[node.kwargs["name"]]))
 
 
-def test_the_simulator_waits_for_the_graph(description: list[Recorded]) -> None:
-    sim = next(a for a in description if a.kind == "Node" and a.kwargs["name"] == "robocap_sim")
-    fixed = {k: v for entry in sim.kwargs["parameters"] if isinstance(entry, dict) for k, v in entry.items()}
+def test_the_simulator_waits_for_the_graph(launch: Launch) -> None:
+    fixed = _overrides(launch.nodes()["robocap_sim"])
     assert fixed["wait_for_subscribers"] >= 1 and fixed["wait_for_captioner"] is True
 
 
@@ -150,31 +211,30 @@ def _effective(node: Recorded, name: str, config: type) -> Any:
         if isinstance(entry, str):
             section = yaml.safe_load(Path(entry).read_text(encoding="utf-8")).get(f"/**/{node.kwargs['name']}", {})
             value = flatten_parameters(section.get("ros__parameters", {})).get(name, value)
-        elif name in entry and _configuration(entry[name]) is None:
+        elif name in entry:
             value = entry[name]
     return value
 
 
-def test_the_simulator_holds_still_longer_than_the_segmenters_hold_time(description: list[Recorded]) -> None:
+def test_the_simulator_holds_still_longer_than_the_segmenters_hold_time(launch: Launch) -> None:
     """Even a segmenter without an end-pose model, which needs a hold time of stillness to know no action is open,
     captions the first action."""
-    nodes = {a.kwargs["name"]: a for a in description if a.kind == "Node"}
+    nodes = launch.nodes()
     start_still = _effective(nodes["robocap_sim"], "start_still_s", SimNodeConfig)
-    hold = get_path(SegmenterNodeConfig(), "boundary.hold_time_s")
-    for entry in nodes["robocap_segmenter"].kwargs["parameters"]:
-        if isinstance(entry, str):
-            section = yaml.safe_load(Path(entry).read_text(encoding="utf-8"))["/**/robocap_segmenter"]
-            hold = section["ros__parameters"].get("hold_time_s", hold)
+    hold = _effective(nodes["robocap_segmenter"], "hold_time_s", SegmenterNodeConfig)
+    if hold is None:
+        hold = get_path(SegmenterNodeConfig(), "boundary.hold_time_s")
     assert isinstance(start_still, float) and start_still > hold
     assert _effective(nodes["robocap_sim"], "publish_boundaries", SimNodeConfig) is True
 
 
-def test_the_namespace_argument_defaults_to_the_nodes_own_namespace(description: list[Recorded]) -> None:
+def test_the_namespace_argument_defaults_to_the_nodes_own_namespace(launch: Launch) -> None:
     """`ros2 run` (no namespace given) and the launch file's default put the graph in the same namespace, and the
     nodes' topics are relative, so the argument moves the whole graph (namespace:=/robot2 for a second robot)."""
-    arguments = {a.args[0]: a.kwargs for a in description if a.kind == "DeclareLaunchArgument"}
-    assert arguments["namespace"]["default_value"] == topics.DEFAULT_NAMESPACE == "/robot"
-    topics.check_namespace(arguments["namespace"]["default_value"])
+    assert launch.arguments["namespace"]["default_value"] == topics.DEFAULT_NAMESPACE == "/robot"
+    topics.check_namespace(launch.arguments["namespace"]["default_value"])
+    assert {n.kwargs["namespace"] for n in launch.nodes().values()} == {"/robot"}
+    assert {n.kwargs["namespace"] for n in launch.nodes(namespace="/robot2").values()} == {"/robot2"}
     names = [getattr(topics, n) for n in dir(topics) if n.isupper() and n != "DEFAULT_NAMESPACE"]
     assert [n for n in names if n.startswith("/")] == [topics.DIAGNOSTICS]
     assert topics.resolve(topics.CAPTION) == "/robot/caption"

@@ -14,6 +14,9 @@
        train and evaluate with the generate option, verify_bundle, and the demo, soak and live benchmark (which
        start the robocap_sim node) use it, when the workspace has it. -->
   <exec_depend>rclpy</exec_depend>
+  <!-- for launch/robocap.launch.py (ros2 launch) -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
