@@ -8,6 +8,7 @@ are installed, and the params files apply to the nodes in the launch file's name
 from __future__ import annotations
 
 import importlib.util
+import logging
 import sys
 import types
 from dataclasses import dataclass, field
@@ -76,13 +77,14 @@ class Launch:
 def launch(monkeypatch: pytest.MonkeyPatch) -> Launch:
     """The launch file's generate_launch_description(), built with the stand-in classes."""
     names = {"launch": ["LaunchContext", "LaunchDescription"],
-             "launch.actions": ["DeclareLaunchArgument", "OpaqueFunction"], "launch_ros": [],
+             "launch.actions": ["DeclareLaunchArgument", "OpaqueFunction"], "launch.logging": [], "launch_ros": [],
              "launch_ros.actions": ["Node"]}
     for module_name, classes in names.items():
         module = types.ModuleType(module_name)
         for cls in classes:
             setattr(module, cls, _recorder(cls))
         monkeypatch.setitem(sys.modules, module_name, module)
+    sys.modules["launch.logging"].get_logger = lambda name: logging.getLogger(f"launch.{name}")  # type: ignore[attr-defined]
     path = Path(get_package_share_directory("robocap_captioner")) / "launch" / "robocap.launch.py"
     spec = importlib.util.spec_from_file_location("robocap_launch_under_test", path)
     assert spec is not None and spec.loader is not None
@@ -101,6 +103,7 @@ def _overrides(node: Recorded) -> dict[str, Any]:
 
 
 def _as_text(value: Any) -> str:
+    """A parameter value as a user writes it on the command line."""
     return str(value).lower() if isinstance(value, bool) else str(value)
 
 
@@ -117,8 +120,18 @@ def test_every_argument_is_described_and_left_empty_sets_nothing(launch: Launch)
     assert all(node.kwargs["remappings"] == [] for node in nodes.values())
 
 
-@pytest.mark.parametrize("argument", ["seed", "num_actions", "speed_factor", "model", "use_boundary_topic",
-                                      "intake_poll_period_s", "twist_source", "image_transport", "beam_size"])
+PARAMETER_ARGUMENTS = ["seed", "num_actions", "speed_factor", "model", "use_boundary_topic", "intake_poll_period_s",
+                       "twist_source", "image_transport", "beam_size"]
+
+
+def test_every_parameter_argument_is_tested_and_shows_its_installed_value(launch: Launch) -> None:
+    assert [a[0] for a in launch.module.PARAMETER_ARGUMENTS] == PARAMETER_ARGUMENTS
+    assert "(installed: 5)" in launch.arguments["beam_size"]["description"]
+    assert "(installed: twist)" in launch.arguments["twist_source"]["description"]
+    assert "(installed: empty)" in launch.arguments["model"]["description"]
+
+
+@pytest.mark.parametrize("argument", PARAMETER_ARGUMENTS)
 def test_a_given_parameter_argument_reaches_a_declared_parameter_of_its_type(launch: Launch, argument: str) -> None:
     (_, targets, kind, _), = [a for a in launch.module.PARAMETER_ARGUMENTS if a[0] == argument]
     for name in targets:
@@ -145,13 +158,20 @@ def test_parameter_arguments_take_the_values_given(launch: Launch) -> None:
     assert _overrides(nodes["robocap_sim"]) == {**launch.module.SIM_FIXED, "seed": 3, "speed_factor": 2.0}
     assert _overrides(nodes["robocap_segmenter"]) == {"intake_poll_period_s": 0.1, "twist_source": "odometry",
                                                       "use_boundary_topic": False, "model": "models/123"}
-    assert _overrides(nodes["robocap_captioner"]) == {"model": "models/123"}  # (a str, though it ends in digits)
+    assert _overrides(nodes["robocap_captioner"]) == {"model": "models/123"}
+    # (numbers as float() and int() read them, booleans as launch's IfCondition does)
+    nodes = launch.nodes(speed_factor="5e-1", seed="012", use_boundary_topic="1", sim="0")
+    assert "robocap_sim" not in nodes
+    assert _overrides(nodes["robocap_segmenter"]) == {"use_boundary_topic": True}
+    assert _overrides(launch.nodes(speed_factor="5e-1", seed="012")["robocap_sim"]) == {
+        **launch.module.SIM_FIXED, "seed": 12, "speed_factor": 0.5}
 
 
 @pytest.mark.parametrize(("argument", "value", "expected"), [
     ("seed", "1.5", "expected an integer"), ("seed", "true", "expected an integer"),
-    ("speed_factor", "fast", "expected a number"), ("use_boundary_topic", "yes", "expected true or false"),
-    ("sim", "0", "expected true or false"), ("params_file", "/nonexistent/robot.yaml", "no such file")])
+    ("speed_factor", "fast", "expected a number"), ("speed_factor", "nan", "expected a number"),
+    ("use_boundary_topic", "yes", "expected true or false"), ("sim", "on", "expected true or false"),
+    ("params_file", "/nonexistent/robot.yaml", "cannot read it")])
 def test_a_bad_value_is_refused_naming_the_argument(launch: Launch, argument: str, value: str,
                                                      expected: str) -> None:
     with pytest.raises(ValueError, match=rf"launch argument {argument}:=.*{expected}"):
@@ -169,18 +189,68 @@ def test_topic_arguments_remap_the_simulators_and_the_segmenters_sensor_topics(l
     assert nodes["robocap_captioner"].kwargs["remappings"] == []
     only = launch.nodes(odom_topic="/odom")
     assert only["robocap_segmenter"].kwargs["remappings"] == [(topics.ODOMETRY, "/odom")]
+    camera = launch.nodes(image_topic="/camera/color/image_raw")  # (its compressed stream: image_transport's name)
+    assert camera["robocap_segmenter"].kwargs["remappings"] == sorted([
+        (topics.HAND_CAMERA_IMAGE, "/camera/color/image_raw"),
+        (topics.HAND_CAMERA_COMPRESSED, "/camera/color/image_raw/compressed")])
 
 
-def test_a_params_file_is_read_after_the_installed_one_and_before_the_arguments(launch: Launch,
-                                                                                  tmp_path: Path) -> None:
+def test_a_params_file_is_read_after_the_installed_one_and_before_the_arguments(
+        launch: Launch, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     robot = tmp_path / "my_robot.yaml"
-    robot.write_text("/**/robocap_segmenter:\n  ros__parameters:\n    joint_sampling: hold\n", encoding="utf-8")
-    nodes = launch.nodes(params_file=str(robot), sim="false", twist_source="odometry")
+    robot.write_text("/**/robocap_segmenter:\n  ros__parameters:\n    joint_sampling: hold\n"
+                     "    joint_map: ['lift:=arm_lift_joint']\n", encoding="utf-8")
+    monkeypatch.chdir(tmp_path)  # (a relative path is the launching shell's, given to the nodes absolute)
+    nodes = launch.nodes(params_file="my_robot.yaml", sim="false", twist_source="odometry")
     assert sorted(nodes) == ["robocap_captioner", "robocap_segmenter"]
     for node in nodes.values():
         files = [entry for entry in node.kwargs["parameters"] if isinstance(entry, str)]
         assert len(files) == 2 and files[1] == str(robot)
         assert node.kwargs["parameters"].index(files[1]) == len(node.kwargs["parameters"]) - 2
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert launch.nodes(params_file="~/my_robot.yaml")["robocap_segmenter"].kwargs["parameters"][1] == str(robot)
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("robocap_segmenter:\n  ros__parameters:\n    twist_source: odometry\n", "use /\\*\\*/robocap_segmenter"),
+    ("/**/segmenter:\n  ros__parameters:\n    twist_source: odometry\n", "applies to no robocap node"),
+    ("/**/robocap_segmenter:\n  twist_source: odometry\n", "has no ros__parameters mapping"),
+    ("- twist_source\n", "expected sections")])
+def test_a_params_file_that_would_set_nothing_is_refused(launch: Launch, tmp_path: Path, text: str,
+                                                         expected: str) -> None:
+    robot = tmp_path / "my_robot.yaml"
+    robot.write_text(text, encoding="utf-8")
+    with pytest.raises(ValueError, match=rf"launch argument params_file:=.*{expected}"):
+        launch.nodes(params_file=str(robot))
+
+
+def test_a_params_file_name_no_node_declares_is_warned_about(launch: Launch, tmp_path: Path,
+                                                             caplog: pytest.LogCaptureFixture) -> None:
+    robot = tmp_path / "my_robot.yaml"
+    robot.write_text("/**/robocap_segmenter:\n  ros__parameters:\n    twist_sorce: odometry\n"
+                     "    max_image_age_s: 0.6\n/robot/robocap_captioner:\n  ros__parameters:\n    beam_size: 3\n"
+                     "/**:\n  ros__parameters:\n    use_sim_tim: true\n/**/robocap_sim:\n  ros__parameters:\n"
+                     "    use_sim_time: false\n    robot_like:\n      seed: 3\n", encoding="utf-8")
+    with caplog.at_level(logging.WARNING):
+        launch.nodes(params_file=str(robot))
+    warned = sorted(r.getMessage().split(": ", 1)[1] for r in caplog.records)
+    assert warned == ["/** sets 'use_sim_tim', which no node there declares (ignored); did you mean 'use_sim_time'?",
+                      "/**/robocap_segmenter sets 'twist_sorce', which no node there declares (ignored); did you mean "
+                      "'twist_source'?"]
+
+
+def test_the_simulator_is_needed_only_with_sim_true(launch: Launch, monkeypatch: pytest.MonkeyPatch) -> None:
+    real = launch.module.get_package_share_directory
+
+    def without_sim(package: str) -> str:
+        if package == "robocap_sim":
+            raise launch.module.PackageNotFoundError(package)
+        return str(real(package))
+
+    monkeypatch.setattr(launch.module, "get_package_share_directory", without_sim)
+    assert sorted(launch.nodes(sim="false")) == ["robocap_captioner", "robocap_segmenter"]
+    with pytest.raises(ValueError, match=r"robocap_sim is not installed.*sim:=false"):
+        launch.nodes()
 
 
 def test_the_executables_and_params_files_it_names_are_installed(launch: Launch) -> None:
