@@ -76,7 +76,7 @@ ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
 _TRUE, _FALSE = ("true", "1"), ("false", "0")  # (what launch's IfCondition accepts, in any case)
 
 
-def installed_params(name: str) -> str | None:
+def _installed_params(name: str) -> str | None:
     """The installed params file of node `name`, None if its package is not installed."""
     package, file = ("robocap_sim", "sim_params.yaml") if name == "robocap_sim" else \
         ("robocap_captioner", "robocap_params.yaml")
@@ -155,14 +155,14 @@ def _nodes(context: LaunchContext) -> list[Node]:
     """The graph's nodes, for the launch arguments' values."""
     given = context.launch_configurations
     with_sim = _typed("sim", given.get("sim", "true"), bool)
-    installed = {name: installed_params(name) for name in NODES if with_sim or name != "robocap_sim"}
+    installed = {name: _installed_params(name) for name in NODES if with_sim or name != "robocap_sim"}
     if installed.get("robocap_sim", "") is None:
         raise ValueError("launch argument sim:=true, but robocap_sim is not installed in this workspace: build it, or "
                          "give sim:=false to caption a real robot")
     params_file = os.path.abspath(os.path.expanduser(given["params_file"])) if given.get("params_file") else ""
     if params_file:
         _check_params_file(params_file, {name: set(_installed_values(path, name))
-                                         for name in NODES if (path := installed_params(name)) is not None})
+                                         for name in NODES if (path := _installed_params(name)) is not None})
     remaps = {topic: given[name] for name, topic in TOPIC_ARGUMENTS if given.get(name)}
     if topics.HAND_CAMERA_IMAGE in remaps and topics.HAND_CAMERA_COMPRESSED not in remaps:
         # (image_transport's convention: a camera's compressed stream is its image topic + /compressed)
@@ -190,7 +190,7 @@ def _shown(value: Any) -> str:
 
 def generate_launch_description() -> LaunchDescription:
     """The arguments (with the installed value of each parameter argument) and the graph's nodes."""
-    installed = {name: _installed_values(path, name) for name in NODES if (path := installed_params(name)) is not None}
+    installed = {name: _installed_values(path, name) for name in NODES if (path := _installed_params(name)) is not None}
 
     def now(argument: str, targets: tuple[str, ...]) -> str:
         values = {_shown(installed[n][argument]) for n in targets if argument in installed.get(n, {})}
