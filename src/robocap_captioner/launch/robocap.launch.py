@@ -22,7 +22,6 @@ remap of a robocap sensor topic.)
 import difflib
 import math
 import os
-import re
 from typing import Any
 
 import yaml
@@ -33,6 +32,7 @@ from launch.logging import get_logger
 from launch_ros.actions import Node
 
 from robocap_msgs_py import topics
+from robocap_msgs_py.parameters import flatten_parameters, generated_parameters
 
 NODES = ("robocap_sim", "robocap_segmenter", "robocap_captioner")
 """The graph's nodes; each one's package has its name."""
@@ -86,22 +86,10 @@ def _installed_params(name: str) -> str | None:
         return None
 
 
-def _flatten(section: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """A `ros__parameters` mapping with nested groups as dotted names, as rcl's YAML parser reads it."""
-    out: dict[str, Any] = {}
-    for key, value in section.items():
-        out.update(_flatten(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
-    return out
-
-
 def _installed_values(path: str, name: str) -> dict[str, Any]:
-    """Node `name`'s parameters in an installed params file (empty lists, which the generated files leave commented
-    out since ROS cannot type them, as [])."""
+    """Node `name`'s parameters in an installed (generated) params file, empty lists included."""
     with open(path, encoding="utf-8") as stream:
-        text = stream.read()
-    values = _flatten(yaml.safe_load(text)[f"/**/{name}"]["ros__parameters"])
-    values.update({m: [] for m in re.findall(r"^\s*# ([A-Za-z_][\w.]*): \[\]  \(empty by default", text, re.M)})
-    return values
+        return generated_parameters(stream.read(), name)
 
 
 def _typed(name: str, text: str, kind: type) -> object:
@@ -144,7 +132,7 @@ def _check_params_file(path: str, known: dict[str, set[str]]) -> None:
         if node not in known and str(key) != "/**":
             continue  # (robocap_sim not installed: nothing to check its names against)
         names = set(ROS_PARAMETERS).union(*(known.get(n, set()) for n in (NODES if str(key) == "/**" else (node,))))
-        for unknown in sorted(n for n in _flatten(parameters) if n not in names):
+        for unknown in sorted(n for n in flatten_parameters(parameters) if n not in names):
             close = difflib.get_close_matches(unknown, sorted(names), n=1)
             get_logger("robocap.launch").warning(
                 f"params_file {path}: {key} sets {unknown!r}, which no node there declares (ignored)"

@@ -34,6 +34,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
+import yaml
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -354,6 +355,26 @@ def flatten_parameters(section: Mapping[str, Any], prefix: str = "") -> dict[str
     return out
 
 
+EMPTY_LIST_NOTE = "(empty by default: ROS cannot type an empty list)"
+"""What `parameters_yaml` writes after a parameter whose default, an empty list, it leaves commented out."""
+
+
+def generated_parameters(text: str, node_name: str) -> dict[str, Any]:
+    """Node `node_name`'s parameters (dotted names) in a params file that `parameters_yaml` wrote: its values, and
+    [] for each empty list it left commented out. KeyError if the file has no `/**/node_name` section."""
+    section = f"/**/{node_name}"
+    values = flatten_parameters((yaml.safe_load(text) or {})[section]["ros__parameters"])
+    keys: list[tuple[int, str]] = []  # (indentation, key) of the blocks open at this line
+    for line in text.splitlines():
+        if block := re.fullmatch(r"( *)([^\s#][^:]*):", line.rstrip()):
+            keys = [(i, k) for i, k in keys if i < len(block[1])] + [(len(block[1]), block[2])]
+        elif empty := re.fullmatch(rf"( *)# ([A-Za-z_]\w*): \[\]  {re.escape(EMPTY_LIST_NOTE)}", line.rstrip()):
+            path = [k for i, k in keys if i < len(empty[1])]
+            if path[:2] == [section, "ros__parameters"]:
+                values[".".join([*path[2:], empty[2]])] = []
+    return values
+
+
 def parameters_yaml(nodes: Mapping[str, object], *, header: str = "", width: int = 116) -> str:
     """A ROS params file (`/**/node: ros__parameters: ...`) of each node's config (or list of configs), every
     parameter under a comment with its help, unit, range and whether it is live; empty lists are commented
@@ -382,7 +403,7 @@ def parameters_yaml(nodes: Mapping[str, object], *, header: str = "", width: int
                 lines += wrap(_comment(info), width, indent + "# ")
                 current = get_path(config, info.path)
                 if info.kind.many and not current:
-                    lines.append(f"{indent}# {leaf}: []  (empty by default: ROS cannot type an empty list)")
+                    lines.append(f"{indent}# {leaf}: []  {EMPTY_LIST_NOTE}")
                 else:
                     lines.append(f"{indent}{leaf}: {_yaml_value(current)}")
     return "\n".join(line.rstrip() for line in lines) + "\n"

@@ -25,6 +25,7 @@ from robocap_msgs_py.parameters import (
     LiveParameters,
     declare_config,
     descriptor,
+    generated_parameters,
     main,
     parameters_markdown,
     parameters_text,
@@ -365,6 +366,36 @@ def test_parameters_yaml_is_a_commented_params_file_that_ros_reads_back(make_nod
                 node.destroy_node()
     assert "    # valve_names: []  (empty by default: ROS cannot type an empty list)" in \
         parameters_yaml({"irrigation": IrrigationNodeSample()}).splitlines()
+
+
+@dataclass(frozen=True)
+class _Valves:
+    names: tuple[str, ...] = setting((), "Valve names")
+    open_s: float = setting(2.0, "Opening time", unit="s", range=(0.0, 60.0))
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+@dataclass(frozen=True)
+class _NestedLists:
+    valves: _Valves = group(_Valves, "The valves")
+    beds: tuple[str, ...] = setting((), "Bed names")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+def test_generated_parameters_reads_a_generated_file_back_with_its_commented_empty_lists() -> None:
+    text = parameters_yaml({"irrigation": IrrigationNodeSample(), "nested": _NestedLists()})
+    irrigation = generated_parameters(text, "irrigation")
+    assert set(irrigation) == set(ros_parameters(IrrigationNodeSample))
+    assert irrigation["valve_names"] == [] and irrigation["retry_minutes"] == [2, 5]
+    values = generated_parameters(text, "nested")
+    assert values == {"valves.names": [], "valves.open_s": 2.0, "beds": []}
+    assert set(values) == set(ros_parameters(_NestedLists))
+    with pytest.raises(KeyError):
+        generated_parameters(text, "house")
 
 
 def test_parameters_markdown_and_text_tables() -> None:
